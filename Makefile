@@ -1,0 +1,48 @@
+# Two commands do all set-up on a fresh machine:
+#   make demo   build .venv if missing, then run the whole pipeline on the embedded synthetic capture
+#   make test   build .venv if missing, then run the test suite
+SHELL := /bin/bash
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+CORES ?= all
+STAMP := $(VENV)/.installed
+
+.PHONY: demo test lint format venv sysdeps clean
+
+demo: sysdeps $(STAMP)
+	$(BIN)/snakemake --profile profiles/local --cores $(CORES)
+	@$(BIN)/python -m smplxlite.workflow.summary
+
+test: sysdeps $(STAMP)
+	$(BIN)/python -m pytest
+
+lint: $(STAMP)
+	$(BIN)/snakemake --lint
+	$(BIN)/snakefmt --check Snakefile workflow/rules
+
+format: $(STAMP)
+	$(BIN)/snakefmt Snakefile workflow/rules
+
+venv: $(STAMP)
+
+# The environment is rebuilt when a pin changes; pip takes the exact versions of requirements*.txt.
+$(STAMP): requirements.txt requirements-dev.txt pyproject.toml
+	@$(PYTHON) -c 'import sys; assert sys.version_info >= (3, 11), "Python 3.11 or newer is needed, found " + sys.version' \
+		|| { echo "error: set PYTHON=/path/to/python3.11 (make PYTHON=... demo)"; exit 1; }
+	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -r requirements-dev.txt
+	$(BIN)/python -m pip install --quiet --no-deps -e .
+	@touch $(STAMP)
+
+# System libraries that wheels link against but do not ship: libusb-1.0 for open3d.
+sysdeps:
+	@bash .ci/sysdeps.sh
+
+clean:
+	rm -rf results logs .snakemake
+
+# `make distclean` also drops the environment and the generated resources (converted body models, captures).
+distclean: clean
+	rm -rf $(VENV) resources

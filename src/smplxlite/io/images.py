@@ -1,0 +1,130 @@
+"""Image files: PNG and JPEG through OpenCV, EXR (float data: depth, position maps) through OpenImageIO.
+
+Inside the library images are H x W x C float32 in [0, 1] (EXR: float32 as stored). Channels are RGB order.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import cv2
+import numpy as np
+import OpenImageIO as oiio
+
+from smplxlite.io.atomic import atomic_path
+
+_PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+_PNG_END = b"IEND\xaeB`\x82"
+_JPEG_START, _JPEG_END = b"\xff\xd8", b"\xff\xd9"
+
+
+class ImageFileError(ValueError):
+    """An image file is missing, unreadable, truncated or of the wrong size; the message names the file."""
+
+
+def read_image(path: str | os.PathLike) -> np.ndarray:
+    """Read an image; returns (H, W, C) float32: [0, 1] for PNG/JPEG (8 or 16 bit), stored values for EXR."""
+    path = Path(path)
+    if not path.is_file():
+        raise ImageFileError(f"{path}: file not found")
+    if path.suffix.lower() == ".exr":
+        return _read_exr(path)
+    check_image_complete(path)
+    pixels = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    if pixels is None:
+        raise ImageFileError(f"{path}: not a readable image")
+    scale = np.iinfo(pixels.dtype).max if np.issubdtype(pixels.dtype, np.integer) else 1.0
+    image = pixels.astype(np.float32) / np.float32(scale)
+    if image.ndim == 2:
+        return image[:, :, None]
+    if image.shape[2] == 3:
+        return image[:, :, ::-1].copy()
+    if image.shape[2] == 4:
+        return image[:, :, [2, 1, 0, 3]].copy()
+    return image
+
+
+def write_image(path: str | os.PathLike, image: np.ndarray, bits: int = 8) -> None:
+    """Write (H, W, C) or (H, W) image atomically. PNG/JPEG: values in [0, 1], `bits` 8 or 16 (PNG only);
+    EXR: float32 values as they are (half precision is not used, depth needs the mantissa)."""
+    path = Path(path)
+    image = np.asarray(image)
+    if image.ndim == 2:
+        image = image[:, :, None]
+    if image.ndim != 3 or image.shape[2] not in (1, 2, 3, 4):
+        raise ImageFileError(f"{path}: expected (H, W, C) with C in 1..4, got shape {image.shape}")
+    with atomic_path(path) as temporary:
+        if path.suffix.lower() == ".exr":
+            _write_exr(temporary, image.astype(np.float32))
+            return
+        if bits not in (8, 16) or (bits == 16 and path.suffix.lower() != ".png"):
+            raise ImageFileError(f"{path}: {bits}-bit output is not supported for {path.suffix}")
+        dtype = np.uint8 if bits == 8 else np.uint16
+        pixels = np.round(np.clip(image, 0.0, 1.0) * np.iinfo(dtype).max).astype(dtype)
+        if pixels.shape[2] == 3:
+            pixels = pixels[:, :, ::-1]
+        elif pixels.shape[2] == 4:
+            pixels = pixels[:, :, [2, 1, 0, 3]]
+        if not cv2.imwrite(str(temporary), np.ascontiguousarray(pixels)):
+            raise ImageFileError(f"{path}: OpenCV could not write the image")
+
+
+def image_size(path: str | os.PathLike) -> tuple[int, int]:
+    """(width, height) from the file header, without decoding the pixels."""
+    path = Path(path)
+    reader = oiio.ImageInput.open(str(path))
+    if reader is None:
+        raise ImageFileError(f"{path}: not a readable image ({oiio.geterror()})")
+    spec = reader.spec()
+    reader.close()
+    return spec.width, spec.height
+
+
+def check_image_complete(path: str | os.PathLike) -> None:
+    """Raise ImageFileError if a PNG or JPEG file is truncated (missing end marker), cheaply from its bytes."""
+    path = Path(path)
+    size = path.stat().st_size
+    with path.open("rb") as handle:
+        head = handle.read(8)
+        handle.seek(max(0, size - 16))
+        tail = handle.read()
+    suffix = path.suffix.lower()
+    if suffix == ".png":
+        if not head.startswith(_PNG_SIGNATURE):
+            raise ImageFileError(f"{path}: not a PNG file")
+        if not tail.endswith(_PNG_END):
+            raise ImageFileError(f"{path}: truncated PNG (no IEND chunk at the end)")
+    elif suffix in (".jpg", ".jpeg"):
+        if not head.startswith(_JPEG_START):
+            raise ImageFileError(f"{path}: not a JPEG file")
+        if _JPEG_END not in tail:
+            raise ImageFileError(f"{path}: truncated JPEG (no end-of-image marker)")
+
+
+def _read_exr(path: Path) -> np.ndarray:
+    reader = oiio.ImageInput.open(str(path))
+    if reader is None:
+        raise ImageFileError(f"{path}: not a readable EXR ({oiio.geterror()})")
+    pixels = reader.read_image(format="float")
+    error = reader.geterror()
+    reader.close()
+    if pixels is None or error:
+        raise ImageFileError(f"{path}: cannot read EXR pixels ({error})")
+    pixels = np.asarray(pixels, dtype=np.float32)
+    return pixels[:, :, None] if pixels.ndim == 2 else pixels
+
+
+def _write_exr(path: Path, image: np.ndarray) -> None:
+    # OpenImageIO 3.2 crashes on 2-D arrays: always pass H x W x C (DESIGN §3).
+    height, width, channels = image.shape
+    writer = oiio.ImageOutput.create(str(path))
+    if writer is None:
+        raise ImageFileError(f"{path}: cannot create EXR writer ({oiio.geterror()})")
+    spec = oiio.ImageSpec(width, height, channels, "float")
+    spec.attribute("compression", "zip")
+    if not writer.open(str(path), spec) or not writer.write_image(np.ascontiguousarray(image)):
+        error = writer.geterror()
+        writer.close()
+        raise ImageFileError(f"{path}: cannot write EXR ({error})")
+    writer.close()

@@ -1,0 +1,178 @@
+"""Triangle meshes: PLY (through open3d) and Wavefront OBJ + MTL + texture image with per-wedge UVs.
+
+OBJ is written and parsed here because the open3d and trimesh OBJ writers merge or rename UV wedges and textures,
+while other tools (Blender, MeshLab, EasyMocap) expect exactly `f v/vt` with the texture named in the MTL.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from smplxlite.io.atomic import atomic_path, write_text_atomic
+from smplxlite.io.images import read_image, write_image
+
+
+class MeshFileError(ValueError):
+    """A mesh file is missing, unreadable or malformed; the message names the file and the line."""
+
+
+@dataclass
+class Mesh:
+    """A triangle mesh in metres.
+
+    vertices: (N, 3) float64; faces: (F, 3) int64 vertex ids; vertex_colors: (N, 3) in [0, 1] or None;
+    vertex_normals: (N, 3) or None; uvs: (T, 2) texture coordinates (OpenGL convention, v up) or None;
+    uv_faces: (F, 3) int64 ids into uvs, one per face corner (wedge), or None; texture: (H, W, 3) float32 or None.
+    """
+
+    vertices: np.ndarray
+    faces: np.ndarray
+    vertex_colors: np.ndarray | None = None
+    vertex_normals: np.ndarray | None = None
+    uvs: np.ndarray | None = None
+    uv_faces: np.ndarray | None = None
+    texture: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        self.vertices = np.asarray(self.vertices, dtype=np.float64).reshape(-1, 3)
+        self.faces = np.asarray(self.faces, dtype=np.int64).reshape(-1, 3)
+        if len(self.faces) and (self.faces.min() < 0 or self.faces.max() >= len(self.vertices)):
+            raise MeshFileError(f"face ids must lie in [0, {len(self.vertices)}), found {self.faces.min()}..{self.faces.max()}")
+        if (self.uvs is None) != (self.uv_faces is None):
+            raise MeshFileError("uvs and uv_faces must be given together")
+        if self.uv_faces is not None:
+            self.uvs = np.asarray(self.uvs, dtype=np.float64).reshape(-1, 2)
+            self.uv_faces = np.asarray(self.uv_faces, dtype=np.int64).reshape(-1, 3)
+            if self.uv_faces.shape != self.faces.shape:
+                raise MeshFileError(f"uv_faces {self.uv_faces.shape} must match faces {self.faces.shape}")
+
+
+def read_mesh(path: str | os.PathLike) -> Mesh:
+    """Read a PLY or OBJ triangle mesh (OBJ with its MTL texture when present)."""
+    path = Path(path)
+    if not path.is_file():
+        raise MeshFileError(f"{path}: file not found")
+    if path.suffix.lower() == ".obj":
+        return _read_obj(path)
+    if path.suffix.lower() == ".ply":
+        return _read_ply(path)
+    raise MeshFileError(f"{path}: unsupported mesh format (use .ply or .obj)")
+
+
+def write_mesh(path: str | os.PathLike, mesh: Mesh) -> None:
+    """Write a mesh atomically: .ply (binary, with vertex colours and normals when set) or .obj (+ .mtl and
+    a PNG texture named after the OBJ when the mesh has UVs and a texture)."""
+    path = Path(path)
+    if path.suffix.lower() == ".obj":
+        _write_obj(path, mesh)
+    elif path.suffix.lower() == ".ply":
+        _write_ply(path, mesh)
+    else:
+        raise MeshFileError(f"{path}: unsupported mesh format (use .ply or .obj)")
+
+
+def _read_ply(path: Path) -> Mesh:
+    import open3d as o3d
+
+    mesh = o3d.io.read_triangle_mesh(str(path))
+    if len(mesh.vertices) == 0:
+        raise MeshFileError(f"{path}: no vertices (unreadable or empty PLY)")
+    return Mesh(
+        vertices=np.asarray(mesh.vertices),
+        faces=np.asarray(mesh.triangles),
+        vertex_colors=np.asarray(mesh.vertex_colors) if mesh.has_vertex_colors() else None,
+        vertex_normals=np.asarray(mesh.vertex_normals) if mesh.has_vertex_normals() else None,
+    )
+
+
+def _write_ply(path: Path, mesh: Mesh) -> None:
+    import open3d as o3d
+
+    legacy = o3d.geometry.TriangleMesh(
+        o3d.utility.Vector3dVector(mesh.vertices), o3d.utility.Vector3iVector(mesh.faces.astype(np.int32))
+    )
+    if mesh.vertex_colors is not None:
+        legacy.vertex_colors = o3d.utility.Vector3dVector(np.asarray(mesh.vertex_colors, dtype=np.float64))
+    if mesh.vertex_normals is not None:
+        legacy.vertex_normals = o3d.utility.Vector3dVector(np.asarray(mesh.vertex_normals, dtype=np.float64))
+    with atomic_path(path) as temporary:
+        if not o3d.io.write_triangle_mesh(str(temporary), legacy, write_ascii=False, print_progress=False):
+            raise MeshFileError(f"{path}: open3d could not write the mesh")
+
+
+def _write_obj(path: Path, mesh: Mesh) -> None:
+    lines = []
+    textured = mesh.uv_faces is not None
+    if textured and mesh.texture is not None:
+        material, texture_name = path.stem, f"{path.stem}.png"
+        write_image(path.with_name(texture_name), mesh.texture)  # row 0 is the top, at v = 1
+        write_text_atomic(
+            path.with_suffix(".mtl"),
+            f"newmtl {material}\nKa 1 1 1\nKd 1 1 1\nKs 0 0 0\nillum 1\nmap_Kd {texture_name}\n",
+        )
+        lines += [f"mtllib {path.stem}.mtl", f"usemtl {material}"]
+    lines += [f"v {x:.7g} {y:.7g} {z:.7g}" for x, y, z in mesh.vertices]
+    if textured:
+        lines += [f"vt {u:.7g} {v:.7g}" for u, v in mesh.uvs]
+        corners = np.stack([mesh.faces + 1, mesh.uv_faces + 1], axis=-1).reshape(-1, 6)
+        lines += [f"f {a}/{ta} {b}/{tb} {c}/{tc}" for a, ta, b, tb, c, tc in corners]
+    else:
+        lines += [f"f {a} {b} {c}" for a, b, c in mesh.faces + 1]
+    write_text_atomic(path, "\n".join(lines) + "\n")
+
+
+def _read_obj(path: Path) -> Mesh:
+    vertices, uvs, faces, uv_faces = [], [], [], []
+    texture_file = None
+    for number, line in enumerate(path.read_text().splitlines(), start=1):
+        fields = line.split()
+        if not fields or fields[0].startswith("#"):
+            continue
+        try:
+            if fields[0] == "v":
+                vertices.append([float(value) for value in fields[1:4]])
+            elif fields[0] == "vt":
+                uvs.append([float(value) for value in fields[1:3]])
+            elif fields[0] == "f":
+                corners = [corner.split("/") for corner in fields[1:]]
+                ids = [_obj_index(corner[0], len(vertices)) for corner in corners]
+                uv_ids = [_obj_index(corner[1], len(uvs)) if len(corner) > 1 and corner[1] else -1 for corner in corners]
+                for k in range(1, len(ids) - 1):  # fan triangulation of polygons
+                    faces.append([ids[0], ids[k], ids[k + 1]])
+                    uv_faces.append([uv_ids[0], uv_ids[k], uv_ids[k + 1]])
+            elif fields[0] == "mtllib":
+                texture_file = _texture_from_mtl(path.with_name(" ".join(fields[1:])))
+        except (ValueError, IndexError) as error:
+            raise MeshFileError(f"{path}:{number}: malformed line '{line.strip()}': {error}") from error
+    uv_faces = np.asarray(uv_faces, dtype=np.int64).reshape(-1, 3)
+    has_uvs = len(uvs) > 0 and len(uv_faces) > 0 and uv_faces.min() >= 0
+    texture = read_image(texture_file)[:, :, :3] if has_uvs and texture_file is not None else None
+    return Mesh(
+        vertices=np.asarray(vertices),
+        faces=np.asarray(faces),
+        uvs=np.asarray(uvs) if has_uvs else None,
+        uv_faces=uv_faces if has_uvs else None,
+        texture=texture,
+    )
+
+
+def _obj_index(token: str, count: int) -> int:
+    index = int(token)
+    resolved = index - 1 if index > 0 else count + index
+    if not 0 <= resolved < count:
+        raise ValueError(f"index {index} outside 1..{count}")
+    return resolved
+
+
+def _texture_from_mtl(mtl_path: Path) -> Path | None:
+    if not mtl_path.is_file():
+        return None
+    for line in mtl_path.read_text().splitlines():
+        fields = line.split()
+        if len(fields) >= 2 and fields[0] == "map_Kd":
+            return mtl_path.with_name(" ".join(fields[1:]))
+    return None
