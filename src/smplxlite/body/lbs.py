@@ -68,6 +68,9 @@ class LBS(torch.nn.Module):
         self.register_buffer("J_regressor", as_tensor(model.J_regressor))
         self.register_buffer("weights", as_tensor(model.weights))
         self.register_buffer("keypoint_regressor", as_tensor(model.keypoint_regressor))
+        # shape and expression components as one (B + E, 3N) matrix: a single matmul blends both
+        blend = np.concatenate([model.shapedirs, model.exprdirs], axis=2).reshape(3 * model.num_vertices, -1).T
+        self.register_buffer("blend_basis", as_tensor(blend))
         self.register_buffer("faces", torch.as_tensor(np.asarray(model.f, dtype=np.int64), device=device))
         self.parents = np.asarray(model.parents, dtype=np.int64)
         self._levels = _tree_levels(self.parents)
@@ -92,8 +95,8 @@ class LBS(torch.nn.Module):
         expression = zeros(self.exprdirs.shape[2]) if expression is None else expression
         pose = zeros(self.num_joints, 3) if pose is None else pose
         rotations = pose if pose.shape[-2:] == (3, 3) else axis_angle_to_matrix(pose)
-        v_shaped = self.v_template + torch.einsum("bl,nkl->bnk", betas, self.shapedirs)
-        v_shaped = v_shaped + torch.einsum("bl,nkl->bnk", expression, self.exprdirs)
+        coefficients = torch.cat([betas, expression], dim=1)
+        v_shaped = self.v_template + (coefficients @ self.blend_basis).reshape(batch, -1, 3)
         joints_rest = torch.einsum("kn,bnc->bkc", self.J_regressor, v_shaped)
         pose_offsets = self.pose_correctives(rotations)
         transforms = self.joint_transforms(rotations, joints_rest)
@@ -145,14 +148,16 @@ class LBS(torch.nn.Module):
         returns (B, N, 3) rest-pose vertices X with repose(X, output) = posed_vertices.
 
         The rest-pose offsets of clothing are `inverse(...) - output.v_shaped` (the paper's D, Eq. 4)."""
-        blended = torch.einsum("nk,bkij->bnij", self.weights, output.transforms)
+        batch, count = output.transforms.shape[:2]
+        blended = (self.weights @ output.transforms.reshape(batch, count, 16)).reshape(batch, -1, 4, 4)
         local = torch.linalg.solve(blended[..., :3, :3], (posed_vertices - blended[..., :3, 3])[..., None])[..., 0]
         return local - output.pose_offsets
 
 
 def _skin(weights: torch.Tensor, transforms: torch.Tensor, points: torch.Tensor) -> torch.Tensor:
-    blended = torch.einsum("nk,bkij->bnij", weights, transforms[:, :, :3, :])
-    return torch.einsum("bnij,bnj->bni", blended[..., :3], points) + blended[..., 3]
+    batch, count = transforms.shape[:2]
+    blended = (weights @ transforms[:, :, :3, :].reshape(batch, count, 12)).reshape(batch, -1, 3, 4)
+    return (blended[..., :3] * points[:, :, None, :]).sum(-1) + blended[..., 3]
 
 
 def _homogeneous(rotations: torch.Tensor, translations: torch.Tensor) -> torch.Tensor:
