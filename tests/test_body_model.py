@@ -115,3 +115,30 @@ def test_keypoint_order_and_mirror():
     assert KEYPOINT_NAMES[mirror[LEFT_HAND.start + 4]] == "right_hand_thumb_4"
     assert KEYPOINT_NAMES[mirror[FACE.start]] == "face_left_eyebrow_4"  # outer end of one brow to the other's
     assert mirror[KEYPOINT_NAMES.index("nose")] == KEYPOINT_NAMES.index("nose")
+
+
+def test_anny_settings_from_config_fill_and_check_phenotype_ranges():
+    from smplxlite.body.anny import DEFAULT_PHENOTYPE_RANGE, AnnyConversionSettings
+
+    settings = AnnyConversionSettings.from_config({"phenotype_range": {"age": [0.5, 0.6]}, "regressor_support": 300}, seed=7)
+    assert settings.phenotype_range["age"] == (0.5, 0.6) and settings.phenotype_range["height"] == DEFAULT_PHENOTYPE_RANGE["height"]
+    assert settings.seed == 7 and settings.regressor_support == 300
+    with pytest.raises(ValueError, match="phenotype_range: 'age'"):
+        AnnyConversionSettings.from_config({"phenotype_range": {"age": [0.8, 0.2]}})
+
+
+def test_visibility_is_small_in_a_fold_and_half_on_a_convex_surface():
+    from smplxlite.body.regions import visibility
+    import open3d as o3d
+
+    sphere = o3d.geometry.TriangleMesh.create_sphere(radius=0.1, resolution=20)
+    seen = visibility(np.asarray(sphere.vertices), np.asarray(sphere.triangles), directions=200)
+    # a vertex of a convex polyhedron is seen from its outer hemisphere and a little more (the faces lie inside)
+    assert np.all((seen >= 0.45) & (seen < 0.62))
+    # a small triangle midway in a 1 cm gap between two 40 cm plates: only rays within about 1.4 degrees of the
+    # plates' plane reach it, a fraction of about sin(1.4 deg) = 0.025 of all directions
+    plate = np.array([[-0.2, -0.2], [0.2, -0.2], [0.2, 0.2], [-0.2, 0.2]])
+    vertices = np.concatenate([np.c_[plate, np.zeros(4)], np.c_[plate, np.full(4, 0.01)],
+                               [[0, 0, 0.005], [0.001, 0, 0.005], [0, 0.001, 0.005]]])
+    faces = np.array([[0, 1, 2], [0, 2, 3], [4, 6, 5], [4, 7, 6], [8, 9, 10]])
+    assert np.all(visibility(vertices, faces, directions=400)[8:] < 0.05)

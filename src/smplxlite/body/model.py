@@ -29,7 +29,8 @@ ARRAY_KEYS = (
     "v_template", "f", "shapedirs", "exprdirs", "posedirs", "J_regressor", "parents", "weights", "vt", "ft",
     "keypoint_regressor", "joint_names", "keypoint_names", "regions", "region_names",
 )
-REGION_NAMES = ("body", "eyeballs", "mouth_cavity", "tongue", "teeth", "nostrils", "inner_ears", "toe_seams", "inner_lips", "hidden")
+REGION_NAMES = ("body", "eyeballs", "mouth_cavity", "tongue", "teeth", "nostrils", "inner_ears", "toe_seams", "inner_lips", "eye_sockets",
+                "hidden")
 
 
 class BodyModelError(ValueError):

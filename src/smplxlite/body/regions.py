@@ -26,19 +26,26 @@ def hidden_vertices(vertices: np.ndarray, faces: np.ndarray, directions: int = 1
     vertices: (N, 3) metres; faces: (F, 3); tolerance: metres a ray may stop short of the vertex and still count as
     reaching it. Returns (N,) bool, True where the vertex is hidden from every direction (cavities, inner surfaces).
     """
+    return visibility(vertices, faces, directions, tolerance) == 0.0
+
+
+def visibility(vertices: np.ndarray, faces: np.ndarray, directions: int = 128, tolerance: float = 1e-4) -> np.ndarray:
+    """(N,) fraction of `directions` directions from which a ray cast from outside the mesh reaches each vertex.
+
+    0 inside cavities, small in folds (between toes, in nostrils), about 0.5 on an open convex surface."""
     import open3d as o3d
 
     vertices = np.asarray(vertices, dtype=np.float32)
     scene = o3d.t.geometry.RaycastingScene()
     scene.add_triangles(o3d.core.Tensor(vertices), o3d.core.Tensor(np.asarray(faces, dtype=np.uint32)))
     extent = float(np.linalg.norm(vertices.max(axis=0) - vertices.min(axis=0))) + 1.0
-    visible = np.zeros(len(vertices), dtype=bool)
+    seen = np.zeros(len(vertices))
     for direction in fibonacci_directions(directions).astype(np.float32):
         origins = vertices + extent * direction
         rays = np.concatenate([origins, np.broadcast_to(-direction, origins.shape)], axis=1)
         hit = scene.cast_rays(o3d.core.Tensor(np.ascontiguousarray(rays)))["t_hit"].numpy()
-        visible |= hit >= extent - tolerance
-    return ~visible
+        seen += hit >= extent - tolerance
+    return seen / directions
 
 
 def read_region_file(path: str | os.PathLike, num_vertices: int) -> tuple[np.ndarray, np.ndarray]:
