@@ -1,0 +1,21 @@
+# Conda environment of every rule for `--sdm conda` on clusters; same pins as requirements.txt.
+name: smplxlite
+channels:
+  - conda-forge
+dependencies:
+  - python=3.11
+  - pip
+  - libusb
+  - pip:
+      - torch==2.13.0
+      - numpy==2.4.6
+      - scipy==1.17.1
+      - pandas==3.1.2
+      - pyyaml==6.0.4
+      - jsonschema==4.26.0
+      - open3d-cpu==0.20.0
+      - opencv-contrib-python-headless==5.0.0.93
+      - openimageio==3.2.2.0
+      - anny==0.6.2
+      # the project's own library, from the repository that holds this file
+      - -e ../

@@ -1,0 +1,47 @@
+"""Print where a run left its outputs: `python -m smplxlite.workflow.summary [working directory]`."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+
+def summarise(root: Path) -> list[str]:
+    """Lines naming the body models, per-capture results, report and logs found under `root`."""
+    lines = [f"Outputs under {root.resolve()}:"]
+    for model in sorted(root.glob("resources/body_models/*/model.npz")):
+        lines.append(f"  body model       {model}")
+        report = model.with_name("conversion.json")
+        if report.is_file():
+            lines.append(f"  conversion       {report}: {_conversion_line(report)}")
+    for capture in sorted(root.glob("resources/captures/*/*/*/rig.yaml")):
+        lines.append(f"  capture          {capture.parent}")
+    for results in sorted(path for path in root.glob("results/*/*") if path.is_dir() and path.parent.name != "benchmarks"):
+        stages = sorted(child.name for child in results.iterdir() if child.is_dir())
+        lines.append(f"  results          {results}: {', '.join(stages)}")
+    report = root / "results" / "report.html"
+    if report.is_file():
+        lines.append(f"  report           {report}")
+    if (root / "logs").is_dir():
+        lines.append(f"  logs             {root / 'logs'} (one per job)")
+    if (root / "results" / "benchmarks").is_dir():
+        lines.append(f"  job benchmarks   {root / 'results' / 'benchmarks'} (time and memory per job)")
+    return lines
+
+
+def _conversion_line(path: Path) -> str:
+    data = json.loads(path.read_text())
+    regressor = data.get("joint_regressor", {})
+    parts = []
+    if "held_out_median_mm" in regressor:
+        parts.append(f"joint regressor median {regressor['held_out_median_mm']:.3f} mm, "
+                     f"worst {regressor['held_out_max_mm']:.3f} mm on held-out phenotypes")
+    shape = data.get("shape_space", {}).get("full")
+    if shape:
+        parts.append(f"shape space mean {shape['mean_mm']:.2f} mm")
+    return "; ".join(parts) or "see file"
+
+
+if __name__ == "__main__":
+    print("\n".join(summarise(Path(sys.argv[1]) if len(sys.argv) > 1 else Path("."))))

@@ -1,0 +1,152 @@
+"""Workflow tests through Snakemake's command line, on a temporary copy of the workflow."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+from tests.test_capture_layout import make_capture
+
+REPO = Path(__file__).resolve().parents[1]
+WORKFLOW_FILES = ("Snakefile", "workflow", "config", "envs", "profiles")
+
+
+def snakemake(workdir: Path, *args: str, check: bool = True) -> subprocess.CompletedProcess:
+    result = subprocess.run(
+        [sys.executable, "-m", "snakemake", "--cores", "1", *args], cwd=workdir, capture_output=True, text=True,
+        timeout=600,
+    )
+    if check and result.returncode != 0:
+        raise AssertionError(f"snakemake {' '.join(args)} failed:\n{result.stdout}\n{result.stderr}")
+    return result
+
+
+@pytest.fixture
+def workdir(tmp_path):
+    for name in WORKFLOW_FILES:
+        source = REPO / name
+        (shutil.copytree if source.is_dir() else shutil.copy)(source, tmp_path / name)
+    return tmp_path
+
+
+def write_config(workdir: Path, **changes) -> Path:
+    config = yaml.safe_load((workdir / "config" / "config.yaml").read_text())
+    config.update(changes)
+    path = workdir / "config" / "test.yaml"
+    path.write_text(yaml.safe_dump(config))
+    return path
+
+
+def write_sheet(workdir: Path, rows: list[str]) -> Path:
+    path = workdir / "config" / "test.tsv"
+    header = "subject\taction\tcapture\tcalibration\tfirst_frame\tlast_frame\tsplit"
+    path.write_text("\n".join([header, *rows]) + "\n")
+    return path
+
+
+def test_lint_is_clean(workdir):
+    result = snakemake(workdir, "--lint")
+    assert "Congratulations, your workflow is in a good condition" in result.stdout + result.stderr
+
+
+def test_snakefmt_is_clean():
+    result = subprocess.run(
+        [str(Path(sys.executable).with_name("snakefmt")), "--check", "Snakefile", "workflow/rules"],
+        cwd=REPO, capture_output=True, text=True,
+    )
+    assert result.returncode == 0, result.stdout + result.stderr
+
+
+def test_dry_run_of_the_default_config(workdir):
+    result = snakemake(workdir, "-n")
+    assert "convert_anny_body_model" in result.stdout
+    # the demo capture does not exist yet in a fresh checkout: reported, not silently dropped
+    assert "rig.yaml not found; its stages are left out" in result.stdout + result.stderr
+
+
+def test_chunks_follow_frames_per_job_and_checks_run_once(workdir):
+    make_capture(workdir / "captures" / "s1" / "jump", frames=range(5))
+    sheet = write_sheet(workdir, ["s1\tjump\tcaptures/s1/jump\tcalibration\t0\t4\ttrain"])
+    config = write_config(workdir, captures=str(sheet), frames_per_job=2)
+    targets = [f"results/s1/jump/capture_check/{chunk}.json" for chunk in ("000000", "000002", "000004")]
+    dry = snakemake(workdir, "-n", f"--configfile={config}")
+    assert all(target in dry.stdout for target in targets), dry.stdout
+    snakemake(workdir, f"--configfile={config}", *targets)
+    assert yaml.safe_load((workdir / targets[2]).read_text())["frames"] == [4]
+    assert yaml.safe_load((workdir / targets[0]).read_text())["frames"] == [0, 1]
+    rerun = snakemake(workdir, "-n", f"--configfile={config}", *targets)
+    assert "Nothing to be done" in rerun.stdout + rerun.stderr
+
+
+def test_incomplete_capture_stops_the_check_with_the_file_named(workdir):
+    root = make_capture(workdir / "captures" / "s1" / "jump", frames=range(2))
+    (root / "rgb" / "rgb_01" / "000001.png").unlink()
+    sheet = write_sheet(workdir, ["s1\tjump\tcaptures/s1/jump\tcalibration\t0\t1\ttrain"])
+    config = write_config(workdir, captures=str(sheet))
+    result = snakemake(workdir, f"--configfile={config}", "results/s1/jump/capture_check/000001.json", check=False)
+    assert result.returncode != 0
+    log = (workdir / "logs" / "s1" / "jump" / "check_capture" / "000001.log").read_text()
+    assert "rgb_01/000001.png: camera 'rgb_01' frame 1 is missing" in log
+    assert not (workdir / "results" / "s1" / "jump" / "capture_check" / "000001.json").exists()
+
+
+@pytest.mark.parametrize(
+    "changes, message",
+    [
+        ({"frames_per_job": 0}, "0 is less than the minimum of 1"),
+        ({"body_model": {"name": "smpl"}}, "'smpl' is not one of ['anny', 'smplx']"),
+        ({"unknown_key": 1}, "Additional properties are not allowed ('unknown_key' was unexpected)"),
+    ],
+)
+def test_bad_config_is_rejected_at_start_up(workdir, changes, message):
+    result = snakemake(workdir, "-n", f"--configfile={write_config(workdir, **changes)}", check=False)
+    assert result.returncode != 0 and message in result.stdout + result.stderr
+
+
+@pytest.mark.parametrize(
+    "row, message",
+    [
+        ("s1\tjump\tcap\tcal\t0\t4\tvalidation", "'validation' is not one of ['train', 'test']"),
+        ("s1\tjump\tcap\tcal\t5\t4\ttrain", "s1/jump: frame range 5..4 is empty"),
+        ("s 1\tjump\tcap\tcal\t0\t4\ttrain", "does not match"),
+    ],
+)
+def test_bad_sheet_is_rejected_at_start_up(workdir, row, message):
+    config = write_config(workdir, captures=str(write_sheet(workdir, [row])))
+    result = snakemake(workdir, "-n", f"--configfile={config}", check=False)
+    assert result.returncode != 0 and message in result.stdout + result.stderr
+
+
+def test_smplx_without_a_file_says_what_to_set(workdir):
+    config = write_config(workdir, body_model={"name": "smplx"})
+    result = snakemake(workdir, "-n", f"--configfile={config}", check=False)
+    assert result.returncode != 0 and "body_model.smplx.path is not set" in result.stdout + result.stderr
+
+
+def test_smplx_conversion_rule_runs_on_a_user_file(workdir, smplx_file):
+    config = write_config(workdir, body_model={"name": "smplx", "smplx": {"path": str(smplx_file), "hidden_directions": 6}})
+    snakemake(workdir, f"--configfile={config}", "resources/body_models/smplx/model.npz")
+    from smplxlite.body import load_body_model
+
+    model = load_body_model(workdir / "resources" / "body_models" / "smplx" / "model.npz")
+    assert model.num_vertices == 10475 and model.meta["source"] == "SMPL-X"
+
+
+@pytest.mark.slow
+def test_anny_conversion_rule_writes_model_and_report_then_reruns_nothing(workdir):
+    config = write_config(workdir, body_model={"name": "anny", "anny": {"shape_phenotypes": 40, "regressor_phenotypes": 30}})
+    target = "resources/body_models/anny/model.npz"
+    snakemake(workdir, f"--configfile={config}", target)
+    from smplxlite.body import load_body_model
+
+    model = load_body_model(workdir / target)
+    report = json.loads((workdir / "resources" / "body_models" / "anny" / "conversion.json").read_text())
+    assert model.num_vertices == report["vertices"] == 13718 and model.num_shape == 16
+    assert "joint regressor on 20 held-out phenotypes" in (workdir / "logs" / "body_models" / "convert_anny.log").read_text()
+    assert "Nothing to be done" in snakemake(workdir, f"--configfile={config}", target).stderr

@@ -1,0 +1,18 @@
+# Input checks of a capture (DESIGN §4): every view present, readable and of the rig's resolution, per chunk.
+
+
+rule check_capture:
+    input:
+        rig=capture_rig,
+    output:
+        report="results/{subject}/{action}/capture_check/{chunk}.json",
+    log:
+        "logs/{subject}/{action}/check_capture/{chunk}.log",
+    conda:
+        "../../envs/smplxlite.yaml"
+    params:
+        capture=capture_dir,
+        frames=chunk_frames,
+        decode=lookup(within=config, dpath="capture_check/decode"),
+    script:
+        "../scripts/check_capture.py"
