@@ -82,3 +82,15 @@ def chain_body_model(num_joints: int = 4, vertices_per_bone: int = 30, seed: int
 @pytest.fixture
 def chain_model():
     return chain_body_model()
+
+
+@pytest.fixture(scope="session")
+def anny_model_file(tmp_path_factory):
+    """The open default body model, converted once per test session with the default settings."""
+    from smplxlite.body.anny import AnnyConversionSettings, convert_anny
+    from smplxlite.body.model import save_body_model
+
+    path = tmp_path_factory.mktemp("anny") / "model.npz"
+    body, _ = convert_anny(AnnyConversionSettings())
+    save_body_model(path, body)
+    return path

@@ -20,7 +20,7 @@ class Projector:
 
     camera: Camera
     pattern: np.ndarray
-    power: float = 1.5
+    power: float = 6.0
 
 
 @dataclass
@@ -44,13 +44,13 @@ def dot_pattern(rng: np.random.Generator, width: int, height: int, density: floa
 
 
 def render_ir(scene: RayScene, albedo: np.ndarray, camera: Camera, projectors: list[Projector], sensor: IRSensor,
-              rng: np.random.Generator) -> np.ndarray:
+              rng: np.random.Generator, rays: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
     """IR image (H, W) float32 in [0, 1] of `camera`.
 
     scene: the meshes; albedo: (G,) IR reflectance of each geometry of the scene. Each pixel sees
     albedo * (ambient + sum over projectors not in shadow of power * pattern * cos(incidence) / distance^2), plus
-    read and shot noise, quantised to `sensor.bits`."""
-    origins, directions = camera_rays(camera)
+    read and shot noise, quantised to `sensor.bits`. rays: the camera's rays when already computed."""
+    origins, directions = camera_rays(camera) if rays is None else rays
     hits = scene.cast(origins, directions)
     radiance = np.zeros(len(origins))
     lit = hits.hit

@@ -62,23 +62,25 @@ class Render:
     normal: np.ndarray
 
 
-def cast_view(meshes: list, camera: Camera) -> tuple[Hits, np.ndarray, np.ndarray]:
-    """Embree visibility of every pixel: meshes are (vertices (N, 3), faces (F, 3)) pairs or TexturedMesh.
-    Returns (hits over H*W pixels, ray origins, ray directions)."""
+def cast_view(meshes: list, camera: Camera, rays: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[Hits, np.ndarray, np.ndarray]:
+    """Embree visibility of every pixel: meshes are (vertices (N, 3), faces (F, 3)) pairs or TexturedMesh; rays:
+    the camera's (origins, directions) when already computed by `camera_rays`. Returns (hits over H*W pixels,
+    ray origins, ray directions)."""
     scene = RayScene()
     for mesh in meshes:
         vertices, faces = (mesh.vertices, mesh.faces) if isinstance(mesh, TexturedMesh) else mesh
         scene.add(_numpy(vertices), _numpy(faces))
-    origins, directions = camera_rays(camera)
+    origins, directions = camera_rays(camera) if rays is None else rays
     return scene.cast(origins, directions), origins, directions
 
 
 def render(meshes: list[TexturedMesh], camera: Camera, lighting: Lighting | None = None,
-           background: torch.Tensor | None = None) -> Render:
+           background: torch.Tensor | None = None, rays: tuple[np.ndarray, np.ndarray] | None = None) -> Render:
     """Render textured meshes into `camera` with Lambert shading; background: (H, W, C) image behind them (zeros
-    when None). All meshes' tensors must share dtype and device."""
+    when None); rays: the camera's rays when already computed (`camera_rays`), to save recomputing them per frame.
+    All meshes' tensors must share dtype and device."""
     lighting = lighting or Lighting()
-    hits, origins, directions = cast_view(meshes, camera)
+    hits, origins, directions = cast_view(meshes, camera, rays)
     height, width = camera.height, camera.width
     reference = meshes[0].texture
     channels = reference.shape[2]

@@ -1,0 +1,8 @@
+"""The synthetic capture with ground truth (DESIGN §5): rigs from presets, subjects in garments, the paper's 15
+actions, ChArUco calibration sessions, RGB and IR views, simulated 2D detections."""
+
+from smplxlite.synthetic.generate import SyntheticSettings, generate_calibration, generate_capture
+from smplxlite.synthetic.motion import ACTIONS
+from smplxlite.synthetic.presets import PRESETS, Preset, preset
+
+__all__ = ["ACTIONS", "PRESETS", "Preset", "SyntheticSettings", "generate_calibration", "generate_capture", "preset"]

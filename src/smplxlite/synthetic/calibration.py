@@ -1,0 +1,83 @@
+"""Calibration sessions of the synthetic rig: a ChArUco board (cv2.aruco's own board image on a plane) held at many
+poses in the capture volume and seen by every camera."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+BOARD_PIXELS_PER_SQUARE = 80
+
+
+@dataclass
+class BoardPose:
+    """rotation: (3, 3) board-to-world; centre: (3,) world position of the board's centre, metres."""
+
+    rotation: np.ndarray
+    centre: np.ndarray
+
+
+def charuco_board(spec: dict) -> "cv2.aruco.CharucoBoard":
+    """The cv2.aruco board of a rig.yaml board spec (squares_x, squares_y, square_length, marker_length, dictionary)."""
+    dictionary = cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, spec["dictionary"]))
+    return cv2.aruco.CharucoBoard((spec["squares_x"], spec["squares_y"]), spec["square_length"], spec["marker_length"], dictionary)
+
+
+def board_surface(spec: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The board as a textured quad in its own frame: vertices (4, 3) in the z = 0 plane, metres, x along the
+    image's columns and y down its rows with the top-left corner of the squares at 0 (cv2.aruco's board
+    coordinates); faces (2, 3); uvs (4, 2); texture (H, W, 3) with a white margin of one square."""
+    squares_x, squares_y, square = spec["squares_x"], spec["squares_y"], spec["square_length"]
+    px = BOARD_PIXELS_PER_SQUARE
+    image = charuco_board(spec).generateImage(((squares_x + 2) * px, (squares_y + 2) * px), marginSize=px)
+    texture = np.repeat(image[..., None].astype(np.float32) / 255.0, 3, axis=2)
+    # board frame: x right along the image's columns, y down along its rows (OpenCV's board coordinates), z = 0
+    x0, y0, x1, y1 = -square, -square, (squares_x + 1) * square, (squares_y + 1) * square
+    vertices = np.array([[x0, y0, 0], [x1, y0, 0], [x1, y1, 0], [x0, y1, 0]])
+    uvs = np.array([[0, 1], [1, 1], [1, 0], [0, 0]], dtype=float)  # image top row at y0
+    faces = np.array([[0, 1, 2], [0, 2, 3]])
+    return vertices, faces, uvs, texture
+
+
+def board_poses(cameras: list, count: int, rng: np.random.Generator, distance: tuple[float, float] = (1.0, 1.7)) -> list[BoardPose]:
+    """`count` poses as a person walking the board around the rig would hold it: pose k is presented to camera
+    k mod len(cameras) at `distance` metres along its optical axis (with lateral jitter), its face turned to that
+    camera, tilted by up to 25 degrees; neighbouring cameras see it obliquely."""
+    poses = []
+    for k in range(count):
+        camera = cameras[k % len(cameras)]
+        axis = camera.R[2]
+        centre = camera.centre + axis * rng.uniform(*distance) + camera.R[:2].T @ rng.uniform(-0.15, 0.15, 2)
+        centre[1] = np.clip(centre[1], 0.5, 2.0)
+        # board axes: x right and y down on the face, z into the board, the face towards the camera; then tilted
+        z_axis = centre - camera.centre
+        z_axis /= np.linalg.norm(z_axis)
+        x_axis = np.cross([0.0, -1.0, 0.0], z_axis)
+        x_axis /= np.linalg.norm(x_axis)
+        facing = np.stack([x_axis, np.cross(z_axis, x_axis), z_axis], axis=1)
+        tilt = Rotation.from_euler("xyz", [*rng.uniform(-25, 25, 2), rng.uniform(-15, 15)], degrees=True).as_matrix()
+        poses.append(BoardPose(facing @ tilt, centre))
+    return poses
+
+
+def board_world_vertices(spec: dict, pose: BoardPose) -> np.ndarray:
+    """(4, 3) world corners of the board quad at `pose` (the board's centre at pose.centre)."""
+    vertices, *_ = board_surface(spec)
+    width, height = spec["squares_x"] * spec["square_length"], spec["squares_y"] * spec["square_length"]
+    centred = vertices - np.array([width / 2, height / 2, 0.0])
+    return centred @ pose.rotation.T + pose.centre
+
+
+def board_faces_camera(spec: dict, pose: BoardPose, camera, max_angle: float = 35.0) -> bool:
+    """Whether the board's printed face is turned towards the camera within max_angle degrees and lies wholly in view."""
+    corners = board_world_vertices(spec, pose)
+    front = -pose.rotation[:, 2]
+    to_camera = camera.centre - pose.centre
+    cosine = front @ to_camera / np.linalg.norm(to_camera)
+    if cosine < np.cos(np.radians(max_angle)) or np.any(camera.world_to_camera(corners)[:, 2] <= 0):
+        return False
+    pixels = camera.project(corners)
+    return bool(np.all((pixels >= 0) & (pixels < [camera.width, camera.height])))

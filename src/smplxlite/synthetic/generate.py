@@ -1,0 +1,296 @@
+"""The synthetic capture generator (DESIGN §5): one capture folder per (subject, action), one per calibration
+session, in the layout of DESIGN §4, with ground truth under gt/ that no stage reads.
+
+Capture folder: rig.yaml; rgb/<cam>/<frame>.png; ir/<cam>/<frame>.png; background/{rgb,ir}/<cam>.png;
+annots/<cam>/<frame>.json (simulated detector, RGB cameras); contact_sheet.png; gt/cameras.json,
+gt/meshes/<frame>.ply (posed clothed surface), gt/body/<frame>.json (body parameters), gt/keypoints3d/<frame>.json,
+gt/masks/<cam>/<frame>.png, gt/texture.png, gt/clothed_rest.obj (the clothed rest mesh with its texture),
+gt/subject.json. Calibration folder: rig.yaml, charuco/<cam>/<k>.png, gt/cameras.json, gt/board_poses.json.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import shutil
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from smplxlite.body import LBS, BodyModel, load_body_model, matrix_to_axis_angle
+from smplxlite.io.atomic import write_text_atomic
+from smplxlite.io.cameras import write_cameras_json
+from smplxlite.io.images import write_image
+from smplxlite.io.meshes import Mesh, write_mesh
+from smplxlite.render import IRSensor, Lighting, RayScene, TexturedMesh, camera_rays, render, render_ir
+from smplxlite.synthetic.calibration import board_poses, board_surface, board_world_vertices
+from smplxlite.synthetic.detector import DetectorNoise, detect, keypoint_visibility, write_annots
+from smplxlite.synthetic.environment import studio
+from smplxlite.synthetic.motion import action_motion
+from smplxlite.synthetic.presets import Preset, preset
+from smplxlite.synthetic.rig import SyntheticRig, build_rig
+from smplxlite.synthetic.subjects import LABEL_NAMES, dress, subject, wrinkles
+from smplxlite.synthetic.textures import subject_texture
+from smplxlite.workflow import Progress
+
+log = logging.getLogger(__name__)
+PERSON_IR_ALBEDO = 0.65
+_SHEET_VIEWS = {"rgb": 4, "ir": 2}  # views per role on the contact sheet
+_KEYPOINT_TOLERANCE = {"joint": 0.08, "surface": 0.02}  # metres a ray may stop short of a keypoint (see keypoint_visibility)
+
+
+@dataclass(frozen=True)
+class SyntheticSettings:
+    """Config section `synthetic`: preset name and overrides, detector noise, IR sensor, RGB noise, lighting, seed."""
+
+    preset: Preset
+    detector: DetectorNoise = field(default_factory=DetectorNoise)
+    ir_sensor: IRSensor = field(default_factory=IRSensor)
+    rgb_noise: float = 0.01
+    ambient: float = 0.45
+    seed: int = 0
+
+    @classmethod
+    def from_config(cls, section: dict, seed: int = 0) -> "SyntheticSettings":
+        overrides = {key: tuple(value) if isinstance(value, list) else value for key, value in section.get("overrides", {}).items()}
+        known = {f.name for f in fields(Preset)}
+        unknown = set(overrides) - known
+        if unknown:
+            raise ValueError(f"synthetic.overrides: unknown preset fields {', '.join(sorted(unknown))}")
+        return cls(
+            preset=preset(section.get("preset", "demo"), **overrides),
+            detector=DetectorNoise(**section.get("detector", {})),
+            ir_sensor=IRSensor(**section.get("ir_sensor", {})),
+            rgb_noise=section.get("rgb_noise", 0.01),
+            ambient=section.get("ambient", 0.45),
+            seed=seed,
+        )
+
+    def rig(self) -> SyntheticRig:
+        """The rig, the same for every capture and calibration session of these settings."""
+        return build_rig(self.preset, np.random.default_rng([self.seed, 1]))
+
+
+def generate_capture(settings: SyntheticSettings, body_model_path: str | os.PathLike, subject_name: str, action: str,
+                     frames: list[int], out_dir: str | os.PathLike) -> None:
+    """Render the capture of `subject_name` performing `action` at `frames` into out_dir (replaced atomically)."""
+    body = load_body_model(body_model_path)
+    with _staging(out_dir) as root:
+        _Capture(settings, body, subject_name, action, frames, root).run()
+
+
+def generate_calibration(settings: SyntheticSettings, out_dir: str | os.PathLike) -> None:
+    """Render a ChArUco calibration session of the rig into out_dir (replaced atomically)."""
+    with _staging(out_dir) as root:
+        rig = settings.rig()
+        rng = np.random.default_rng([settings.seed, 2])
+        spec = settings.preset.board
+        vertices, faces, uvs, texture = board_surface(spec)
+        poses = board_poses(list(rig.cameras.values()), settings.preset.calibration_views, rng)
+        surroundings = [TexturedMesh.from_arrays(s.vertices, s.faces, s.uvs, s.uv_faces, s.texture) for s in studio(rng, 256)]
+        progress = Progress("board poses", len(poses), log)
+        for k, pose in enumerate(poses):
+            board = TexturedMesh.from_arrays(board_world_vertices(spec, pose), faces, uvs, faces, texture)
+            for name, camera in rig.cameras.items():
+                image = render([board, *surroundings], camera, Lighting(_light_direction(), settings.ambient)).image.numpy()
+                if camera.role == "ir":  # IR calibration views are flood-lit: the board's grey levels, IR noise
+                    image = image.mean(axis=2, keepdims=True)
+                image = np.clip(image + rng.normal(0, settings.rgb_noise, image.shape), 0, 1)
+                write_image(root / "charuco" / name / f"{k:06d}.png", image)
+            progress.step()
+        _write_rig(root, rig, settings.preset)
+        write_text_atomic(root / "gt" / "board_poses.json", json.dumps(
+            [{"rotation": p.rotation.tolist(), "centre": p.centre.tolist()} for p in poses], indent=1) + "\n")
+
+
+class _Capture:
+    """One capture being generated: subject set-up once, then frame by frame."""
+
+    def __init__(self, settings: SyntheticSettings, body: BodyModel, subject_name: str, action: str, frames: list[int], root: Path):
+        self.settings, self.body, self.frames, self.root = settings, body, list(frames), root
+        self.rig = settings.rig()
+        seed = [settings.seed, 3, *map(ord, subject_name), 0, *map(ord, action)]
+        self.rng = np.random.default_rng(seed)
+        self.person = subject(subject_name)
+        self.action = action
+        self.lbs = LBS(body, dtype=torch.float64)
+        self.betas = self.person.betas(body.num_shape)
+        rest = self.lbs(betas=torch.as_tensor(self.betas[None]))
+        self.rest_vertices = rest.v_shaped[0].numpy()
+        self.rest_joints = (body.J_regressor @ self.rest_vertices)
+        self.rest_normals = _vertex_normals(self.rest_vertices, body.f)
+        self.garments = dress(body, self.person, self.rest_vertices, self.rest_normals, self.rest_joints)
+        self.lift = -self.rest_vertices[:, 1].min() + 0.005  # stand on the floor
+        rest_keypoints = self.lbs.keypoints(rest)[0].numpy()
+        texture_rng = np.random.default_rng([settings.seed, 4, *map(ord, subject_name)])
+        self.texture = subject_texture(body, self.person, self.garments, self.rest_vertices, self.rest_joints,
+                                       rest_keypoints, settings.preset.texture_size, texture_rng)
+        self.surfaces = studio(np.random.default_rng([settings.seed, 5]), 512)
+        self.surroundings = [TexturedMesh.from_arrays(s.vertices, s.faces, s.uvs, s.uv_faces, s.texture) for s in self.surfaces]
+        self.rays = {name: camera_rays(camera) for name, camera in self.rig.cameras.items()}
+        self.tolerance = _keypoint_tolerance(body)
+        clip = max(settings.preset.frames_per_action, max(self.frames) + 1)
+        self.motion = action_motion(action, body.joint_names, self.rest_joints, body.meta.get("expression_components", []),
+                                    clip, np.random.default_rng([settings.seed, 6, *map(ord, subject_name)]))
+
+    def run(self) -> None:
+        self._write_static()
+        progress = Progress(f"frames of {self.person.name}/{self.action}", len(self.frames), log)
+        sheet = []
+        for frame in self.frames:
+            views = self._frame(frame)
+            if frame == self.frames[0]:
+                sheet = views
+            progress.step()
+        write_image(self.root / "contact_sheet.png", _contact_sheet(sheet))
+
+    def _write_static(self) -> None:
+        _write_rig(self.root, self.rig, self.settings.preset)
+        write_image(self.root / "gt" / "texture.png", self.texture)
+        write_mesh(self.root / "gt" / "clothed_rest.obj", Mesh(self.rest_vertices + self.garments.offsets, self.body.f,
+                                                                 uvs=self.body.vt, uv_faces=self.body.ft, texture=self.texture))
+        info = {"subject": self.person.name, "phenotypes": list(self.person.phenotypes), "betas": self.betas.tolist(),
+                "top": self.person.top, "pattern": self.person.pattern, "bottom": self.person.bottom,
+                "garment_labels": {name: int(np.sum(self.garments.labels == k)) for k, name in enumerate(LABEL_NAMES)},
+                "lift": self.lift, "body_model": self.body.meta.get("source", "")}
+        write_text_atomic(self.root / "gt" / "subject.json", json.dumps(info, indent=1) + "\n")
+        np.save(self.root / "gt" / "garment_offsets.npy", self.garments.offsets.astype(np.float32))
+        rng = np.random.default_rng([self.settings.seed, 7])
+        scene, albedo = self._scene(None)
+        for name, camera in self.rig.cameras.items():
+            if camera.role == "rgb":
+                image = render(self.surroundings, camera, self._lighting(), rays=self.rays[name]).image.numpy()
+                write_image(self.root / "background" / "rgb" / f"{name}.png", self._noisy(image, rng))
+            else:
+                image = render_ir(scene, albedo, camera, list(self.rig.projectors.values()), self.settings.ir_sensor, rng, self.rays[name])
+                write_image(self.root / "background" / "ir" / f"{name}.png", image)
+
+    def _frame(self, frame: int) -> list[tuple[str, np.ndarray, np.ndarray]]:
+        motion = self.motion
+        translation = motion.translation[frame] + [0.0, self.lift, 0.0]
+        output = self.lbs(betas=torch.as_tensor(self.betas[None]), expression=torch.as_tensor(motion.expression[frame][None]),
+                          pose=torch.as_tensor(motion.rotations[frame][None]), translation=torch.as_tensor(translation[None]))
+        folds = wrinkles(self.body, self.garments, self.rest_vertices, self.rest_normals, self.rest_joints, motion.rotations[frame])
+        clothed = self.lbs.repose(output.v_shaped + torch.as_tensor(self.garments.offsets + folds)[None], output)[0].numpy()
+        keypoints = self.lbs.keypoints(output)[0].numpy()
+        person = TexturedMesh.from_arrays(clothed, self.body.f, self.body.vt, self.body.ft, self.texture)
+        scene, albedo = self._scene(clothed)
+        rng = np.random.default_rng([self.settings.seed, 8, frame, *map(ord, self.person.name + self.action)])
+        stem = f"{frame:06d}"
+        views = []
+        for name, camera in self.rig.cameras.items():
+            if camera.role == "rgb":
+                view = render([person, *self.surroundings], camera, self._lighting(), rays=self.rays[name])
+                image = self._noisy(view.image.numpy(), rng)
+                write_image(self.root / "rgb" / name / f"{stem}.png", image)
+                mask = view.geometry == 0
+                visible = keypoint_visibility(scene, camera, keypoints, self.tolerance)
+                detections = detect(keypoints, visible, camera, self.settings.detector, rng)
+                write_annots(self.root / "annots" / name / f"{stem}.json", detections, camera, f"rgb/{name}/{stem}.png")
+            else:
+                image = render_ir(scene, albedo, camera, list(self.rig.projectors.values()), self.settings.ir_sensor, rng, self.rays[name])
+                write_image(self.root / "ir" / name / f"{stem}.png", image)
+                origins, directions = self.rays[name]
+                mask = (scene.cast(origins, directions).geometry == 0).reshape(camera.height, camera.width)
+            write_image(self.root / "gt" / "masks" / name / f"{stem}.png", mask.astype(np.float32))
+            if sum(role == camera.role for role, _, _ in views) < _SHEET_VIEWS[camera.role]:
+                views.append((camera.role, image, mask))
+        write_mesh(self.root / "gt" / "meshes" / f"{stem}.ply", Mesh(clothed, self.body.f))
+        write_text_atomic(self.root / "gt" / "keypoints3d" / f"{stem}.json",
+                          json.dumps([{"id": 0, "keypoints3d": np.c_[keypoints, np.ones(len(keypoints))].round(6).tolist()}]) + "\n")
+        write_text_atomic(self.root / "gt" / "body" / f"{stem}.json", json.dumps(self._body_parameters(frame, output, translation)) + "\n")
+        return views
+
+    def _body_parameters(self, frame: int, output, translation: np.ndarray) -> list[dict]:
+        """EasyMocap's smpl layout (Rh, Th about the body frame's origin, poses without the root) plus this model's
+        own parameters (pose with the root rotating about the root joint, translation added after posing)."""
+        pose = matrix_to_axis_angle(torch.as_tensor(self.motion.rotations[frame])).numpy()
+        root_joint = self.body.J_regressor[0] @ output.v_shaped[0].numpy()
+        rotation = self.motion.rotations[frame][0]
+        th = translation + root_joint - rotation @ root_joint
+        poses = pose.copy()
+        poses[0] = 0.0
+        return [{
+            "id": 0, "Rh": [pose[0].round(8).tolist()], "Th": [th.round(8).tolist()],
+            "poses": [poses.reshape(-1).round(8).tolist()], "shapes": [self.betas.round(8).tolist()],
+            "expression": [self.motion.expression[frame].round(6).tolist()],
+            "pose": pose.round(8).tolist(), "translation": np.asarray(translation).round(8).tolist(),
+        }]
+
+    def _scene(self, person_vertices: np.ndarray | None) -> tuple[RayScene, np.ndarray]:
+        """Embree scene of the person (geometry 0, when given) and the studio, with their IR albedos."""
+        scene = RayScene()
+        albedo = []
+        if person_vertices is not None:
+            scene.add(person_vertices, self.body.f)
+            albedo.append(PERSON_IR_ALBEDO)
+        for surface in self.surfaces:
+            scene.add(surface.vertices, surface.faces)
+            albedo.append(surface.ir_albedo)
+        return scene, np.array(albedo)
+
+    def _lighting(self) -> Lighting:
+        return Lighting(_light_direction(), self.settings.ambient)
+
+    def _noisy(self, image: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        return np.clip(image + rng.normal(0, self.settings.rgb_noise, image.shape), 0, 1)
+
+
+def _keypoint_tolerance(body: BodyModel) -> np.ndarray:
+    """(118,) visibility tolerance: keypoints regressed from joints sit inside limbs, surface ones on the skin."""
+    from_joints = np.abs(body.keypoint_regressor[:, body.num_vertices:]).sum(1) > 0
+    return np.where(from_joints, _KEYPOINT_TOLERANCE["joint"], _KEYPOINT_TOLERANCE["surface"])
+
+
+def _light_direction() -> np.ndarray:
+    return np.array([0.3, 1.0, 0.6])
+
+
+def _vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    from smplxlite.render import vertex_normals
+
+    return vertex_normals(torch.as_tensor(vertices), torch.as_tensor(faces)).numpy()
+
+
+def _write_rig(root: Path, rig: SyntheticRig, preset_: Preset) -> None:
+    import yaml
+
+    write_text_atomic(root / "rig.yaml", yaml.safe_dump(rig.rig_yaml(preset_), sort_keys=False))
+    write_cameras_json(root / "gt" / "cameras.json", rig.cameras)
+
+
+def _contact_sheet(views: list[tuple[str, np.ndarray, np.ndarray]], height: int = 240) -> np.ndarray:
+    """A row of images (RGB and IR views) above a row of their masks, each scaled to `height` pixels."""
+    import cv2
+
+    tiles_top, tiles_bottom = [], []
+    for _, image, mask in views:
+        colour = image if image.ndim == 3 and image.shape[2] == 3 else np.repeat(image.reshape(*image.shape[:2], 1), 3, axis=2)
+        width = int(round(colour.shape[1] * height / colour.shape[0]))
+        tiles_top.append(cv2.resize(colour.astype(np.float32), (width, height), interpolation=cv2.INTER_AREA))
+        tiles_bottom.append(np.repeat(cv2.resize(mask.astype(np.float32), (width, height))[..., None], 3, axis=2))
+    return np.concatenate([np.concatenate(tiles_top, axis=1), np.concatenate(tiles_bottom, axis=1)], axis=0)
+
+
+class _staging:
+    """Context manager: a temporary folder beside `out_dir` that replaces it when the block completes."""
+
+    def __init__(self, out_dir):
+        self.target = Path(out_dir)
+        self.temporary = self.target.with_name(f".{self.target.name}.partial-{os.getpid()}")
+
+    def __enter__(self) -> Path:
+        shutil.rmtree(self.temporary, ignore_errors=True)
+        self.temporary.mkdir(parents=True)
+        return self.temporary
+
+    def __exit__(self, kind, value, traceback):
+        if kind is None:
+            shutil.rmtree(self.target, ignore_errors=True)
+            os.replace(self.temporary, self.target)
+        else:
+            shutil.rmtree(self.temporary, ignore_errors=True)
+        return False

@@ -1,0 +1,248 @@
+"""The synthetic capture: a tiny capture and calibration session generated end to end, checked against their own
+ground truth; the simulated detector's statistics; the actions' poses; the garments."""
+
+from __future__ import annotations
+
+import json
+
+import cv2
+import numpy as np
+import pytest
+import torch
+
+from smplxlite.body import LBS, load_body_model
+from smplxlite.body.keypoints import KEYPOINT_NAMES, NUM_KEYPOINTS
+from smplxlite.io.cameras import Camera, read_cameras_json
+from smplxlite.io.capture import read_capture, validate_capture
+from smplxlite.io.images import read_image
+from smplxlite.io.meshes import read_mesh
+from smplxlite.synthetic import ACTIONS, SyntheticSettings, generate_calibration, generate_capture
+from smplxlite.synthetic.calibration import board_faces_camera, charuco_board
+from smplxlite.synthetic.calibration import BoardPose
+from smplxlite.synthetic.detector import DetectorNoise, detect, read_annots
+from smplxlite.synthetic.motion import action_motion
+from smplxlite.synthetic.subjects import BOTTOM, SHOES, TOP, dress, subject
+
+pytestmark = pytest.mark.slow
+FRAMES = [0, 1, 2]
+
+
+@pytest.fixture(scope="module")
+def settings():
+    return SyntheticSettings.from_config({"preset": "tiny"}, seed=5)
+
+
+@pytest.fixture(scope="module")
+def capture(settings, anny_model_file, tmp_path_factory):
+    root = tmp_path_factory.mktemp("synthetic") / "s01" / "greeting"
+    generate_capture(settings, anny_model_file, "s01", "greeting", FRAMES, root)
+    return root
+
+
+@pytest.fixture(scope="module")
+def calibration(settings, tmp_path_factory):
+    root = tmp_path_factory.mktemp("synthetic") / "calibration"
+    generate_calibration(settings, root)
+    return root
+
+
+def test_capture_is_complete_in_the_design_layout(capture):
+    loaded = read_capture(capture)
+    validate_capture(loaded, frames=FRAMES)  # every view, of the rig's size, and every background plate
+    assert loaded.frames == FRAMES and len(loaded.rig.stereo_pairs) == 2 and loaded.rig.projectors
+    cameras = read_cameras_json(capture / "gt" / "cameras.json")
+    assert set(cameras) == set(loaded.rig.cameras)
+    for frame in FRAMES:
+        assert (capture / "gt" / "meshes" / f"{frame:06d}.ply").is_file()
+        for name in loaded.rig.cameras_with_role("rgb"):
+            assert read_annots(capture / "annots" / name / f"{frame:06d}.json").shape == (NUM_KEYPOINTS, 3)
+    assert (capture / "contact_sheet.png").is_file() and (capture / "gt" / "clothed_rest.obj").is_file()
+    assert not list(capture.parent.glob(".*partial*"))  # nothing half-written left beside it
+
+
+def test_masks_cover_the_projected_ground_truth_mesh(capture):
+    cameras = read_cameras_json(capture / "gt" / "cameras.json")
+    mesh = read_mesh(capture / "gt" / "meshes" / "000001.ply")
+    for name, camera in cameras.items():
+        mask = read_image(capture / "gt" / "masks" / name / "000001.png")[..., 0] > 0.5
+        # fingers are about a pixel wide here, so pixel-centre rays can pass beside them: allow one pixel
+        mask = cv2.dilate(mask.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
+        pixels = np.round(camera.project(mesh.vertices)).astype(int)
+        inside = (pixels[:, 0] >= 0) & (pixels[:, 0] < camera.width) & (pixels[:, 1] >= 0) & (pixels[:, 1] < camera.height)
+        assert inside.mean() > 0.9, name  # a raised hand may leave the frame, as in real captures
+        # every vertex projects into the silhouette
+        assert mask[pixels[inside, 1], pixels[inside, 0]].mean() > 0.99, name
+
+
+def test_annots_are_the_ground_truth_keypoints_with_detector_noise(capture, settings):
+    cameras = read_cameras_json(capture / "gt" / "cameras.json")
+    errors = []
+    for frame in FRAMES:
+        points = np.array(json.loads((capture / "gt" / "keypoints3d" / f"{frame:06d}.json").read_text())[0]["keypoints3d"])[:, :3]
+        for name, camera in cameras.items():
+            if camera.role != "rgb":
+                continue
+            annots = read_annots(capture / "annots" / name / f"{frame:06d}.json")
+            found = annots[:, 2] > 0.5
+            errors.append(np.linalg.norm(annots[found, :2] - camera.project(points[found]), axis=1))
+    errors = np.concatenate(errors)
+    # a 2-D Gaussian of sigma s has median radius s sqrt(2 ln 2) = 1.18 s; outliers and swaps sit in the tail
+    assert np.median(errors) < 1.5 * settings.detector.pixel_noise
+    assert len(errors) > 0.5 * len(FRAMES) * 4 * NUM_KEYPOINTS
+
+
+def test_body_parameters_reproduce_the_ground_truth_keypoints(capture, anny_model_file):
+    body = load_body_model(anny_model_file)
+    lbs = LBS(body, dtype=torch.float64)
+    params = json.loads((capture / "gt" / "body" / "000002.json").read_text())[0]
+    output = lbs(betas=torch.tensor(params["shapes"], dtype=torch.float64),
+                 expression=torch.tensor(params["expression"], dtype=torch.float64),
+                 pose=torch.tensor([params["pose"]], dtype=torch.float64),
+                 translation=torch.tensor([params["translation"]], dtype=torch.float64))
+    keypoints = np.array(json.loads((capture / "gt" / "keypoints3d" / "000002.json").read_text())[0]["keypoints3d"])[:, :3]
+    assert np.abs(lbs.keypoints(output)[0].numpy() - keypoints).max() < 1e-5
+    # EasyMocap's Rh, Th: the pose without its root, rotated about the body frame's origin, then translated
+    easymocap = lbs(betas=output.v_shaped.new_tensor(params["shapes"]), expression=output.v_shaped.new_tensor(params["expression"]),
+                    pose=output.v_shaped.new_tensor(params["poses"]).reshape(1, -1, 3))
+    rotation = cv2.Rodrigues(np.array(params["Rh"][0]))[0]
+    moved = easymocap.vertices[0].numpy() @ rotation.T + np.array(params["Th"][0])
+    assert np.abs(moved - output.vertices[0].numpy()).max() < 1e-6
+
+
+def test_charuco_corners_are_found_where_the_board_faces_the_camera(calibration, settings):
+    spec = settings.preset.board
+    board = charuco_board(spec)
+    detector = cv2.aruco.CharucoDetector(board)
+    cameras = read_cameras_json(calibration / "gt" / "cameras.json")
+    poses = [BoardPose(np.array(p["rotation"]), np.array(p["centre"])) for p in json.loads((calibration / "gt" / "board_poses.json").read_text())]
+    corners_3d = board.getChessboardCorners()
+    centre = np.array([spec["squares_x"], spec["squares_y"], 0.0]) * spec["square_length"] / 2
+    facing, found, errors = 0, 0, []
+    for name, camera in cameras.items():
+        for k, pose in enumerate(poses):
+            if not board_faces_camera(spec, pose, camera):
+                continue
+            facing += 1
+            image = cv2.imread(str(calibration / "charuco" / name / f"{k:06d}.png"), cv2.IMREAD_GRAYSCALE)
+            corners, ids, *_ = detector.detectBoard(image)
+            if ids is not None and len(ids) >= 0.5 * len(corners_3d):
+                found += 1
+                world = (corners_3d[ids.ravel()] - centre) @ pose.rotation.T + pose.centre
+                errors.append(np.linalg.norm(corners.reshape(-1, 2) - camera.project(world), axis=1))
+    assert facing >= 10 and found >= 0.9 * facing
+    assert np.median(np.concatenate(errors)) < 0.5  # the rendered board sits where the ground truth says
+
+
+def test_ir_stereo_pair_gives_valid_disparity_on_the_person(capture):
+    rig = read_capture(capture).rig
+    cameras = read_cameras_json(capture / "gt" / "cameras.json")
+    left_name, right_name = rig.stereo_pairs[0]
+    left, right = cameras[left_name], cameras[right_name]
+    rotation = right.R @ left.R.T
+    translation = right.t - rotation @ left.t
+    size = (left.width, left.height)
+    r1, r2, p1, p2, *_ = cv2.stereoRectify(left.K, left.dist, right.K, right.dist, size, rotation, translation.reshape(3, 1), alpha=0)
+    maps = [cv2.initUndistortRectifyMap(c.K, c.dist, r, p, size, cv2.CV_32FC1) for c, r, p in ((left, r1, p1), (right, r2, p2))]
+    images = [cv2.imread(str(capture / "ir" / name / "000001.png"), cv2.IMREAD_GRAYSCALE) for name in (left_name, right_name)]
+    rectified = [cv2.remap(image, *m, cv2.INTER_LINEAR) for image, m in zip(images, maps)]
+    mask = cv2.imread(str(capture / "gt" / "masks" / left_name / "000001.png"), cv2.IMREAD_GRAYSCALE)
+    foreground = cv2.remap(mask, *maps[0], cv2.INTER_NEAREST) > 127
+    foreground = cv2.erode(foreground.astype(np.uint8), np.ones((5, 5), np.uint8)).astype(bool)  # borders mix depths
+    matcher = cv2.StereoSGBM_create(minDisparity=0, numDisparities=48, blockSize=7, P1=8 * 49, P2=32 * 49,
+                                    uniquenessRatio=10, speckleWindowSize=50, speckleRange=2)
+    disparity = matcher.compute(*rectified).astype(np.float32) / 16
+    assert foreground.sum() > 300 and (disparity[foreground] > 0).mean() >= 0.8
+
+
+def test_detector_statistics_match_the_configured_rates():
+    rng = np.random.default_rng(0)
+    noise = DetectorNoise(pixel_noise=2.0, dropout=0.1, occluded_detected=0.2, swap=0.05, outlier=0.05)
+    camera = Camera(K=[[500, 0, 320], [0, 500, 240], [0, 0, 1]], t=[0, 0, 3.0], width=640, height=480)
+    points = np.c_[rng.uniform(-0.5, 0.5, (NUM_KEYPOINTS, 2)), np.zeros(NUM_KEYPOINTS)]
+    visible = rng.random(NUM_KEYPOINTS) < 0.8
+    views = [detect(points, visible, camera, noise, rng) for _ in range(2000)]
+    unswapped = [v for v in views if not v.swapped]
+    reported = np.array([v.keypoints[:, 2] > 0 for v in unswapped])
+    outlier = np.array([v.outlier for v in unswapped])
+    truth = camera.project(points)
+    clean_error = np.concatenate([(v.keypoints[:, :2] - truth)[(v.keypoints[:, 2] > 0) & ~v.outlier & visible] for v in unswapped])
+
+    def close(measured, expected, trials):  # within 4 binomial standard deviations
+        return abs(measured - expected) < 4 * np.sqrt(expected * (1 - expected) / trials)
+
+    assert close(np.mean([v.swapped for v in views]), 0.05, len(views))
+    assert close(1 - reported[:, visible].mean(), 0.1, reported[:, visible].size)
+    assert close(reported[:, ~visible].mean(), 0.2, reported[:, ~visible].size)
+    assert close(outlier[reported].mean(), 0.05, reported.sum())
+    assert np.std(clean_error) == pytest.approx(2.0, rel=0.05)
+
+
+@pytest.fixture(scope="module")
+def posed(anny_model_file):
+    body = load_body_model(anny_model_file)
+    lbs = LBS(body, dtype=torch.float64)
+    joints = body.J_regressor @ body.v_template
+    names = [str(n) for n in body.joint_names]
+    index = {name: k for k, name in enumerate(KEYPOINT_NAMES)}
+
+    def keypoints(action: str, frames: int = 12) -> dict[str, np.ndarray]:
+        motion = action_motion(action, names, joints, body.meta["expression_components"], frames, np.random.default_rng(0))
+        output = lbs(pose=torch.as_tensor(motion.rotations), expression=torch.as_tensor(motion.expression),
+                     translation=torch.as_tensor(motion.translation))
+        points = lbs.keypoints(output).numpy()
+        return {name: points[:, k] for name, k in index.items()}, motion
+
+    return keypoints
+
+
+def test_every_action_poses_the_body_within_its_joint_limits(posed):
+    for action in ACTIONS:
+        k, motion = posed(action)
+        assert np.allclose(np.linalg.det(motion.rotations), 1.0) and np.all(np.isfinite(motion.translation)), action
+        for side in ("left", "right"):  # elbows and knees never bend backwards past straight by much
+            upper, joint, lower = k[f"{side}_shoulder"], k[f"{side}_elbow"], k[f"{side}_wrist"]
+            length = np.linalg.norm(upper - joint, axis=1) + np.linalg.norm(joint - lower, axis=1)
+            assert np.all(np.linalg.norm(upper - lower, axis=1) <= length + 1e-9), action
+        assert np.all(k["nose"][:, 1] > k["mid_hip"][:, 1] + 0.3), action  # upright
+
+
+def test_actions_do_what_their_names_say(posed):
+    greeting, _ = posed("greeting")
+    assert np.all(greeting["right_wrist"][:, 1] > greeting["nose"][:, 1])  # waving hand above the head
+    assert np.all(greeting["left_wrist"][:, 1] < greeting["mid_hip"][:, 1] + 0.1)
+    stretching, _ = posed("stretching")
+    assert np.all(np.minimum(stretching["right_wrist"][:, 1], stretching["left_wrist"][:, 1]) > stretching["nose"][:, 1])
+    walking, motion = posed("walking")
+    assert motion.translation[-1, 2] - motion.translation[0, 2] > 1.0
+    stride = walking["left_ankle"][:, 2] - walking["right_ankle"][:, 2]
+    assert stride.max() > 0.2 and stride.min() < -0.2  # the feet take turns in front
+    eating, _ = posed("eating")
+    mouth = eating["face_inner_lip_2"]
+    assert np.linalg.norm(eating["right_hand_middle_1"] - mouth, axis=1).min() < 0.2
+    phoning, _ = posed("phoning")
+    assert np.linalg.norm(phoning["right_wrist"] - phoning["right_ear"], axis=1).max() < 0.2
+    turning, motion = posed("turning_around", frames=8)
+    facing = np.array([r[0] @ [0, 0, 1.0] for r in motion.rotations])
+    assert facing[:, 2].min() < -0.9  # faces backwards halfway through
+
+
+def test_garments_cover_the_body_outward(anny_model_file):
+    body = load_body_model(anny_model_file)
+    from smplxlite.render import vertex_normals
+
+    vertices = body.v_template
+    normals = vertex_normals(torch.as_tensor(vertices), torch.as_tensor(body.f)).numpy()
+    joints = body.J_regressor @ vertices
+    for name in ("s01", "s03"):
+        garments = dress(body, subject(name), vertices, normals, joints)
+        for label in (TOP, BOTTOM, SHOES):
+            assert (garments.labels == label).sum() > 300, (name, label)
+        top = garments.labels == TOP
+        assert np.all((garments.offsets[top] * normals[top]).sum(1) > 0.009)
+    skirt = dress(body, subject("s03"), vertices, normals, joints)
+    bottom = skirt.labels == BOTTOM
+    names = [str(n) for n in body.joint_names]
+    low = bottom & (vertices[:, 1] < joints[names.index("lowerleg01.L"), 1] + 0.05)
+    high = bottom & (vertices[:, 1] > joints[names.index("upperleg01.L"), 1] - 0.02)
+    flare = np.linalg.norm(skirt.offsets, axis=1)
+    assert flare[low].mean() > flare[high].mean() + 0.05  # the skirt widens towards its hem
