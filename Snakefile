@@ -10,6 +10,7 @@ configfile: "config/config.yaml"
 
 include: "workflow/rules/common.smk"
 include: "workflow/rules/body_models.smk"
+include: "workflow/rules/synthetic.smk"
 include: "workflow/rules/capture.smk"
 
 

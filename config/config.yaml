@@ -5,6 +5,24 @@ frames_per_job: 1
 seed: 0
 device: auto
 
+synthetic:
+  preset: demo
+  root: resources/captures/demo
+  overrides: {}
+  detector:
+    pixel_noise: 1.5
+    dropout: 0.03
+    occluded_detected: 0.1
+    swap: 0.02
+    outlier: 0.02
+  ir_sensor:
+    ambient: 0.12
+    read_noise: 0.01
+    shot_noise: 0.02
+    bits: 8
+  rgb_noise: 0.01
+  ambient: 0.45
+
 capture_check:
   decode: false
 

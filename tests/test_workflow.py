@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import shutil
 import subprocess
 import sys
@@ -65,9 +66,40 @@ def test_snakefmt_is_clean():
 
 def test_dry_run_of_the_default_config(workdir):
     result = snakemake(workdir, "-n")
-    assert "convert_anny_body_model" in result.stdout
-    # the demo capture does not exist yet in a fresh checkout: reported, not silently dropped
-    assert "rig.yaml not found; its stages are left out" in result.stdout + result.stderr
+    for rule in ("convert_anny_body_model", "synthetic_capture", "synthetic_calibration", "check_capture"):
+        assert rule in result.stdout, rule
+
+
+def test_a_missing_real_capture_is_reported_not_dropped_silently(workdir):
+    sheet = write_sheet(workdir, ["s1	jump	captures/s1/jump	calibration	0	4	train"])
+    result = snakemake(workdir, "-n", f"--configfile={write_config(workdir, captures=str(sheet))}")
+    assert "capture s1/jump: captures/s1/jump/rig.yaml not found; its stages are left out" in result.stdout + result.stderr
+
+
+def test_paper_preset_dry_run_builds_the_full_job_graph(workdir):
+    result = snakemake(workdir, "-n", "--configfile=config/paper/config.yaml")
+    counts = dict(re.findall(r"^(\w+)\s+(\d+)$", result.stdout, flags=re.MULTILINE))
+    assert counts["synthetic_capture"] == "75" and counts["synthetic_calibration"] == "1"
+    assert counts["check_capture"] == str(75 * 200 // 20)
+
+
+@pytest.mark.slow
+def test_tiny_synthetic_capture_is_generated_and_passes_the_capture_check(workdir):
+    sheet = write_sheet(workdir, ["s01	greeting	resources/captures/tiny/s01/greeting	resources/captures/tiny/calibration	0	2	train"])
+    config = write_config(workdir, captures=str(sheet), frames_per_job=2,
+                          synthetic={"preset": "tiny", "root": "resources/captures/tiny", "overrides": {"calibration_views": 4}})
+    snakemake(workdir, f"--configfile={config}")
+    for chunk in ("000000", "000002"):
+        assert (workdir / "results" / "s01" / "greeting" / "capture_check" / f"{chunk}.json").is_file()
+    assert (workdir / "resources" / "captures" / "tiny" / "calibration" / "charuco").is_dir()
+    rerun = snakemake(workdir, "-n", f"--configfile={config}")
+    assert "Nothing to be done" in rerun.stdout + rerun.stderr
+
+
+def test_a_synthetic_row_must_follow_the_generated_layout(workdir):
+    sheet = write_sheet(workdir, ["s01	greeting	resources/captures/demo/elsewhere	resources/captures/demo/calibration	0	2	train"])
+    result = snakemake(workdir, "-n", f"--configfile={write_config(workdir, captures=str(sheet))}", check=False)
+    assert result.returncode != 0 and "a capture under synthetic.root must be" in result.stdout + result.stderr
 
 
 def test_chunks_follow_frames_per_job_and_checks_run_once(workdir):
@@ -149,4 +181,5 @@ def test_anny_conversion_rule_writes_model_and_report_then_reruns_nothing(workdi
     report = json.loads((workdir / "resources" / "body_models" / "anny" / "conversion.json").read_text())
     assert model.num_vertices == report["vertices"] == 13718 and model.num_shape == 16
     assert "joint regressor on 20 held-out phenotypes" in (workdir / "logs" / "body_models" / "convert_anny.log").read_text()
-    assert "Nothing to be done" in snakemake(workdir, f"--configfile={config}", target).stderr
+    rerun = snakemake(workdir, f"--configfile={config}", target)
+    assert "Nothing to be done" in rerun.stdout + rerun.stderr

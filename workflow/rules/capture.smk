@@ -3,7 +3,7 @@
 
 rule check_capture:
     input:
-        rig=capture_rig,
+        capture=capture_dir,
     output:
         report="results/{subject}/{action}/capture_check/{chunk}.json",
     log:
@@ -11,7 +11,6 @@ rule check_capture:
     conda:
         "../../envs/smplxlite.yaml"
     params:
-        capture=capture_dir,
         frames=chunk_frames,
         decode=lookup(within=config, dpath="capture_check/decode"),
     script:

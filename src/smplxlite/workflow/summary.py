@@ -15,8 +15,11 @@ def summarise(root: Path) -> list[str]:
         report = model.with_name("conversion.json")
         if report.is_file():
             lines.append(f"  conversion       {report}: {_conversion_line(report)}")
+    for calibration in sorted(root.glob("resources/captures/*/calibration/rig.yaml")):
+        lines.append(f"  calibration      {calibration.parent}")
     for capture in sorted(root.glob("resources/captures/*/*/*/rig.yaml")):
-        lines.append(f"  capture          {capture.parent}")
+        sheet = capture.with_name("contact_sheet.png")
+        lines.append(f"  capture          {capture.parent}" + (f" (look: {sheet})" if sheet.is_file() else ""))
     for results in sorted(path for path in root.glob("results/*/*") if path.is_dir() and path.parent.name != "benchmarks"):
         stages = sorted(child.name for child in results.iterdir() if child.is_dir())
         lines.append(f"  results          {results}: {', '.join(stages)}")

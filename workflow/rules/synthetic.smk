@@ -1,0 +1,40 @@
+# The embedded synthetic capture (DESIGN §5): generated captures with ground truth, and their calibration session.
+
+
+rule synthetic_capture:
+    input:
+        body_model=body_model_file("anny"),
+    output:
+        capture=directory(SYNTHETIC_CAPTURE),
+    log:
+        "logs/synthetic/{subject}/{action}.log",
+    benchmark:
+        "results/benchmarks/synthetic/{subject}/{action}.tsv"
+    conda:
+        "../../envs/smplxlite.yaml"
+    resources:
+        mem_mb=4000,
+    params:
+        settings=lookup(within=config, dpath="synthetic"),
+        seed=lookup(within=config, dpath="seed"),
+        frames=synthetic_frames,
+    script:
+        "../scripts/synthetic_capture.py"
+
+
+rule synthetic_calibration:
+    output:
+        calibration=directory(SYNTHETIC_CALIBRATION),
+    log:
+        "logs/synthetic/calibration.log",
+    benchmark:
+        "results/benchmarks/synthetic/calibration.tsv"
+    conda:
+        "../../envs/smplxlite.yaml"
+    resources:
+        mem_mb=4000,
+    params:
+        settings=lookup(within=config, dpath="synthetic"),
+        seed=lookup(within=config, dpath="seed"),
+    script:
+        "../scripts/synthetic_calibration.py"
