@@ -84,15 +84,14 @@ def test_paper_preset_dry_run_builds_the_full_job_graph(workdir):
 
 
 @pytest.mark.slow
-def test_tiny_synthetic_capture_is_generated_and_passes_the_capture_check(workdir):
-    sheet = write_sheet(workdir, ["s01	greeting	resources/captures/tiny/s01/greeting	resources/captures/tiny/calibration	0	2	train"])
-    config = write_config(workdir, captures=str(sheet), frames_per_job=2,
-                          synthetic={"preset": "tiny", "root": "resources/captures/tiny", "overrides": {"calibration_views": 4}})
-    snakemake(workdir, f"--configfile={config}")
-    for chunk in ("000000", "000002"):
-        assert (workdir / "results" / "s01" / "greeting" / "capture_check" / f"{chunk}.json").is_file()
+def test_tiny_config_generates_its_captures_and_passes_the_capture_checks(workdir):
+    snakemake(workdir, "--configfile=config/tiny/config.yaml")
+    for action in ("greeting", "walking"):
+        report = json.loads((workdir / "results" / "s01" / action / "capture_check" / "000000.json").read_text())
+        assert report["frames"] == [0, 1, 2]
+        assert (workdir / "resources" / "captures" / "tiny" / "s01" / action / "contact_sheet.png").is_file()
     assert (workdir / "resources" / "captures" / "tiny" / "calibration" / "charuco").is_dir()
-    rerun = snakemake(workdir, "-n", f"--configfile={config}")
+    rerun = snakemake(workdir, "-n", "--configfile=config/tiny/config.yaml")
     assert "Nothing to be done" in rerun.stdout + rerun.stderr
 
 

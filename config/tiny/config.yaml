@@ -1,0 +1,7 @@
+# The CI-sized synthetic capture: one subject, two actions of three frames, the tiny rig (4 RGB cameras and 2 IR
+# stereo pairs at 320 x 240). `snakemake --configfile config/tiny/config.yaml` runs the whole pipeline in seconds.
+captures: config/tiny/captures.tsv
+frames_per_job: 3
+synthetic:
+  preset: tiny
+  root: resources/captures/tiny
