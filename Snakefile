@@ -11,7 +11,9 @@ configfile: "config/config.yaml"
 include: "workflow/rules/common.smk"
 include: "workflow/rules/body_models.smk"
 include: "workflow/rules/synthetic.smk"
+include: "workflow/rules/calibration.smk"
 include: "workflow/rules/capture.smk"
+include: "workflow/rules/scans.smk"
 
 
 rule all:

@@ -23,6 +23,56 @@ synthetic:
   rgb_noise: 0.01
   ambient: 0.45
 
+calibration:
+  method: charuco
+  distortion: k1k2p1p2
+  min_corners: 24
+  min_views: 2
+  min_view_corners: 6
+  max_rms: 1.0
+  anchor: camera
+  reference_camera: null
+  board_view: 0
+  robust_scale: 1.0
+  max_iterations: 100
+
+segmentation:
+  rgb_threshold: 0.06
+  shadow_ratio: [0.4, 0.97]
+  shadow_chroma: 0.025
+  ir_threshold: 0.03
+  ir_window: 5
+  blur: 0.0
+  opening: 3
+  closing: 5
+  min_component: 0.05
+  model: null
+
+stereo:
+  num_disparities: 96
+  block_size: 5
+  uniqueness: 10
+  speckle_window: 50
+  speckle_range: 2
+  wls_lambda: 4000.0
+  wls_sigma: 1.2
+  min_confidence: 0.3
+  max_lr_difference: 1.0
+  depth_range: [0.3, 6.0]
+  model: null
+
+scan:
+  voxel: 0.004
+  outlier_neighbours: 20
+  outlier_std: 2.0
+  normal_neighbours: 30
+  method: open3d
+  depth: 8
+  density_quantile: 0.03
+  trim_distance: 0.015
+  target_faces: 60000
+  min_points: 2000
+
 capture_check:
   decode: false
 

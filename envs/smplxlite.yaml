@@ -17,5 +17,7 @@ dependencies:
       - opencv-contrib-python-headless==5.0.0.93
       - openimageio==3.2.2.0
       - anny==0.6.2
+      - pymeshlab==2025.7.post1
+      - onnxruntime==1.31.1
       # the project's own library, from the repository that holds this file
       - -e ../

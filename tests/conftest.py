@@ -94,3 +94,13 @@ def anny_model_file(tmp_path_factory):
     body, _ = convert_anny(AnnyConversionSettings())
     save_body_model(path, body)
     return path
+
+
+@pytest.fixture(scope="session")
+def tiny_calibration(tmp_path_factory):
+    """A ChArUco calibration session of the tiny synthetic rig, generated once per test session."""
+    from smplxlite.synthetic import SyntheticSettings, generate_calibration
+
+    root = tmp_path_factory.mktemp("tiny") / "calibration"
+    generate_calibration(SyntheticSettings.from_config({"preset": "tiny"}, seed=5), root)
+    return root

@@ -16,7 +16,7 @@ from smplxlite.io.cameras import Camera, read_cameras_json
 from smplxlite.io.capture import read_capture, validate_capture
 from smplxlite.io.images import read_image
 from smplxlite.io.meshes import read_mesh
-from smplxlite.synthetic import ACTIONS, SyntheticSettings, generate_calibration, generate_capture
+from smplxlite.synthetic import ACTIONS, SyntheticSettings, generate_capture
 from smplxlite.synthetic.calibration import board_faces_camera, charuco_board
 from smplxlite.synthetic.calibration import BoardPose
 from smplxlite.synthetic.detector import DetectorNoise, detect, read_annots
@@ -40,10 +40,8 @@ def capture(settings, anny_model_file, tmp_path_factory):
 
 
 @pytest.fixture(scope="module")
-def calibration(settings, tmp_path_factory):
-    root = tmp_path_factory.mktemp("synthetic") / "calibration"
-    generate_calibration(settings, root)
-    return root
+def calibration(tiny_calibration):
+    return tiny_calibration
 
 
 def test_capture_is_complete_in_the_design_layout(capture):

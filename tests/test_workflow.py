@@ -89,8 +89,12 @@ def test_tiny_config_generates_its_captures_and_passes_the_capture_checks(workdi
     for action in ("greeting", "walking"):
         report = json.loads((workdir / "results" / "s01" / action / "capture_check" / "000000.json").read_text())
         assert report["frames"] == [0, 1, 2]
+        scans = workdir / "results" / "s01" / action / "scans" / "000000"
+        assert sorted(path.name for path in scans.glob("*.ply")) == ["000000.ply", "000001.ply", "000002.ply"]
+        assert (workdir / "results" / "s01" / action / "depth" / "000000" / "rectified.json").is_file()
         assert (workdir / "resources" / "captures" / "tiny" / "s01" / action / "contact_sheet.png").is_file()
-    assert (workdir / "resources" / "captures" / "tiny" / "calibration" / "charuco").is_dir()
+    calibration = json.loads((workdir / "results" / "calibration" / "tiny_calibration" / "report.json").read_text())
+    assert calibration["method"] == "charuco" and calibration["rms_px"] < 0.3
     rerun = snakemake(workdir, "-n", "--configfile=config/tiny/config.yaml")
     assert "Nothing to be done" in rerun.stdout + rerun.stderr
 

@@ -1,4 +1,5 @@
 # Sheet loading, config validation, wildcard constraints and input functions shared by every rule file.
+import re
 from pathlib import Path
 
 import pandas as pd
@@ -46,7 +47,20 @@ for key, row in captures.iterrows():
         )
 
 
+def _session_id(path):
+    """A calibration session's name in results/calibration/: its folder and parent, e.g. demo_calibration."""
+    return re.sub(r"[^A-Za-z0-9_-]", "-", "_".join(Path(path).parts[-2:]))
+
+
+SESSIONS = {_session_id(path): path for path in captures.calibration.unique()}
+if len(SESSIONS) != captures.calibration.nunique():
+    raise ValueError(
+        f"{config['captures']}: two calibration folders end in the same two path parts; rename one"
+    )
+
+
 wildcard_constraints:
+    session="[A-Za-z0-9_-]+",
     subject="[A-Za-z0-9_-]+",
     action="[A-Za-z0-9_-]+",
     chunk=r"\d{6}",
@@ -114,20 +128,47 @@ def per_chunk(pattern, rows=None):
     ]
 
 
-def synthetic_calibrations():
-    """The generated calibration session when the sheet has generated captures (no stage reads it yet)."""
-    return (
-        [SYNTHETIC_CALIBRATION]
-        if any(_is_synthetic(row) for _, row in captures.iterrows())
-        else []
-    )
+def calibration_session(wildcards):
+    """The calibration folder of {session}."""
+    return SESSIONS[wildcards.session]
+
+
+def calibration_file(wildcards):
+    """cameras.json of the calibration session of a capture row."""
+    return f"results/calibration/{_session_id(capture_row(wildcards).calibration)}/cameras.json"
+
+
+def calibrations():
+    """Calibrations of the sessions that exist or are generated; a missing folder is reported, not dropped silently."""
+    available = []
+    for session, path in SESSIONS.items():
+        if Path(path).is_dir() or path == SYNTHETIC_CALIBRATION:
+            available.append(f"results/calibration/{session}/cameras.json")
+        else:
+            logger.warning(
+                f"calibration {path} not found; the stages that need it are left out of this run"
+            )
+    return available
 
 
 def all_targets():
     return [
         body_model_file(),
-        *synthetic_calibrations(),
+        *calibrations(),
         *per_chunk(
             "results/{subject}/{action}/capture_check/{chunk}.json", captures_on_disk()
         ),
+        *per_chunk(
+            "results/{subject}/{action}/scans/{chunk}", captures_with_calibration()
+        ),
     ]
+
+
+def captures_with_calibration():
+    """Capture rows on disk (or generated) whose calibration session exists or is generated."""
+    rows = captures_on_disk()
+    present = [
+        Path(path).is_dir() or path == SYNTHETIC_CALIBRATION
+        for path in rows.calibration
+    ]
+    return rows[present]

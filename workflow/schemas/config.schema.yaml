@@ -69,6 +69,77 @@ properties:
         maximum: 1
         default: 0.45
         description: fraction of the albedo seen without direct light in RGB views
+  calibration:
+    type: object
+    default: {}
+    additionalProperties: false
+    properties:
+      method:
+        enum: [charuco, import]
+        default: charuco
+        description: "charuco: calibrate from the session's board views; import: read its cameras.json or intri.yml + extri.yml"
+      distortion:
+        enum: [none, k1, k1k2, k1k2p1p2, k1k2p1p2k3]
+        default: k1k2p1p2
+        description: OpenCV distortion coefficients estimated per camera
+      min_corners: {type: integer, minimum: 4, default: 24, description: board corners a camera needs over all its views}
+      min_views: {type: integer, minimum: 1, default: 2, description: board views a camera needs}
+      min_view_corners: {type: integer, minimum: 4, default: 6, description: corners for a view to count}
+      max_rms: {type: number, exclusiveMinimum: 0, default: 1.0, description: "largest accepted RMS reprojection error per camera, pixels"}
+      anchor:
+        enum: [camera, board]
+        default: camera
+        description: "world frame: a camera's frame (reference_camera) or the board's frame at board_view"
+      reference_camera: {type: [string, "null"], default: null, description: "camera whose frame is the world (null: the rig's first camera)"}
+      board_view: {type: integer, minimum: 0, default: 0, description: board view that defines the world when anchor is board}
+      robust_scale: {type: number, exclusiveMinimum: 0, default: 1.0, description: "pixels beyond which the bundle adjustment's loss turns linear (Huber)"}
+      max_iterations: {type: integer, minimum: 1, default: 100, description: iteration limit of the bundle adjustment}
+  segmentation:
+    type: object
+    default: {}
+    additionalProperties: false
+    properties:
+      rgb_threshold: {type: number, exclusiveMinimum: 0, default: 0.06, description: "colour distance to the plate (per-channel RMS, 0 to 1) of a foreground pixel"}
+      shadow_ratio: {type: array, items: {type: number}, minItems: 2, maxItems: 2, default: [0.4, 0.97], description: "brightness ratio to the plate that may be a shadow (RGB); IR: darker than the low end is a projector shadow"}
+      shadow_chroma: {type: number, minimum: 0, default: 0.025, description: chromaticity change a shadow may bring}
+      ir_threshold: {type: number, exclusiveMinimum: 0, default: 0.03, description: "local mean change of the IR dot pattern (0 to 1) of a foreground pixel"}
+      ir_window: {type: integer, minimum: 3, default: 5, description: pixels of the IR local mean}
+      blur: {type: number, minimum: 0, default: 0.0, description: Gaussian sigma (pixels) applied before the RGB difference}
+      opening: {type: integer, minimum: 1, default: 3, description: pixels of the morphological opening}
+      closing: {type: integer, minimum: 1, default: 5, description: pixels of the morphological closing}
+      min_component: {type: number, minimum: 0, maximum: 1, default: 0.05, description: components below this fraction of the largest are dropped}
+      model: {type: [string, "null"], default: null, description: "ONNX matting model (inputs image, background; output alpha) used for RGB views"}
+  stereo:
+    type: object
+    default: {}
+    additionalProperties: false
+    properties:
+      num_disparities: {type: integer, minimum: 16, multipleOf: 16, default: 96, description: SGBM disparity search range}
+      block_size: {type: integer, minimum: 1, default: 5, description: SGBM window (odd)}
+      uniqueness: {type: integer, minimum: 0, default: 10, description: SGBM uniqueness ratio (percent)}
+      speckle_window: {type: integer, minimum: 0, default: 50, description: SGBM speckle filter window}
+      speckle_range: {type: integer, minimum: 0, default: 2, description: SGBM speckle filter range}
+      wls_lambda: {type: number, minimum: 0, default: 4000.0, description: WLS filter smoothness}
+      wls_sigma: {type: number, exclusiveMinimum: 0, default: 1.2, description: WLS filter colour sensitivity}
+      min_confidence: {type: number, minimum: 0, maximum: 1, default: 0.3, description: WLS confidence below which depth is dropped}
+      max_lr_difference: {type: number, minimum: 0, default: 1.0, description: "pixels by which left and right disparities may disagree"}
+      depth_range: {type: array, items: {type: number}, minItems: 2, maxItems: 2, default: [0.3, 6.0], description: metres of depth kept}
+      model: {type: [string, "null"], default: null, description: "ONNX stereo matcher (inputs left, right grey; output left disparity) replacing SGBM"}
+  scan:
+    type: object
+    default: {}
+    additionalProperties: false
+    properties:
+      voxel: {type: number, minimum: 0, default: 0.004, description: metres of the fused cloud's downsampling grid (0 none)}
+      outlier_neighbours: {type: integer, minimum: 1, default: 20, description: neighbours of the statistical outlier removal}
+      outlier_std: {type: number, exclusiveMinimum: 0, default: 2.0, description: standard deviations beyond which a point is an outlier}
+      normal_neighbours: {type: integer, minimum: 3, default: 30, description: points per normal fit}
+      method: {enum: [open3d, pymeshlab], default: open3d, description: Poisson implementation}
+      depth: {type: integer, minimum: 4, maximum: 12, default: 8, description: Poisson octree depth}
+      density_quantile: {type: number, minimum: 0, maximum: 1, default: 0.03, description: "fraction of lowest-density vertices trimmed (open3d)"}
+      trim_distance: {type: number, minimum: 0, default: 0.015, description: "metres from the nearest fused point beyond which the Poisson surface is trimmed (0 none)"}
+      target_faces: {type: integer, minimum: 0, default: 60000, description: decimation target (0 none)}
+      min_points: {type: integer, minimum: 1, default: 2000, description: fewer fused points mean nobody is in view (frame reported, no scan)}
   capture_check:
     type: object
     default: {}

@@ -42,23 +42,38 @@ def board_surface(spec: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.nd
     return vertices, faces, uvs, texture
 
 
-def board_poses(cameras: list, count: int, rng: np.random.Generator, distance: tuple[float, float] = (1.0, 1.7)) -> list[BoardPose]:
-    """`count` poses as a person walking the board around the rig would hold it: pose k is presented to camera
-    k mod len(cameras) at `distance` metres along its optical axis (with lateral jitter), its face turned to that
-    camera, tilted by up to 25 degrees; neighbouring cameras see it obliquely."""
+def board_poses(cameras: list, count: int, rng: np.random.Generator, distance: tuple[float, float] = (0.9, 1.5)) -> list[BoardPose]:
+    """`count` poses as a person walking the board around the rig would hold them. Even poses face camera
+    k/2 mod n at `distance` metres along its optical axis; odd poses face the point between that camera and the next
+    one around the rig from the middle of the volume, so that both see it and the pose graph connects.
+    Each is tilted (by up to 40 degrees facing a camera, 12 between two) and jittered sideways."""
+    centres = np.array([camera.centre for camera in cameras])
+    azimuth = np.arctan2(centres[:, 0], centres[:, 2])
     poses = []
     for k in range(count):
-        camera = cameras[k % len(cameras)]
-        axis = camera.R[2]
-        centre = camera.centre + axis * rng.uniform(*distance) + camera.R[:2].T @ rng.uniform(-0.15, 0.15, 2)
+        camera = cameras[(k // 2) % len(cameras)]
+        if k % 2 == 0:
+            centre = camera.centre + camera.R[2] * rng.uniform(*distance)
+            viewer = camera.centre
+        else:
+            i = (k // 2) % len(cameras)
+            # the next camera counter-clockwise (beyond a stereo partner standing beside it), so that consecutive
+            # cameras around the rig always share views
+            gaps = np.mod(azimuth - azimuth[i], 2 * np.pi)
+            gaps[gaps < np.radians(8.0)] = np.inf
+            viewer = 0.5 * (centres[i] + centres[int(np.argmin(gaps))])
+            horizontal = viewer * [1.0, 0.0, 1.0]
+            centre = horizontal / max(np.linalg.norm(horizontal), 1e-9) * 0.6 + [0.0, viewer[1], 0.0]
+        centre = centre + camera.R[:2].T @ rng.uniform(-0.1, 0.1, 2)
         centre[1] = np.clip(centre[1], 0.5, 2.0)
-        # board axes: x right and y down on the face, z into the board, the face towards the camera; then tilted
-        z_axis = centre - camera.centre
+        # board axes: x right and y down on the face, z into the board, the face towards the viewer; then tilted
+        z_axis = centre - viewer
         z_axis /= np.linalg.norm(z_axis)
         x_axis = np.cross([0.0, -1.0, 0.0], z_axis)
         x_axis /= np.linalg.norm(x_axis)
         facing = np.stack([x_axis, np.cross(z_axis, x_axis), z_axis], axis=1)
-        tilt = Rotation.from_euler("xyz", [*rng.uniform(-25, 25, 2), rng.uniform(-15, 15)], degrees=True).as_matrix()
+        limit = 40.0 if k % 2 == 0 else 12.0  # tilts make the focal length observable; views between two cameras are oblique already
+        tilt = Rotation.from_euler("xyz", [*rng.uniform(-limit, limit, 2), rng.uniform(-15, 15)], degrees=True).as_matrix()
         poses.append(BoardPose(facing @ tilt, centre))
     return poses
 

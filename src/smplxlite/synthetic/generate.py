@@ -17,12 +17,13 @@ import shutil
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 
+import cv2
 import numpy as np
 import torch
 
 from smplxlite.body import LBS, BodyModel, load_body_model, matrix_to_axis_angle
 from smplxlite.io.atomic import write_text_atomic
-from smplxlite.io.cameras import write_cameras_json
+from smplxlite.io.cameras import Camera, write_cameras_json
 from smplxlite.io.images import write_image
 from smplxlite.io.meshes import Mesh, write_mesh
 from smplxlite.render import IRSensor, Lighting, RayScene, TexturedMesh, camera_rays, render, render_ir
@@ -90,12 +91,17 @@ def generate_calibration(settings: SyntheticSettings, out_dir: str | os.PathLike
         spec = settings.preset.board
         vertices, faces, uvs, texture = board_surface(spec)
         poses = board_poses(list(rig.cameras.values()), settings.preset.calibration_views, rng)
-        surroundings = [TexturedMesh.from_arrays(s.vertices, s.faces, s.uvs, s.uv_faces, s.texture) for s in studio(rng, 256)]
         progress = Progress("board poses", len(poses), log)
+        fine = {name: _finer(camera) for name, camera in rig.cameras.items()}
+        rays = {name: camera_rays(camera) for name, camera in fine.items()}
         for k, pose in enumerate(poses):
             board = TexturedMesh.from_arrays(board_world_vertices(spec, pose), faces, uvs, faces, texture)
             for name, camera in rig.cameras.items():
-                image = render([board, *surroundings], camera, Lighting(_light_direction(), settings.ambient)).image.numpy()
+                lighting = Lighting(_light_direction(), settings.ambient)
+                # a plain grey room behind the board: only the board's pixels need shading
+                grey = torch.full((fine[name].height, fine[name].width, 3), 0.35, dtype=board.texture.dtype)
+                image = render([board], fine[name], lighting, background=grey, rays=rays[name]).image.numpy()
+                image = cv2.resize(image, (camera.width, camera.height), interpolation=cv2.INTER_AREA).reshape(camera.height, camera.width, -1)
                 if camera.role == "ir":  # IR calibration views are flood-lit: the board's grey levels, IR noise
                     image = image.mean(axis=2, keepdims=True)
                 image = np.clip(image + rng.normal(0, settings.rgb_noise, image.shape), 0, 1)
@@ -237,6 +243,17 @@ class _Capture:
 
     def _noisy(self, image: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         return np.clip(image + rng.normal(0, self.settings.rgb_noise, image.shape), 0, 1)
+
+
+def _finer(camera: Camera, factor: int = 2) -> Camera:
+    """The camera at `factor` times the resolution (the lens model is unchanged: distortion acts on normalised
+    coordinates). Rendering through it and averaging down integrates light over each pixel as a sensor does, which
+    keeps board corners free of aliasing."""
+    K = camera.K.copy()
+    K[:2, :2] *= factor
+    K[:2, 2] = (K[:2, 2] + 0.5) * factor - 0.5
+    return Camera(K=K, R=camera.R, t=camera.t, dist=camera.dist, width=camera.width * factor,
+                  height=camera.height * factor, role=camera.role)
 
 
 def _keypoint_tolerance(body: BodyModel) -> np.ndarray:

@@ -12,13 +12,15 @@ from dataclasses import dataclass, field, replace
 
 @dataclass(frozen=True)
 class Ring:
-    """`count` cameras evenly spaced on a circle of `radius` around the capture centre at `height`, starting at
-    `start` degrees (0 in front of the subject, +z), looking at the target."""
+    """`count` cameras on a circle of `radius` around the capture centre at `height`, from `start` degrees (0 in
+    front of the subject, +z): evenly around the whole circle when `span` is 360, else from start to start + span
+    inclusive. All look at the target."""
 
     count: int
     height: float
     radius: float
     start: float = 0.0
+    span: float = 360.0
 
 
 @dataclass(frozen=True)
@@ -37,7 +39,7 @@ class Preset:
     telephoto_fov: float
     ir_size: tuple[int, int]
     ir_fov: float
-    baseline: float = 0.12
+    baseline: float = 0.25
     projector_size: tuple[int, int] = (640, 480)
     projector_fov: float = 70.0
     target_height: float = 0.9
@@ -48,23 +50,23 @@ class Preset:
     texture_size: int = 512
     subjects: int = 1
     board: dict = field(default_factory=lambda: {
-        "squares_x": 5, "squares_y": 4, "square_length": 0.1, "marker_length": 0.08, "dictionary": "DICT_4X4_50"})
+        "squares_x": 5, "squares_y": 4, "square_length": 0.12, "marker_length": 0.09, "dictionary": "DICT_4X4_50"})
 
 
 PRESETS: dict[str, Preset] = {
     "tiny": Preset(
-        name="tiny", rgb_rings=(Ring(4, 1.2, 2.9, 20.0),), telephoto_rings=(), ir_rings=(Ring(2, 1.3, 2.4, 45.0),),
-        rgb_size=(320, 240), rgb_fov=56.0, telephoto_fov=30.0, ir_size=(320, 240), ir_fov=56.0, target_height=1.0,
-        frames_per_action=3, calibration_views=24, texture_size=256),
+        name="tiny", rgb_rings=(Ring(4, 1.2, 2.9, -60.0, 120.0),), telephoto_rings=(), ir_rings=(Ring(2, 1.3, 2.4, -40.0, 80.0),),
+        rgb_size=(400, 300), rgb_fov=56.0, telephoto_fov=30.0, ir_size=(400, 300), ir_fov=56.0, target_height=1.0,
+        frames_per_action=3, calibration_views=48, texture_size=256),
     "demo": Preset(
         name="demo", rgb_rings=(Ring(6, 1.1, 2.8), Ring(2, 2.0, 2.6, 90.0)), telephoto_rings=(Ring(2, 1.6, 3.0, 30.0),),
         ir_rings=(Ring(4, 1.3, 2.5, 45.0),), rgb_size=(400, 300), rgb_fov=56.0, telephoto_fov=24.0,
-        ir_size=(320, 240), ir_fov=56.0, frames_per_action=4, calibration_views=30, texture_size=512),
+        ir_size=(400, 300), ir_fov=56.0, frames_per_action=4, calibration_views=72, texture_size=512),
     "paper": Preset(
         name="paper", rgb_rings=(Ring(8, 0.6, 3.0), Ring(8, 1.3, 3.0, 22.5), Ring(8, 2.1, 2.8)),
         telephoto_rings=(Ring(8, 1.6, 3.2, 11.25),), ir_rings=(Ring(12, 1.0, 2.6, 15.0), Ring(12, 1.8, 2.6)),
         rgb_size=(2048, 1536), rgb_fov=50.0, telephoto_fov=20.0, ir_size=(1280, 1024), ir_fov=55.0,
-        frames_per_action=200, calibration_views=120, texture_size=2048, subjects=5,
+        frames_per_action=200, calibration_views=256, texture_size=2048, subjects=5,
         board={"squares_x": 7, "squares_y": 5, "square_length": 0.12, "marker_length": 0.09, "dictionary": "DICT_5X5_100"}),
 }
 

@@ -72,7 +72,8 @@ def _ring_positions(rings: tuple[Ring, ...]) -> list[np.ndarray]:
     positions = []
     for ring in rings:
         for j in range(ring.count):
-            angle = np.radians(ring.start + 360.0 * j / ring.count)
+            step = ring.span / ring.count if ring.span >= 360.0 else ring.span / max(ring.count - 1, 1)
+            angle = np.radians(ring.start + step * j)
             positions.append(np.array([ring.radius * np.sin(angle), ring.height, ring.radius * np.cos(angle)]))
     return positions
 

@@ -20,7 +20,10 @@ def summarise(root: Path) -> list[str]:
     for capture in sorted(root.glob("resources/captures/*/*/*/rig.yaml")):
         sheet = capture.with_name("contact_sheet.png")
         lines.append(f"  capture          {capture.parent}" + (f" (look: {sheet})" if sheet.is_file() else ""))
-    for results in sorted(path for path in root.glob("results/*/*") if path.is_dir() and path.parent.name != "benchmarks"):
+    for report in sorted(root.glob("results/calibration/*/report.json")):
+        lines.append(f"  calibrated       {report.parent}: {_calibration_line(report)}")
+    for results in sorted(path for path in root.glob("results/*/*")
+                          if path.is_dir() and path.parent.name not in ("benchmarks", "calibration")):
         stages = sorted(child.name for child in results.iterdir() if child.is_dir())
         lines.append(f"  results          {results}: {', '.join(stages)}")
     report = root / "results" / "report.html"
@@ -31,6 +34,14 @@ def summarise(root: Path) -> list[str]:
     if (root / "results" / "benchmarks").is_dir():
         lines.append(f"  job benchmarks   {root / 'results' / 'benchmarks'} (time and memory per job)")
     return lines
+
+
+def _calibration_line(path: Path) -> str:
+    data = json.loads(path.read_text())
+    rms = [entry["rms_px"] for entry in data.get("cameras", {}).values() if "rms_px" in entry]
+    if not rms:
+        return f"{data.get('method', '?')} ({len(data.get('cameras', {}))} cameras)"
+    return f"{len(rms)} cameras, RMS reprojection error at most {max(rms):.3f} px"
 
 
 def _conversion_line(path: Path) -> str:

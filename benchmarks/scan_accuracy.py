@@ -1,0 +1,125 @@
+"""Accuracy and speed of stages 1 to 4 on a synthetic capture against its ground truth: calibration, masks, stereo
+depth and scans, with per-frame timings (segmentation, stereo per pair, fusion, Poisson open3d vs pymeshlab on the
+same points).
+
+Usage: python benchmarks/scan_accuracy.py [--root resources/captures/demo] [--calibration results/calibration/demo_calibration/cameras.json]
+Run after `make demo`. Prints TSV tables; the stages use the calibrated cameras when given, else the ground truth's.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from smplxlite.io.cameras import read_cameras_json
+from smplxlite.io.capture import read_capture
+from smplxlite.io.images import read_image
+from smplxlite.io.meshes import read_mesh
+from smplxlite.metrics import chamfer, sample_surface
+from smplxlite.recon import ReconSettings, fuse, reconstruct
+from smplxlite.render import RayScene, camera_rays
+from smplxlite.segment import SegmentationSettings, iou, ir_mask, rgb_mask
+from smplxlite.stereo import StereoSettings, pair_depth, rectify_pair
+
+
+def calibration_errors(estimated: dict, truth: dict) -> tuple[float, float, float]:
+    """(max centre error mm, max rotation error degrees, max RMS) after the best rigid alignment of the centres."""
+    names = list(truth)
+    a = np.array([estimated[n].centre for n in names])
+    b = np.array([truth[n].centre for n in names])
+    u, _, vt = np.linalg.svd((a - a.mean(0)).T @ (b - b.mean(0)))
+    rotation = vt.T @ np.diag([1, 1, np.sign(np.linalg.det(vt.T @ u.T))]) @ u.T
+    centres, angles = [], []
+    for n in names:
+        centres.append(np.linalg.norm(rotation @ (estimated[n].centre - a.mean(0)) + b.mean(0) - truth[n].centre) * 1000)
+        relative = (estimated[n].R @ rotation.T).T @ truth[n].R
+        angles.append(np.degrees(np.arccos(np.clip((np.trace(relative) - 1) / 2, -1, 1))))
+    return float(np.max(centres)), float(np.max(angles)), float(np.median(centres))
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--root", default="resources/captures/demo")
+    parser.add_argument("--calibration", default="results/calibration/demo_calibration/cameras.json")
+    parser.add_argument("--threads", type=int, default=2)
+    args = parser.parse_args()
+    torch.set_num_threads(args.threads)
+    root = Path(args.root)
+    captures = sorted(path.parent for path in root.glob("*/*/rig.yaml"))
+    truth_cameras = read_cameras_json(captures[0] / "gt" / "cameras.json")
+    calibration = Path(args.calibration)
+    if calibration.is_file():
+        cameras = read_cameras_json(calibration)
+        worst_centre, worst_angle, median_centre = calibration_errors(cameras, truth_cameras)
+        import json
+
+        report = json.loads((calibration.parent / "report.json").read_text())
+        print("calibration\tmax_rms_px\tmedian_centre_mm\tmax_centre_mm\tmax_rotation_deg")
+        print(f"{calibration}\t{max(c['rms_px'] for c in report['cameras'].values()):.3f}\t{median_centre:.2f}\t"
+              f"{worst_centre:.2f}\t{worst_angle:.3f}")
+        print()
+    # the stages below run in the ground truth's frame so that depth and scans compare directly
+    cameras = truth_cameras
+    settings = SegmentationSettings()
+    print("capture\tframe\trgb_iou\tir_iou\tsegment_s\tdepth_valid\tdepth_median_mm\tstereo_s_per_pair\tfusion_s\t"
+          "open3d_s\tpymeshlab_s\tchamfer_mm\tchamfer_visible_mm\tfscore_5mm\tfscore_5mm_visible\tpymeshlab_chamfer_visible_mm")
+    for capture_root in captures:
+        capture = read_capture(capture_root)
+        for frame in capture.frames:
+            truth = read_mesh(capture_root / "gt" / "meshes" / f"{frame:06d}.ply")
+            scene = RayScene()
+            scene.add(truth.vertices, truth.faces)
+            start = time.perf_counter()
+            ious = {"rgb": [], "ir": []}
+            masks = {}
+            for role, segment in (("rgb", rgb_mask), ("ir", ir_mask)):
+                for name in capture.rig.cameras_with_role(role):
+                    mask = segment(read_image(capture.view_path(role, name, frame)), read_image(capture.background_path(role, name)), settings)
+                    masks[name] = mask
+                    ious[role].append(iou(mask, read_image(capture_root / "gt" / "masks" / name / f"{frame:06d}.png")[..., 0] > 0.5))
+            segment_seconds = time.perf_counter() - start
+            start = time.perf_counter()
+            views, valid_fraction, errors = [], [], []
+            for left, right in capture.rig.stereo_pairs:
+                rectification = rectify_pair(cameras[left], cameras[right])
+                depth, _ = pair_depth(read_image(capture.view_path("ir", left, frame)), read_image(capture.view_path("ir", right, frame)),
+                                      masks[left], rectification, StereoSettings())
+                views.append((depth, rectification.camera))
+                origins, directions = camera_rays(rectification.camera)
+                hits = scene.cast(origins, directions)
+                true_depth = np.where(hits.hit, hits.distance * (directions @ rectification.camera.R[2]), 0.0).reshape(depth.shape)
+                valid = (depth > 0) & (true_depth > 0)
+                valid_fraction.append(valid.sum() / max((true_depth > 0).sum(), 1))
+                errors.append(np.abs(depth[valid] - true_depth[valid]))
+            stereo_seconds = (time.perf_counter() - start) / len(capture.rig.stereo_pairs)
+            start = time.perf_counter()
+            cloud = fuse(views, ReconSettings())
+            fusion_seconds = time.perf_counter() - start
+            start = time.perf_counter()
+            mesh = reconstruct(cloud, ReconSettings())
+            open3d_seconds = time.perf_counter() - start
+            start = time.perf_counter()
+            alternative = reconstruct(cloud, ReconSettings(method="pymeshlab"))
+            pymeshlab_seconds = time.perf_counter() - start
+            points = sample_surface(truth, 100_000, np.random.default_rng(0))
+            seen = np.zeros(len(points), dtype=bool)
+            for camera in cameras.values():
+                if camera.role == "ir":
+                    directions = points - camera.centre
+                    distance = np.linalg.norm(directions, axis=1)
+                    seen |= scene.cast(np.broadcast_to(camera.centre, points.shape).copy(), directions / distance[:, None]).distance > distance - 0.003
+            whole, visible = chamfer(mesh, truth), chamfer(mesh, truth, truth_points=points[seen])
+            other = chamfer(alternative, truth, truth_points=points[seen])
+            print(f"{capture_root.parent.name}/{capture_root.name}\t{frame}\t{np.mean(ious['rgb']):.4f}\t{np.mean(ious['ir']):.4f}\t"
+                  f"{segment_seconds:.2f}\t{np.mean(valid_fraction):.3f}\t{np.median(np.concatenate(errors)) * 1000:.2f}\t"
+                  f"{stereo_seconds:.2f}\t{fusion_seconds:.2f}\t{open3d_seconds:.2f}\t{pymeshlab_seconds:.2f}\t"
+                  f"{whole['chamfer_mm']:.2f}\t{visible['chamfer_mm']:.2f}\t{whole['fscore_5mm']:.3f}\t{visible['fscore_5mm']:.3f}\t"
+                  f"{other['chamfer_mm']:.2f}")
+
+
+if __name__ == "__main__":
+    main()

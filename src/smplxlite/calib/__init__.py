@@ -1,0 +1,12 @@
+"""Calibration of the rig (DESIGN §1, stage 1): ChArUco detection, intrinsics, extrinsics and a joint bundle
+adjustment, or the import of a given calibration."""
+
+from smplxlite.calib.charuco import CalibrationError, CalibrationResult, CalibrationSettings, calibrate_rig, detect_corners
+from smplxlite.calib.session import (
+    calibrate_session, calibrate_to_files, import_calibration, require_cameras, write_calibration,
+)
+
+__all__ = [
+    "CalibrationError", "CalibrationResult", "CalibrationSettings", "calibrate_rig", "calibrate_session",
+    "calibrate_to_files", "detect_corners", "import_calibration", "require_cameras", "write_calibration",
+]

@@ -1,0 +1,46 @@
+"""Metrics (DESIGN §6), one implementation each. Distances in millimetres."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from smplxlite.io.meshes import Mesh
+
+
+def sample_surface(mesh: Mesh, count: int, rng: np.random.Generator) -> np.ndarray:
+    """(count, 3) points drawn uniformly by area on a triangle mesh."""
+    corners = mesh.vertices[mesh.faces]
+    areas = 0.5 * np.linalg.norm(np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]), axis=1)
+    faces = rng.choice(len(areas), size=count, p=areas / areas.sum())
+    u, v = rng.random(count), rng.random(count)
+    flip = u + v > 1
+    u[flip], v[flip] = 1 - u[flip], 1 - v[flip]
+    c = corners[faces]
+    return c[:, 0] + u[:, None] * (c[:, 1] - c[:, 0]) + v[:, None] * (c[:, 2] - c[:, 0])
+
+
+def point_to_surface(points: np.ndarray, mesh: Mesh) -> np.ndarray:
+    """(P,) distances in metres from points (P, 3) to the nearest point of the mesh's surface."""
+    import open3d as o3d
+
+    scene = o3d.t.geometry.RaycastingScene()
+    scene.add_triangles(o3d.core.Tensor(mesh.vertices.astype(np.float32)), o3d.core.Tensor(mesh.faces.astype(np.uint32)))
+    return scene.compute_distance(o3d.core.Tensor(points.astype(np.float32))).numpy().astype(np.float64)
+
+
+def chamfer(prediction: Mesh, truth: Mesh, samples: int = 100_000, seed: int = 0, truth_points: np.ndarray | None = None) -> dict:
+    """Chamfer distance between two meshes: the mean of both directed mean point-to-surface distances over points
+    sampled by area (mm), with precision, recall and F-score at 2 mm and 5 mm. truth_points: the ground-truth samples
+    to use instead of sampling `truth` (e.g. only its part that cameras see)."""
+    rng = np.random.default_rng(seed)
+    predicted = sample_surface(prediction, samples, rng)
+    reference = sample_surface(truth, samples, rng) if truth_points is None else truth_points
+    to_truth = point_to_surface(predicted, truth) * 1000
+    to_prediction = point_to_surface(reference, prediction) * 1000
+    result = {"chamfer_mm": float(0.5 * (to_truth.mean() + to_prediction.mean())),
+              "accuracy_mm": float(to_truth.mean()), "completeness_mm": float(to_prediction.mean())}
+    for threshold in (2, 5):
+        precision, recall = float(np.mean(to_truth < threshold)), float(np.mean(to_prediction < threshold))
+        result[f"fscore_{threshold}mm"] = 2 * precision * recall / max(precision + recall, 1e-12)
+        result[f"precision_{threshold}mm"], result[f"recall_{threshold}mm"] = precision, recall
+    return result

@@ -1,0 +1,171 @@
+"""IR stereo depth (DESIGN §1, stage 3): rectify each pair, match with SGBM (left and right disparities, WLS filter
+from opencv-contrib, sub-pixel), or with a learned matcher given as ONNX; depth and confidence in the rectified left
+camera, masked to the foreground.
+
+A learned matcher takes two rectified grey images (1, 1, H, W) in [0, 1] (left, right) and returns the left
+disparity (1, 1, H, W) in pixels, as CREStereo-style exports do.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from smplxlite.io.cameras import Camera
+
+log = logging.getLogger(__name__)
+
+
+class StereoError(ValueError):
+    """A stereo pair cannot be rectified or matched; the message names the pair."""
+
+
+@dataclass(frozen=True)
+class StereoSettings:
+    """num_disparities: SGBM search range (a multiple of 16); block_size: SGBM window (odd); uniqueness,
+    speckle_window, speckle_range: SGBM filters; wls_lambda, wls_sigma: WLS smoothing; min_confidence: WLS confidence
+    (0 to 1) below which depth is dropped; max_lr_difference: pixels by which left and right disparities may disagree;
+    depth_range: metres kept; model: ONNX matcher replacing SGBM (None: SGBM)."""
+
+    num_disparities: int = 96
+    block_size: int = 5
+    uniqueness: int = 10
+    speckle_window: int = 50
+    speckle_range: int = 2
+    wls_lambda: float = 4000.0
+    wls_sigma: float = 1.2
+    min_confidence: float = 0.3
+    max_lr_difference: float = 1.0
+    depth_range: tuple[float, float] = (0.3, 6.0)
+    model: str | None = None
+
+
+@dataclass
+class Rectification:
+    """A rectified pair: rectified left camera (pinhole, no distortion, world-to-camera pose), baseline (metres),
+    and the remap tables of both images."""
+
+    camera: Camera
+    baseline: float
+    maps: tuple
+
+
+def rectify_pair(left: Camera, right: Camera, name: str = "pair") -> Rectification:
+    """Rectification of two calibrated cameras whose baseline runs along the left camera's x axis."""
+    rotation = right.R @ left.R.T
+    translation = right.t - rotation @ left.t
+    baseline = float(np.linalg.norm(translation))
+    if baseline < 1e-3:
+        raise StereoError(f"stereo pair {name}: the cameras are {baseline * 1000:.2f} mm apart; not a stereo pair")
+    if abs(translation[0]) < 0.7 * baseline:
+        raise StereoError(f"stereo pair {name}: the baseline does not run along the left camera's x axis "
+                          f"(t = {np.round(translation, 4).tolist()}); not rectifiable side by side")
+    angle = np.degrees(np.arccos(np.clip((np.trace(rotation) - 1) / 2, -1, 1)))
+    if angle > 30:
+        raise StereoError(f"stereo pair {name}: the cameras' axes differ by {angle:.1f} degrees; not rectifiable")
+    if (left.width, left.height) != (right.width, right.height):
+        raise StereoError(f"stereo pair {name}: image sizes differ ({left.width}x{left.height} vs {right.width}x{right.height})")
+    size = (left.width, left.height)
+    r1, r2, p1, p2, *_ = cv2.stereoRectify(left.K, left.dist, right.K, right.dist, size, rotation, translation.reshape(3, 1),
+                                           flags=cv2.CALIB_ZERO_DISPARITY, alpha=0)
+    maps = tuple(cv2.initUndistortRectifyMap(c.K, c.dist, r, p, size, cv2.CV_32FC1) for c, r, p in ((left, r1, p1), (right, r2, p2)))
+    rectified = Camera(K=p1[:3, :3], R=r1 @ left.R, t=r1 @ left.t, dist=np.zeros(5), width=left.width, height=left.height, role="ir")
+    return Rectification(rectified, float(-p2[0, 3] / p2[0, 0]), maps)
+
+
+def pair_depth(left: np.ndarray, right: np.ndarray, left_mask: np.ndarray | None, rectification: Rectification,
+               settings: StereoSettings) -> tuple[np.ndarray, np.ndarray]:
+    """Depth (H, W) float32, metres along the rectified left camera's axis (0 where invalid), and confidence (H, W)
+    in [0, 1], from IR images (H, W) in [0, 1] of the pair; left_mask: (H, W) bool foreground of the left view in its
+    original (unrectified) image, or None to keep everything."""
+    (lx, ly), (rx, ry) = rectification.maps
+    as_bytes = lambda image: np.round(np.clip(np.asarray(image, dtype=np.float32).reshape(image.shape[0], image.shape[1]), 0, 1) * 255).astype(np.uint8)  # noqa: E731
+    left_r = cv2.remap(as_bytes(left), lx, ly, cv2.INTER_LINEAR)
+    right_r = cv2.remap(as_bytes(right), rx, ry, cv2.INTER_LINEAR)
+    if settings.model:
+        disparity, confidence = _onnx_disparity(settings.model, left_r, right_r), None
+    else:
+        disparity, confidence = _sgbm(left_r, right_r, settings)
+    focal = rectification.camera.K[0, 0]
+    valid = disparity > 0.5
+    depth = np.where(valid, focal * rectification.baseline / np.maximum(disparity, 1e-6), 0.0)
+    valid &= (depth >= settings.depth_range[0]) & (depth <= settings.depth_range[1])
+    if confidence is None:
+        confidence = valid.astype(np.float32)
+    valid &= confidence >= settings.min_confidence
+    if left_mask is not None:
+        mask_r = cv2.remap(left_mask.astype(np.uint8), lx, ly, cv2.INTER_NEAREST) > 0
+        valid &= mask_r
+    return np.where(valid, depth, 0.0).astype(np.float32), np.where(valid, confidence, 0.0).astype(np.float32)
+
+
+def _sgbm(left: np.ndarray, right: np.ndarray, settings: StereoSettings) -> tuple[np.ndarray, np.ndarray]:
+    """Left disparity (pixels, float) after the WLS filter, and its confidence in [0, 1] with the left-right check."""
+    block = settings.block_size
+    matcher = cv2.StereoSGBM_create(minDisparity=0, numDisparities=settings.num_disparities, blockSize=block,
+                                    P1=8 * block * block, P2=32 * block * block, uniquenessRatio=settings.uniqueness,
+                                    speckleWindowSize=settings.speckle_window, speckleRange=settings.speckle_range,
+                                    disp12MaxDiff=int(np.ceil(settings.max_lr_difference)), mode=cv2.STEREO_SGBM_MODE_SGBM_3WAY)
+    right_matcher = cv2.ximgproc.createRightMatcher(matcher)
+    left_disparity = matcher.compute(left, right)
+    right_disparity = right_matcher.compute(right, left)
+    wls = cv2.ximgproc.createDisparityWLSFilter(matcher)
+    wls.setLambda(settings.wls_lambda)
+    wls.setSigmaColor(settings.wls_sigma)
+    filtered = wls.filter(left_disparity, left, disparity_map_right=right_disparity).astype(np.float32) / 16.0
+    confidence = wls.getConfidenceMap().astype(np.float32) / 255.0
+    # where SGBM itself found nothing (occlusions, left-right failures), the filter's fill-in is not trusted
+    raw = left_disparity.astype(np.float32) / 16.0
+    confidence[raw <= 0] = 0.0
+    return filtered, confidence
+
+
+def _onnx_disparity(model_path: str, left: np.ndarray, right: np.ndarray) -> np.ndarray:
+    import onnxruntime
+
+    session = _sessions.get(model_path) or _sessions.setdefault(
+        model_path, onnxruntime.InferenceSession(model_path, providers=["CPUExecutionProvider"]))
+    names = [entry.name for entry in session.get_inputs()]
+    if len(names) != 2:
+        raise StereoError(f"{model_path}: a stereo model takes (left, right); it has inputs {names}")
+    as_input = lambda image: (image.astype(np.float32) / 255.0)[None, None]  # noqa: E731
+    disparity = session.run(None, {names[0]: as_input(left), names[1]: as_input(right)})[0]
+    return np.asarray(disparity, dtype=np.float32).reshape(left.shape)
+
+
+_sessions: dict = {}
+
+
+def depth_chunk(capture_root, masks_dir, cameras_json, frames: list[int], settings: StereoSettings, out_dir) -> None:
+    """Depth of every stereo pair of the capture at `frames`: out_dir/<left>/<frame>_depth.exr and
+    _confidence.exr (rectified left camera), and out_dir/rectified.json with the rectified left cameras by pair
+    (cameras.json format, named after the left camera)."""
+    from pathlib import Path
+
+    from smplxlite.calib import require_cameras
+    from smplxlite.io.cameras import read_cameras_json, write_cameras_json
+    from smplxlite.io.capture import read_capture
+    from smplxlite.io.images import read_image, write_image
+    from smplxlite.workflow import Progress
+
+    capture = read_capture(capture_root)
+    cameras = read_cameras_json(cameras_json)
+    pairs = capture.rig.stereo_pairs
+    require_cameras(cameras, [name for pair in pairs for name in pair], f"{cameras_json} for {capture_root}")
+    out_dir = Path(out_dir)
+    rectified = {}
+    progress = Progress("stereo pairs x frames", len(pairs) * len(frames), log)
+    for left, right in pairs:
+        rectification = rectify_pair(cameras[left], cameras[right], f"{left}-{right}")
+        rectified[left] = rectification.camera
+        for frame in frames:
+            mask = read_image(Path(masks_dir) / "ir" / left / f"{frame:06d}.png")[..., 0] > 0.5
+            depth, confidence = pair_depth(read_image(capture.view_path("ir", left, frame)),
+                                           read_image(capture.view_path("ir", right, frame)), mask, rectification, settings)
+            write_image(out_dir / left / f"{frame:06d}_depth.exr", depth[..., None])
+            write_image(out_dir / left / f"{frame:06d}_confidence.exr", confidence[..., None])
+            progress.step()
+    write_cameras_json(out_dir / "rectified.json", rectified)

@@ -1,0 +1,107 @@
+"""Calibration of the tiny synthetic rig against its ground truth, import of given calibrations, bad input.
+
+Thresholds on the tiny rig (400 x 300 pixels, 48 board views, each camera seeing 14 to 20): RMS reprojection at most
+0.3 px (the demo goal, reached here too: corners are found to about 0.1 px); after a rigid alignment of the world
+frames, camera centres within 20 mm and rotations within 1 degree. The board covers the middle of these small images,
+which leaves focal length, distortion and distance weakly separable: the demo preset's figures are in
+docs/benchmarks.md.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+
+import numpy as np
+import pytest
+
+from smplxlite.calib import CalibrationError, CalibrationSettings, calibrate_session, import_calibration, require_cameras
+from smplxlite.io.cameras import read_cameras_json, write_cameras_json, write_easymocap
+from smplxlite.io.capture import read_rig
+
+pytestmark = pytest.mark.slow
+
+
+def align(estimated: dict, truth: dict) -> dict[str, tuple[float, float]]:
+    """{camera: (centre error mm, rotation error degrees)} after the rigid transform that best maps the estimated
+    camera centres onto the true ones (Kabsch)."""
+    names = list(truth)
+    a = np.array([estimated[n].centre for n in names])
+    b = np.array([truth[n].centre for n in names])
+    u, _, vt = np.linalg.svd((a - a.mean(0)).T @ (b - b.mean(0)))
+    rotation = vt.T @ np.diag([1, 1, np.sign(np.linalg.det(vt.T @ u.T))]) @ u.T
+    errors = {}
+    for n in names:
+        centre = rotation @ (estimated[n].centre - a.mean(0)) + b.mean(0)
+        relative = (estimated[n].R @ rotation.T).T @ truth[n].R
+        angle = np.degrees(np.arccos(np.clip((np.trace(relative) - 1) / 2, -1, 1)))
+        errors[n] = (float(np.linalg.norm(centre - truth[n].centre) * 1000), float(angle))
+    return errors
+
+
+@pytest.fixture(scope="module")
+def calibrated(tiny_calibration):
+    return calibrate_session(tiny_calibration, CalibrationSettings())
+
+
+def test_charuco_calibration_matches_the_ground_truth_rig(calibrated, tiny_calibration):
+    cameras, report = calibrated
+    truth = read_cameras_json(tiny_calibration / "gt" / "cameras.json")
+    assert set(cameras) == set(truth)
+    for name, entry in report["cameras"].items():
+        assert entry["rms_px"] <= 0.3 and entry["corners"] >= 24, name
+        assert cameras[name].role == truth[name].role
+    for name, (centre_mm, rotation_deg) in align(cameras, truth).items():
+        assert centre_mm < 20 and rotation_deg < 1.0, (name, centre_mm, rotation_deg)
+    focal = np.array([cameras[n].K[0, 0] / truth[n].K[0, 0] for n in truth])
+    assert np.all(np.abs(focal - 1) < 0.02)
+    # metric scale from the board: distances between camera centres within 1 %
+    pairs = [(a, b) for a in truth for b in truth if a < b]
+    ratios = [np.linalg.norm(cameras[a].centre - cameras[b].centre) / np.linalg.norm(truth[a].centre - truth[b].centre) for a, b in pairs]
+    assert np.mean(ratios) == pytest.approx(1.0, abs=0.01)
+
+
+def test_a_camera_with_too_few_board_views_is_named(tiny_calibration, tmp_path):
+    session = tmp_path / "session"
+    shutil.copytree(tiny_calibration, session)
+    for image in sorted((session / "charuco" / "rgb02").iterdir())[:-1]:
+        image.unlink()  # one view left
+    with pytest.raises(CalibrationError) as error:
+        calibrate_session(session, CalibrationSettings())
+    assert any("camera 'rgb02'" in problem and "usable board views" in problem for problem in error.value.problems)
+
+
+def test_a_calibration_above_the_rms_bound_stops_with_the_cameras_named(tiny_calibration):
+    with pytest.raises(CalibrationError, match=r"camera 'rgb00': RMS reprojection error .* exceeds calibration.max_rms"):
+        calibrate_session(tiny_calibration, CalibrationSettings(max_rms=0.01))
+
+
+def test_given_calibrations_are_imported_and_must_cover_every_camera(tiny_calibration, tmp_path):
+    truth = read_cameras_json(tiny_calibration / "gt" / "cameras.json")
+    (tmp_path / "json").mkdir()
+    write_cameras_json(tmp_path / "json" / "cameras.json", truth)
+    (tmp_path / "yml").mkdir()
+    write_easymocap(tmp_path / "yml" / "intri.yml", tmp_path / "yml" / "extri.yml", truth)
+    for folder in ("json", "yml"):
+        cameras, report = import_calibration(tmp_path / folder)
+        assert report["method"] == "import" and set(cameras) == set(truth)
+        assert np.allclose(cameras["ir00a"].centre, truth["ir00a"].centre, atol=1e-9)
+    with pytest.raises(CalibrationError, match="camera 'rgb09' is not in the calibration"):
+        require_cameras(cameras, [*truth, "rgb09"], "capture s01/greeting")
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(CalibrationError, match="no cameras.json and no intri.yml"):
+        import_calibration(tmp_path / "empty")
+
+
+def test_board_anchor_puts_the_chosen_board_view_at_the_origin(tiny_calibration):
+    cameras, _ = calibrate_session(tiny_calibration, CalibrationSettings(anchor="board", board_view=0, distortion="k1k2"))
+    truth = read_cameras_json(tiny_calibration / "gt" / "cameras.json")
+    poses = json.loads((tiny_calibration / "gt" / "board_poses.json").read_text())
+    # camera centres in the board's frame (origin at the first chessboard corner) agree with the truth there
+    rotation, centre = np.array(poses[0]["rotation"]), np.array(poses[0]["centre"])
+    board = read_rig(tiny_calibration / "rig.yaml").board
+    half = np.array([board.squares_x, board.squares_y, 0.0]) * board.square_length / 2
+    origin = centre - rotation @ half
+    for name in truth:
+        expected = rotation.T @ (truth[name].centre - origin)
+        assert np.linalg.norm(cameras[name].centre - expected) < 0.03, name

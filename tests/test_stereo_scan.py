@@ -1,0 +1,131 @@
+"""IR stereo depth and scans on the tiny capture against its ground truth; pairs that cannot be rectified; the
+ONNX matcher hook; an empty frame.
+
+Thresholds on the tiny rig (IR 400 x 300, focal 376 px, 12 cm baseline, subject 2.4 m away): a disparity error of
+0.15 px, what SGBM's sub-pixel interpolation gives on dot patterns, is 18 mm of depth there, so the test holds the
+median depth error at 25 mm and valid depth on 80 % of the foreground; the scan's chamfer distance to the part of the
+clothed ground truth that the IR cameras see at 25 mm, as one component. The goals (3 mm depth, 3 mm chamfer) need
+the paper rig's resolution and baselines; docs/benchmarks.md has the demo preset's figures.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from smplxlite.io.cameras import Camera, read_cameras_json
+from smplxlite.io.capture import read_capture
+from smplxlite.io.images import read_image
+from smplxlite.io.meshes import read_mesh
+from smplxlite.metrics import chamfer, sample_surface
+from smplxlite.recon import ReconSettings, reconstruct, fuse
+from smplxlite.render import RayScene, camera_rays
+from smplxlite.stereo import StereoError, StereoSettings, pair_depth, rectify_pair
+
+pytestmark = pytest.mark.slow
+FRAME = 1
+
+
+@pytest.fixture(scope="module")
+def capture(anny_model_file, tmp_path_factory):
+    from smplxlite.synthetic import SyntheticSettings, generate_capture
+
+    root = tmp_path_factory.mktemp("stereo") / "s01" / "posing"
+    generate_capture(SyntheticSettings.from_config({"preset": "tiny"}, seed=3), anny_model_file, "s01", "posing", [FRAME], root)
+    return root
+
+
+@pytest.fixture(scope="module")
+def depths(capture):
+    loaded = read_capture(capture)
+    cameras = read_cameras_json(capture / "gt" / "cameras.json")
+    truth = read_mesh(capture / "gt" / "meshes" / f"{FRAME:06d}.ply")
+    scene = RayScene()
+    scene.add(truth.vertices, truth.faces)
+    views = []
+    for left, right in loaded.rig.stereo_pairs:
+        rectification = rectify_pair(cameras[left], cameras[right], f"{left}-{right}")
+        mask = read_image(capture / "gt" / "masks" / left / f"{FRAME:06d}.png")[..., 0] > 0.5
+        depth, confidence = pair_depth(read_image(loaded.view_path("ir", left, FRAME)), read_image(loaded.view_path("ir", right, FRAME)),
+                                       mask, rectification, StereoSettings())
+        origins, directions = camera_rays(rectification.camera)
+        hits = scene.cast(origins, directions)
+        true_depth = np.where(hits.hit, hits.distance * (directions @ rectification.camera.R[2]), 0.0).reshape(depth.shape)
+        views.append((depth, confidence, true_depth, rectification.camera))
+    return views, truth, cameras, scene
+
+
+def test_depth_matches_the_ground_truth_on_the_foreground(depths):
+    views, *_ = depths
+    for depth, confidence, truth, _ in views:
+        foreground = truth > 0
+        valid = (depth > 0) & foreground
+        assert valid.sum() >= 0.8 * foreground.sum()
+        assert np.median(np.abs(depth[valid] - truth[valid])) < 0.015
+        assert np.all(confidence[depth > 0] >= StereoSettings().min_confidence)
+
+
+def test_scan_is_one_surface_near_the_ground_truth(depths):
+    views, truth, cameras, scene = depths
+    cloud = fuse([(depth, camera) for depth, _, _, camera in views], ReconSettings())
+    mesh = reconstruct(cloud, ReconSettings())
+    import open3d as o3d
+
+    check = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(mesh.vertices), o3d.utility.Vector3iVector(mesh.faces))
+    assert len(np.asarray(check.cluster_connected_triangles()[1])) == 1
+    points = sample_surface(truth, 50_000, np.random.default_rng(0))
+    seen = np.zeros(len(points), dtype=bool)
+    for camera in cameras.values():
+        if camera.role != "ir":
+            continue
+        directions = points - camera.centre
+        distance = np.linalg.norm(directions, axis=1)
+        hits = scene.cast(np.broadcast_to(camera.centre, points.shape).copy(), directions / distance[:, None])
+        seen |= hits.distance > distance - 0.003
+    result = chamfer(mesh, truth, samples=50_000, truth_points=points[seen])
+    assert result["chamfer_mm"] < 20
+
+
+def test_pairs_that_cannot_be_rectified_are_named():
+    K = np.array([[300.0, 0, 160], [0, 300, 120], [0, 0, 1]])
+    left = Camera(K=K, width=320, height=240, role="ir")
+    with pytest.raises(StereoError, match="pair a-b: the cameras are 0.00 mm apart"):
+        rectify_pair(left, Camera(K=K, width=320, height=240, role="ir"), "a-b")
+    with pytest.raises(StereoError, match="baseline does not run along"):
+        rectify_pair(left, Camera(K=K, t=[0, -0.12, 0], width=320, height=240, role="ir"), "a-b")
+    with pytest.raises(StereoError, match="image sizes differ"):
+        rectify_pair(left, Camera(K=K, t=[-0.12, 0, 0], width=640, height=480, role="ir"), "a-b")
+
+
+def test_a_learned_matcher_given_as_onnx_replaces_sgbm(tmp_path):
+    import onnx
+    from onnx import TensorProto, helper
+
+    # a stand-in matcher: disparity = 20 everywhere (left * 0 + 20), enough to check the plumbing and the units
+    nodes = [helper.make_node("Mul", ["left", "zero"], ["nothing"]), helper.make_node("Add", ["nothing", "twenty"], ["disparity"])]
+    constants = [helper.make_tensor("zero", TensorProto.FLOAT, [], [0.0]), helper.make_tensor("twenty", TensorProto.FLOAT, [], [20.0])]
+    inputs = [helper.make_tensor_value_info(name, TensorProto.FLOAT, [1, 1, None, None]) for name in ("left", "right")]
+    graph = helper.make_graph(nodes, "matcher", inputs, [helper.make_tensor_value_info("disparity", TensorProto.FLOAT, [1, 1, None, None])], constants)
+    path = tmp_path / "matcher.onnx"
+    onnx.save(helper.make_model(graph, opset_imports=[helper.make_opsetid("", 18)], ir_version=9), path)
+    K = np.array([[300.0, 0, 159.5], [0, 300, 119.5], [0, 0, 1]])
+    rectification = rectify_pair(Camera(K=K, width=320, height=240, role="ir"),
+                                 Camera(K=K, t=[-0.1, 0, 0], width=320, height=240, role="ir"))
+    image = np.random.default_rng(0).random((240, 320)).astype(np.float32)
+    depth, _ = pair_depth(image, image, None, rectification, StereoSettings(model=str(path)))
+    focal = rectification.camera.K[0, 0]
+    assert np.median(depth[depth > 0]) == pytest.approx(focal * 0.1 / 20, rel=1e-4)
+
+
+def test_an_empty_frame_gives_no_scan_and_says_so(caplog, tmp_path):
+    from smplxlite.io.cameras import write_cameras_json
+    from smplxlite.io.images import write_image
+    from smplxlite.recon import scan_chunk
+
+    K = np.array([[300.0, 0, 159.5], [0, 300, 119.5], [0, 0, 1]])
+    write_cameras_json(tmp_path / "depth" / "rectified.json", {"ir00a": Camera(K=K, width=320, height=240, role="ir")})
+    write_image(tmp_path / "depth" / "ir00a" / "000000_depth.exr", np.zeros((240, 320, 1), dtype=np.float32))
+    scan_chunk(tmp_path / "depth", [0], ReconSettings(), tmp_path / "scans")
+    assert not (tmp_path / "scans" / "000000.ply").exists()
+    assert "frame 0: only 0 points fused" in caplog.text
+    assert "empty" in (tmp_path / "scans" / "summary.tsv").read_text()
