@@ -84,14 +84,10 @@ def clean_mask(mask: np.ndarray, settings: SegmentationSettings) -> np.ndarray:
 
 def onnx_alpha(model_path: str, image: np.ndarray, background: np.ndarray) -> np.ndarray:
     """Alpha (H, W) of a matting model in ONNX format run by onnxruntime on the CPU."""
-    import onnxruntime
+    from smplxlite.onnx_models import onnx_session
 
-    session = _sessions.get(model_path)
-    if session is None:
-        session = _sessions[model_path] = onnxruntime.InferenceSession(model_path, providers=["CPUExecutionProvider"])
+    session = onnx_session(model_path, 2)  # (image, background)
     names = [entry.name for entry in session.get_inputs()]
-    if len(names) != 2:
-        raise ValueError(f"{model_path}: a matting model takes (image, background); it has inputs {names}")
     as_input = lambda x: np.ascontiguousarray(np.asarray(x, dtype=np.float32).transpose(2, 0, 1)[None])  # noqa: E731
     alpha = session.run(None, {names[0]: as_input(image), names[1]: as_input(background)})[0]
     return np.asarray(alpha).reshape(image.shape[0], image.shape[1])
@@ -102,8 +98,6 @@ def iou(a: np.ndarray, b: np.ndarray) -> float:
     union = np.logical_or(a, b).sum()
     return float(np.logical_and(a, b).sum() / union) if union else 1.0
 
-
-_sessions: dict = {}
 
 
 def _blur(image: np.ndarray, sigma: float) -> np.ndarray:

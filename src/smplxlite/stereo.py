@@ -124,19 +124,14 @@ def _sgbm(left: np.ndarray, right: np.ndarray, settings: StereoSettings) -> tupl
 
 
 def _onnx_disparity(model_path: str, left: np.ndarray, right: np.ndarray) -> np.ndarray:
-    import onnxruntime
+    from smplxlite.onnx_models import onnx_session
 
-    session = _sessions.get(model_path) or _sessions.setdefault(
-        model_path, onnxruntime.InferenceSession(model_path, providers=["CPUExecutionProvider"]))
+    session = onnx_session(model_path, 2)  # (left, right)
     names = [entry.name for entry in session.get_inputs()]
-    if len(names) != 2:
-        raise StereoError(f"{model_path}: a stereo model takes (left, right); it has inputs {names}")
     as_input = lambda image: (image.astype(np.float32) / 255.0)[None, None]  # noqa: E731
     disparity = session.run(None, {names[0]: as_input(left), names[1]: as_input(right)})[0]
     return np.asarray(disparity, dtype=np.float32).reshape(left.shape)
 
-
-_sessions: dict = {}
 
 
 def depth_chunk(capture_root, masks_dir, cameras_json, frames: list[int], settings: StereoSettings, out_dir) -> None:
