@@ -8,7 +8,6 @@ import open3d as o3d
 import pytest
 import torch
 
-from smplxlite.io.cameras import Camera
 from smplxlite.render import (
     IRSensor, Lighting, Projector, RayScene, TexturedMesh, camera_rays, dot_pattern, intrinsics, look_at, render,
     render_ir, sample_texture,

@@ -111,7 +111,7 @@ def calibrate_rig(observations: dict[str, dict[int, Observation]], sizes: dict[s
     nonzero = DISTORTION_MODELS[settings.distortion]
     intrinsics, relative = {}, {}
     for name, views in usable.items():
-        K, dist, poses = _intrinsics(views, object_points, sizes[name], nonzero)
+        K, dist, poses = camera_intrinsics(views, object_points, sizes[name], nonzero)
         intrinsics[name] = (K, dist)
         relative[name] = poses
         log.info("camera %s: %d views, initial intrinsics fx %.1f fy %.1f", name, len(views), K[0, 0], K[1, 1])
@@ -140,7 +140,7 @@ def calibrate_rig(observations: dict[str, dict[int, Observation]], sizes: dict[s
     return CalibrationResult(cameras, board_poses, report)
 
 
-def _intrinsics(views: dict[int, Observation], object_points: np.ndarray, size: tuple[int, int], nonzero: int):
+def camera_intrinsics(views: dict[int, Observation], object_points: np.ndarray, size: tuple[int, int], nonzero: int):
     """OpenCV's planar calibration of one camera: K, dist (5,), and {view: (R, t) board-to-camera}."""
     flags = cv2.CALIB_FIX_K3
     if nonzero < 4:

@@ -14,8 +14,8 @@ import cv2
 import numpy as np
 
 from smplxlite.calib.charuco import (
-    CalibrationError, CalibrationSettings, Observation, _intrinsics, calibrate_rig, charuco_board, detect_corners,
-    DISTORTION_MODELS,
+    DISTORTION_MODELS, CalibrationError, CalibrationSettings, calibrate_rig, camera_intrinsics, charuco_board,
+    detect_corners,
 )
 from smplxlite.io.atomic import write_text_atomic
 from smplxlite.io.cameras import Camera, read_cameras_json, read_easymocap, write_cameras_json, write_easymocap
@@ -45,7 +45,7 @@ def calibrate_session(root: str | os.PathLike, settings: CalibrationSettings) ->
         first = {view: obs for view, path in views.items() if (obs := detect_corners(_grey(path, spec), board)) is not None}
         usable = {view: obs for view, obs in first.items() if len(obs.ids) >= settings.min_view_corners}
         if len(usable) >= settings.min_views:  # second pass with this camera's lens model
-            K, dist, _ = _intrinsics(usable, object_points, (spec.width, spec.height), nonzero)
+            K, dist, _ = camera_intrinsics(usable, object_points, (spec.width, spec.height), nonzero)
             first = {view: obs for view, path in views.items()
                      if (obs := detect_corners(_grey(path, spec), board, K, dist)) is not None}
         observations[name] = first
