@@ -1,6 +1,6 @@
 from smplxlite.segment import SegmentationSettings, segment_chunk
-from smplxlite.workflow import log_to
+from smplxlite.workflow import config_values, log_to
 
 with log_to(snakemake.log[0]):
-    settings = SegmentationSettings(**{key: tuple(value) if isinstance(value, list) else value for key, value in snakemake.params.settings.items()})
+    settings = SegmentationSettings(**config_values(snakemake.params.settings))
     segment_chunk(snakemake.input.capture, snakemake.params.frames, settings, snakemake.output.masks)

@@ -1,8 +1,8 @@
 from smplxlite.stereo import StereoSettings, depth_chunk
-from smplxlite.workflow import log_to
+from smplxlite.workflow import config_values, log_to
 
 with log_to(snakemake.log[0]):
-    settings = StereoSettings(**{key: tuple(value) if isinstance(value, list) else value for key, value in snakemake.params.settings.items()})
+    settings = StereoSettings(**config_values(snakemake.params.settings))
     depth_chunk(
         snakemake.input.capture,
         snakemake.input.masks,

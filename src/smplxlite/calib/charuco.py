@@ -244,8 +244,8 @@ def _bundle_adjust(views, object_points, sizes, intrinsics, extrinsics, boards, 
         return residuals(params)
 
     before = np.sqrt(np.mean(residuals(start) ** 2))
-    pattern = sparsity.tocsc()[:, free]
-    solution = least_squares(free_residuals, start[free], jac=lambda values: _sparse_jacobian(free_residuals, values, pattern),
+    jacobian = _forward_difference_jacobian(free_residuals, sparsity.tocsc()[:, free])
+    solution = least_squares(free_residuals, start[free], jac=jacobian,
                              loss="huber", f_scale=robust_scale, x_scale="jac", method="trf", tr_solver="exact",
                              max_nfev=max_iterations, ftol=1e-12, xtol=1e-12, gtol=1e-12)
     final = start.copy()
@@ -267,23 +267,28 @@ def _bundle_adjust(views, object_points, sizes, intrinsics, extrinsics, boards, 
     return cameras, poses, per_camera_errors
 
 
-def _sparse_jacobian(function, values: np.ndarray, pattern) -> np.ndarray:
-    """Dense Jacobian by forward differences, perturbing at once all columns that share no row (few evaluations)."""
+def _forward_difference_jacobian(function, pattern):
+    """jacobian(values): the dense Jacobian of `function` by forward differences, perturbing at once all columns
+    that share no row of the sparsity `pattern` (few evaluations). The grouping depends on the pattern only, so it is
+    found once here rather than at every iteration."""
     from scipy.optimize._numdiff import group_columns
 
     groups = group_columns(pattern)
-    base = function(values)
-    jacobian = np.zeros((len(base), len(values)))
-    dense_pattern = pattern.toarray().astype(bool)
-    for group in range(groups.max() + 1):
-        columns = np.flatnonzero(groups == group)
-        step = 1e-7 * np.maximum(1.0, np.abs(values[columns]))
-        shifted = values.copy()
-        shifted[columns] += step
-        change = function(shifted) - base
-        for column, h in zip(columns, step):
-            rows = dense_pattern[:, column]
-            jacobian[rows, column] = change[rows] / h
+    members = [np.flatnonzero(groups == group) for group in range(groups.max() + 1)]
+    rows = [np.flatnonzero(column) for column in pattern.toarray().astype(bool).T]
+
+    def jacobian(values: np.ndarray) -> np.ndarray:
+        base = function(values)
+        result = np.zeros((len(base), len(values)))
+        for columns in members:
+            step = 1e-7 * np.maximum(1.0, np.abs(values[columns]))
+            shifted = values.copy()
+            shifted[columns] += step
+            change = function(shifted) - base
+            for column, h in zip(columns, step):
+                result[rows[column], column] = change[rows[column]] / h
+        return result
+
     return jacobian
 
 

@@ -62,25 +62,30 @@ class Render:
     normal: np.ndarray
 
 
-def cast_view(meshes: list, camera: Camera, rays: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[Hits, np.ndarray, np.ndarray]:
+def cast_view(meshes: list, camera: Camera, rays: tuple[np.ndarray, np.ndarray] | None = None,
+              scene: RayScene | None = None) -> tuple[Hits, np.ndarray, np.ndarray]:
     """Embree visibility of every pixel: meshes are (vertices (N, 3), faces (F, 3)) pairs or TexturedMesh; rays:
-    the camera's (origins, directions) when already computed by `camera_rays`. Returns (hits over H*W pixels,
-    ray origins, ray directions)."""
-    scene = RayScene()
-    for mesh in meshes:
-        vertices, faces = (mesh.vertices, mesh.faces) if isinstance(mesh, TexturedMesh) else mesh
-        scene.add(_numpy(vertices), _numpy(faces))
+    the camera's (origins, directions) when already computed by `camera_rays`; scene: a RayScene already holding
+    these meshes in this order (built here when None), so that many views of one frame share one BVH. Returns (hits
+    over H*W pixels, ray origins, ray directions)."""
+    if scene is None:
+        scene = RayScene()
+        for mesh in meshes:
+            vertices, faces = (mesh.vertices, mesh.faces) if isinstance(mesh, TexturedMesh) else mesh
+            scene.add(_numpy(vertices), _numpy(faces))
     origins, directions = camera_rays(camera) if rays is None else rays
     return scene.cast(origins, directions), origins, directions
 
 
 def render(meshes: list[TexturedMesh], camera: Camera, lighting: Lighting | None = None,
-           background: torch.Tensor | None = None, rays: tuple[np.ndarray, np.ndarray] | None = None) -> Render:
+           background: torch.Tensor | None = None, rays: tuple[np.ndarray, np.ndarray] | None = None,
+           scene: RayScene | None = None) -> Render:
     """Render textured meshes into `camera` with Lambert shading; background: (H, W, C) image behind them (zeros
-    when None); rays: the camera's rays when already computed (`camera_rays`), to save recomputing them per frame.
+    when None); rays: the camera's rays when already computed (`camera_rays`), to save recomputing them per frame;
+    scene: a RayScene of the same meshes in the same order, to share one BVH across views (see `cast_view`).
     All meshes' tensors must share dtype and device."""
     lighting = lighting or Lighting()
-    hits, origins, directions = cast_view(meshes, camera, rays)
+    hits, origins, directions = cast_view(meshes, camera, rays, scene)
     height, width = camera.height, camera.width
     reference = meshes[0].texture
     channels = reference.shape[2]

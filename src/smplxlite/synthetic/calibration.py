@@ -30,16 +30,20 @@ def board_surface(spec: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.nd
     """The board as a textured quad in its own frame: vertices (4, 3) in the z = 0 plane, metres, x along the
     image's columns and y down its rows with the top-left corner of the squares at 0 (cv2.aruco's board
     coordinates); faces (2, 3); uvs (4, 2); texture (H, W, 3) with a white margin of one square."""
-    squares_x, squares_y, square = spec["squares_x"], spec["squares_y"], spec["square_length"]
     px = BOARD_PIXELS_PER_SQUARE
-    image = charuco_board(spec).generateImage(((squares_x + 2) * px, (squares_y + 2) * px), marginSize=px)
+    image = charuco_board(spec).generateImage(((spec["squares_x"] + 2) * px, (spec["squares_y"] + 2) * px), marginSize=px)
     texture = np.repeat(image[..., None].astype(np.float32) / 255.0, 3, axis=2)
-    # board frame: x right along the image's columns, y down along its rows (OpenCV's board coordinates), z = 0
-    x0, y0, x1, y1 = -square, -square, (squares_x + 1) * square, (squares_y + 1) * square
-    vertices = np.array([[x0, y0, 0], [x1, y0, 0], [x1, y1, 0], [x0, y1, 0]])
     uvs = np.array([[0, 1], [1, 1], [1, 0], [0, 0]], dtype=float)  # image top row at y0
     faces = np.array([[0, 1, 2], [0, 2, 3]])
-    return vertices, faces, uvs, texture
+    return _board_quad(spec), faces, uvs, texture
+
+
+def _board_quad(spec: dict) -> np.ndarray:
+    """(4, 3) corners of the board with its one-square margin in the board frame: x right along the image's
+    columns, y down along its rows (OpenCV's board coordinates), z = 0."""
+    squares_x, squares_y, square = spec["squares_x"], spec["squares_y"], spec["square_length"]
+    x0, y0, x1, y1 = -square, -square, (squares_x + 1) * square, (squares_y + 1) * square
+    return np.array([[x0, y0, 0], [x1, y0, 0], [x1, y1, 0], [x0, y1, 0]])
 
 
 def board_poses(cameras: list, count: int, rng: np.random.Generator, distance: tuple[float, float] = (0.9, 1.5)) -> list[BoardPose]:
@@ -80,7 +84,7 @@ def board_poses(cameras: list, count: int, rng: np.random.Generator, distance: t
 
 def board_world_vertices(spec: dict, pose: BoardPose) -> np.ndarray:
     """(4, 3) world corners of the board quad at `pose` (the board's centre at pose.centre)."""
-    vertices, *_ = board_surface(spec)
+    vertices = _board_quad(spec)  # the corners only: no board image is drawn per pose and camera
     width, height = spec["squares_x"] * spec["square_length"], spec["squares_y"] * spec["square_length"]
     centred = vertices - np.array([width / 2, height / 2, 0.0])
     return centred @ pose.rotation.T + pose.centre

@@ -35,7 +35,7 @@ from smplxlite.synthetic.presets import Preset, preset
 from smplxlite.synthetic.rig import SyntheticRig, build_rig
 from smplxlite.synthetic.subjects import LABEL_NAMES, dress, subject, wrinkles
 from smplxlite.synthetic.textures import subject_texture
-from smplxlite.workflow import Progress
+from smplxlite.workflow import Progress, config_values
 
 log = logging.getLogger(__name__)
 PERSON_IR_ALBEDO = 0.65
@@ -56,7 +56,7 @@ class SyntheticSettings:
 
     @classmethod
     def from_config(cls, section: dict, seed: int = 0) -> "SyntheticSettings":
-        overrides = {key: tuple(value) if isinstance(value, list) else value for key, value in section.get("overrides", {}).items()}
+        overrides = config_values(section.get("overrides", {}))
         known = {f.name for f in fields(Preset)}
         unknown = set(overrides) - known
         if unknown:
@@ -168,7 +168,7 @@ class _Capture:
         scene, albedo = self._scene(None)
         for name, camera in self.rig.cameras.items():
             if camera.role == "rgb":
-                image = render(self.surroundings, camera, self._lighting(), rays=self.rays[name]).image.numpy()
+                image = render(self.surroundings, camera, self._lighting(), rays=self.rays[name], scene=scene).image.numpy()
                 write_image(self.root / "background" / "rgb" / f"{name}.png", self._noisy(image, rng))
             else:
                 image = render_ir(scene, albedo, camera, list(self.rig.projectors.values()), self.settings.ir_sensor, rng, self.rays[name])
@@ -189,7 +189,7 @@ class _Capture:
         views = []
         for name, camera in self.rig.cameras.items():
             if camera.role == "rgb":
-                view = render([person, *self.surroundings], camera, self._lighting(), rays=self.rays[name])
+                view = render([person, *self.surroundings], camera, self._lighting(), rays=self.rays[name], scene=scene)
                 image = self._noisy(view.image.numpy(), rng)
                 write_image(self.root / "rgb" / name / f"{stem}.png", image)
                 mask = view.geometry == 0

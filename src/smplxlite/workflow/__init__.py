@@ -78,3 +78,9 @@ def frame_chunks(first: int, last: int, frames_per_job: int) -> dict[str, list[i
         f"{start:06d}": list(range(start, min(start + frames_per_job, last + 1)))
         for start in range(first, last + 1, frames_per_job)
     }
+
+
+def config_values(section: dict) -> dict:
+    """A config section as keyword arguments of a settings dataclass: YAML lists become tuples (the frozen
+    dataclasses' pair and size fields), everything else is passed as it is."""
+    return {key: tuple(value) if isinstance(value, list) else value for key, value in section.items()}
