@@ -1,21 +1,20 @@
 """A simulated 2D keypoint detector: projects ground-truth keypoints into a view and corrupts them the way OpenPose
 does: pixel noise, drop-outs of occluded keypoints, left/right swaps of whole limbs and gross outliers, with
-confidences. Writes EasyMocap's annots layout so that existing tools read the files."""
+confidences. Writes EasyMocap's annots layout (smplxlite.keypoints.formats) so that existing tools read the files."""
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 
 import numpy as np
 
-from smplxlite.body.keypoints import BODY, FACE, LEFT_HAND, NUM_KEYPOINTS, RIGHT_HAND, mirror_index
-from smplxlite.io.atomic import write_text_atomic
+from smplxlite.body.keypoints import mirror_index
 from smplxlite.io.cameras import Camera
+from smplxlite.keypoints.formats import read_annots
+from smplxlite.keypoints.formats import write_annots as write_annots_file
 from smplxlite.render import RayScene
 
-# OpenPose's 70 face points: 17 contour points first, then the 51 we keep, then the 2 pupils
-_FACE70_KEPT = slice(17, 68)
+__all__ = ["Detections", "DetectorNoise", "detect", "keypoint_visibility", "read_annots", "write_annots"]
 
 
 @dataclass(frozen=True)
@@ -77,45 +76,12 @@ def detect(points: np.ndarray, visible: np.ndarray, camera: Camera, noise: Detec
     return Detections(keypoints, seen, outlier, swapped)
 
 
-def annots_json(detections: Detections, camera: Camera, image_name: str) -> dict:
-    """EasyMocap's annots of one view (one person, id 0): body25 'keypoints', 'handl2d', 'handr2d' (21 each) and
-    'face2d' (OpenPose's 70, the contour and pupils at zero confidence)."""
-    keypoints = detections.keypoints
-    face70 = np.zeros((70, 3))
-    face70[_FACE70_KEPT] = keypoints[FACE]
-    found = keypoints[keypoints[:, 2] > 0, :2]
-    box = _box(found) if len(found) else np.zeros(4)
-    return {
-        "filename": image_name, "height": camera.height, "width": camera.width,
-        "annots": [{
-            "personID": 0, "bbox": [*np.round(box, 2).tolist(), 1.0 if len(found) else 0.0],
-            "keypoints": _rows(keypoints[BODY]), "handl2d": _rows(keypoints[LEFT_HAND]),
-            "handr2d": _rows(keypoints[RIGHT_HAND]), "face2d": _rows(face70), "isKeyframe": False,
-        }],
-    }
-
-
-def read_annots(path) -> np.ndarray:
-    """(118, 3) keypoints of person 0 of an EasyMocap annots file, in smplxlite.body.keypoints order."""
-    data = json.loads(open(path).read())
-    person = data["annots"][0]
-    keypoints = np.zeros((NUM_KEYPOINTS, 3))
-    keypoints[BODY] = person["keypoints"]
-    keypoints[LEFT_HAND] = person["handl2d"]
-    keypoints[RIGHT_HAND] = person["handr2d"]
-    keypoints[FACE] = np.asarray(person["face2d"])[_FACE70_KEPT]
-    return keypoints
-
-
 def write_annots(path, detections: Detections, camera: Camera, image_name: str) -> None:
-    write_text_atomic(path, json.dumps(annots_json(detections, camera, image_name)) + "\n")
+    """Write `detections` of a view of `camera` as EasyMocap annots (smplxlite.keypoints.formats.write_annots)."""
+    write_annots_file(path, detections.keypoints, camera.width, camera.height, image_name)
 
 
 def _box(pixels: np.ndarray, margin: float = 0.1) -> np.ndarray:
     low, high = pixels.min(0), pixels.max(0)
     pad = margin * (high - low)
     return np.concatenate([low - pad, high + pad])
-
-
-def _rows(array: np.ndarray) -> list:
-    return np.round(array, 3).tolist()
