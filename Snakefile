@@ -14,6 +14,7 @@ include: "workflow/rules/synthetic.smk"
 include: "workflow/rules/calibration.smk"
 include: "workflow/rules/capture.smk"
 include: "workflow/rules/scans.smk"
+include: "workflow/rules/keypoints.smk"
 
 
 rule all:

@@ -73,6 +73,43 @@ scan:
   target_faces: 60000
   min_points: 2000
 
+keypoints:
+  backend: annots
+  annots:
+    source: auto
+    person: null
+  openpose:
+    body_model: null
+    body_weights: null
+    hand_model: null
+    hand_weights: null
+    face_model: null
+    face_weights: null
+    body_input_size: [656, 368]
+    hand_input_size: [368, 368]
+    face_input_size: [368, 368]
+    channels: bgr
+    input_mean: 0.5
+    input_std: 1.0
+    body_threshold: 0.05
+    hand_threshold: 0.2
+    face_threshold: 0.4
+    box_threshold: 0.25
+    hand_box_offset: 0.33
+    hand_box_scale: 1.5
+    face_box_scale: 1.0
+    mirror_left_hand: true
+  onnx:
+    model: null
+    input_size: null
+    simcc_split_ratio: 2.0
+    mean: [0.485, 0.456, 0.406]
+    std: [0.229, 0.224, 0.225]
+    channels: rgb
+    threshold: 0.3
+    box: null
+    box_padding: 1.25
+
 capture_check:
   decode: false
 

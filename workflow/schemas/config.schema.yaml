@@ -140,6 +140,74 @@ properties:
       trim_distance: {type: number, minimum: 0, default: 0.015, description: "metres from the nearest fused point beyond which the Poisson surface is trimmed (0 none)"}
       target_faces: {type: integer, minimum: 0, default: 60000, description: decimation target (0 none)}
       min_points: {type: integer, minimum: 1, default: 2000, description: fewer fused points mean nobody is in view (frame reported, no scan)}
+  keypoints:
+    type: object
+    default: {}
+    additionalProperties: false
+    description: stage 6, 2D keypoints of every RGB view (docs/keypoints.md)
+    properties:
+      backend:
+        enum: [annots, openpose, onnx]
+        default: annots
+        description: "annots: the capture's precomputed files; openpose: OpenPose networks through cv2.dnn; onnx: a whole-body SimCC model (RTMW, DWPose) through onnxruntime"
+      annots:
+        type: object
+        default: {}
+        additionalProperties: false
+        properties:
+          source: {enum: [auto, easymocap, openpose], default: auto, description: "layout read per camera; auto: annots/<cam> if that folder exists, else openpose/<cam>"}
+          person: {type: [integer, "null"], minimum: 0, default: null, description: "EasyMocap personID or OpenPose people index to read (null: the highest mean body25 confidence)"}
+      openpose:
+        type: object
+        default: {}
+        additionalProperties: false
+        properties:
+          body_model: {type: [string, "null"], default: null, description: "body25 network (ONNX, or .prototxt where cv2.dnn reads Caffe); required by backend openpose"}
+          body_weights: {type: [string, "null"], default: null, description: "weights of body_model where kept apart (.caffemodel), else null"}
+          hand_model: {type: [string, "null"], default: null, description: "hand network (null: hands missing)"}
+          hand_weights: {type: [string, "null"], default: null, description: weights of hand_model where kept apart}
+          face_model: {type: [string, "null"], default: null, description: "face network (null: face missing)"}
+          face_weights: {type: [string, "null"], default: null, description: weights of face_model where kept apart}
+          body_input_size: {type: array, items: {type: integer, minimum: 8}, minItems: 2, maxItems: 2, default: [656, 368], description: "pixels (width, height) of the body network's input; the image is letterboxed into it"}
+          hand_input_size: {type: array, items: {type: integer, minimum: 8}, minItems: 2, maxItems: 2, default: [368, 368], description: pixels (width, height) of the hand network's input}
+          face_input_size: {type: array, items: {type: integer, minimum: 8}, minItems: 2, maxItems: 2, default: [368, 368], description: pixels (width, height) of the face network's input}
+          channels: {enum: [bgr, rgb], default: bgr, description: channel order of the network input (OpenPose's networks take BGR)}
+          input_mean: {type: number, default: 0.5, description: "subtracted from pixel values in [0, 1]"}
+          input_std: {type: number, exclusiveMinimum: 0, default: 1.0, description: "divides pixel values after the mean"}
+          body_threshold: {type: number, minimum: 0, default: 0.05, description: body heatmap peak below which a keypoint is missing}
+          hand_threshold: {type: number, minimum: 0, default: 0.2, description: hand heatmap peak below which a keypoint is missing}
+          face_threshold: {type: number, minimum: 0, default: 0.4, description: face heatmap peak below which a keypoint is missing}
+          box_threshold: {type: number, minimum: 0, default: 0.25, description: body keypoint confidence needed to place a hand or face crop}
+          hand_box_offset: {type: number, default: 0.33, description: "hand crop centre beyond the wrist, fraction of the forearm"}
+          hand_box_scale: {type: number, exclusiveMinimum: 0, default: 1.5, description: "hand crop side, multiple of max(forearm, 0.9 upper arm)"}
+          face_box_scale: {type: number, exclusiveMinimum: 0, default: 1.0, description: "factor on the face crop side (mean of 2 |neck - nose|, 3 |eye - eye|, 2 |ear - ear|)"}
+          mirror_left_hand: {type: boolean, default: true, description: "flip the left hand's crop (OpenPose's hand network is trained on right hands)"}
+      onnx:
+        type: object
+        default: {}
+        additionalProperties: false
+        properties:
+          model: {type: [string, "null"], default: null, description: "ONNX whole-body model: input (1, 3, h, w), outputs simcc_x (1, 133, w r), simcc_y (1, 133, h r); required by backend onnx"}
+          input_size:
+            type: [array, "null"]
+            items: {type: integer, minimum: 8}
+            minItems: 2
+            maxItems: 2
+            default: null
+            description: "pixels (width, height) of the model input (null: from the model's input shape)"
+          simcc_split_ratio: {type: number, exclusiveMinimum: 0, default: 2.0, description: SimCC bins per input pixel}
+          mean: {type: array, items: {type: number}, minItems: 3, maxItems: 3, default: [0.485, 0.456, 0.406], description: "per-channel (RGB) mean of pixel values in [0, 1]"}
+          std: {type: array, items: {type: number, exclusiveMinimum: 0}, minItems: 3, maxItems: 3, default: [0.229, 0.224, 0.225], description: "per-channel (RGB) standard deviation of pixel values in [0, 1]"}
+          channels: {enum: [rgb, bgr], default: rgb, description: channel order of the model input}
+          threshold: {type: number, default: 0.3, description: SimCC score below which a keypoint is missing}
+          box:
+            type: [array, "null"]
+            items: {type: number}
+            minItems: 4
+            maxItems: 4
+            default: null
+            description: "pixels (x0, y0, x1, y1) of the person crop in every view (null: the whole image)"
+          box_padding: {type: number, exclusiveMinimum: 0, default: 1.25, description: factor on the box's size (the whole image is used unpadded)}
   capture_check:
     type: object
     default: {}
