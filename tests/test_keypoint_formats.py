@@ -123,7 +123,7 @@ def test_the_simulated_detector_writes_through_these_writers(tmp_path):
     assert (tmp_path / "a.json").read_text() == (tmp_path / "b.json").read_text()
 
 
-def test_several_people_take_the_most_confident_or_the_one_asked_for(tmp_path, caplog):
+def test_several_people_take_the_most_confident_or_the_one_asked_for(tmp_path):
     weak, strong = random_keypoints(5), random_keypoints(6)
     weak[:, 2] *= 0.1
     data = openpose_json(weak)
