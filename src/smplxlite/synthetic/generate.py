@@ -40,7 +40,11 @@ from smplxlite.workflow import Progress, config_values
 log = logging.getLogger(__name__)
 PERSON_IR_ALBEDO = 0.65
 _SHEET_VIEWS = {"rgb": 4, "ir": 2}  # views per role on the contact sheet
-_KEYPOINT_TOLERANCE = {"joint": 0.08, "surface": 0.02}  # metres a ray may stop short of a keypoint (see keypoint_visibility)
+# how far (metres) a ray may stop short of a keypoint and the keypoint still count as seen (keypoint_visibility):
+# a surface keypoint by `surface`; a joint inside the body by `surface` plus `joint_depth` times its depth under the
+# clothes, since a detector places a hip or a shoulder whose outside it sees (OpenPose reports hips from the front,
+# the back and the near side)
+_KEYPOINT_TOLERANCE = {"surface": 0.02, "joint_depth": 2.5}
 
 
 @dataclass(frozen=True)
@@ -137,7 +141,7 @@ class _Capture:
         self.surfaces = studio(np.random.default_rng([settings.seed, 5]), 512)
         self.surroundings = [TexturedMesh.from_arrays(s.vertices, s.faces, s.uvs, s.uv_faces, s.texture) for s in self.surfaces]
         self.rays = {name: camera_rays(camera) for name, camera in self.rig.cameras.items()}
-        self.tolerance = _keypoint_tolerance(body)
+        self.tolerance = _keypoint_tolerance(body, self.rest_vertices + self.garments.offsets)
         clip = max(settings.preset.frames_per_action, max(self.frames) + 1)
         self.motion = action_motion(action, body.joint_names, self.rest_joints, body.meta.get("expression_components", []),
                                     clip, np.random.default_rng([settings.seed, 6, *map(ord, subject_name)]))
@@ -256,10 +260,16 @@ def _finer(camera: Camera, factor: int = 2) -> Camera:
                   height=camera.height * factor, role=camera.role)
 
 
-def _keypoint_tolerance(body: BodyModel) -> np.ndarray:
-    """(118,) visibility tolerance: keypoints regressed from joints sit inside limbs, surface ones on the skin."""
+def _keypoint_tolerance(body: BodyModel, rest_vertices: np.ndarray) -> np.ndarray:
+    """(118,) visibility tolerance in metres: keypoints regressed from joints sit inside the body, as deep as their
+    distance to the nearest vertex of the subject's clothed rest mesh (N, 3); surface ones on the skin."""
+    from scipy.spatial import cKDTree
+
     from_joints = np.abs(body.keypoint_regressor[:, body.num_vertices:]).sum(1) > 0
-    return np.where(from_joints, _KEYPOINT_TOLERANCE["joint"], _KEYPOINT_TOLERANCE["surface"])
+    joints = body.J_regressor @ rest_vertices
+    keypoints = body.keypoint_regressor @ np.concatenate([rest_vertices, joints])
+    depth, _ = cKDTree(rest_vertices).query(keypoints)
+    return _KEYPOINT_TOLERANCE["surface"] + np.where(from_joints, _KEYPOINT_TOLERANCE["joint_depth"] * depth, 0.0)
 
 
 def _light_direction() -> np.ndarray:
