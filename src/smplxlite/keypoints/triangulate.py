@@ -135,17 +135,9 @@ def triangulate_chunk(keypoints2d_dir: str | os.PathLike, cameras_path: str | os
     (px) and hypotheses. A frame with no keypoint found is reported in the log and the table."""
     import pandas as pd
 
-    source = Path(keypoints2d_dir)
-    names = sorted(folder.name for folder in source.iterdir() if folder.is_dir()) if source.is_dir() else []
-    if len(names) < 2:
-        raise TriangulationError(f"{source}: triangulation needs 2D keypoints of at least 2 cameras, found {len(names)}")
-    calibration = read_cameras_json(cameras_path)
-    missing = [name for name in names if name not in calibration]
-    if missing:
-        raise TriangulationError(f"{cameras_path}: no calibration for camera(s) {', '.join(missing)} of {source}")
-    cameras = [calibration[name] for name in names]
+    names, keypoints2d = read_views([keypoints2d_dir], frames)
+    cameras = calibrated_cameras(cameras_path, names)
     started = time.perf_counter()
-    keypoints2d = np.stack([[_annots(source, name, frame) for name in names] for frame in frames])
     result = triangulate(keypoints2d, cameras, settings)
     out_dir = Path(out_dir)
     rows = []
@@ -172,6 +164,27 @@ def triangulate_chunk(keypoints2d_dir: str | os.PathLike, cameras_path: str | os
     log.info("triangulated %d frames x %d keypoints from %d views in %.2f s (%.1f ms per frame)", len(frames),
              keypoints2d.shape[2], len(names), elapsed, 1000 * elapsed / max(len(frames), 1))
     return table
+
+
+def read_views(folders: list, frames: list[int]) -> tuple[list[str], np.ndarray]:
+    """2D keypoints of `frames` from chunk folders of <cam>/<frame:06d>.json (EasyMocap annots; a frame may sit
+    in any of the folders). Returns the camera names (sorted) and (F, C, 118, 3); a view whose file holds nobody
+    is all missing. Stops with the file named when a camera lacks a frame, and when fewer than 2 cameras exist."""
+    folders = [Path(folder) for folder in folders]
+    names = sorted({camera.name for folder in folders if folder.is_dir() for camera in folder.iterdir() if camera.is_dir()})
+    if len(names) < 2:
+        raise TriangulationError(f"{', '.join(map(str, folders))}: 2D keypoints of at least 2 cameras needed, found {len(names)}")
+    return names, np.stack([[_annots(folders, name, frame) for name in names] for frame in frames])
+
+
+def calibrated_cameras(cameras_path: str | os.PathLike, names: list[str]) -> list[Camera]:
+    """The cameras `names` of the calibration file cameras.json, in that order; stops naming every camera that
+    the calibration does not cover."""
+    calibration = read_cameras_json(cameras_path)
+    missing = [name for name in names if name not in calibration]
+    if missing:
+        raise TriangulationError(f"{cameras_path}: no calibration for camera(s) {', '.join(missing)}")
+    return [calibration[name] for name in names]
 
 
 def triangulate_dlt(keypoints2d: np.ndarray, cameras: list[Camera], views: np.ndarray | None = None,
@@ -290,10 +303,11 @@ def _solve_3x3(matrix: np.ndarray, rhs: np.ndarray) -> np.ndarray:
     return solution
 
 
-def _annots(source: Path, camera: str, frame: int) -> np.ndarray:
-    path = source / camera / f"{frame:06d}.json"
-    if not path.is_file():
-        raise TriangulationError(f"{path}: no 2D keypoints of camera {camera} for frame {frame}")
+def _annots(folders: list[Path], camera: str, frame: int) -> np.ndarray:
+    paths = [folder / camera / f"{frame:06d}.json" for folder in folders]
+    path = next((path for path in paths if path.is_file()), None)
+    if path is None:
+        raise TriangulationError(f"{paths[0]}: no 2D keypoints of camera {camera} for frame {frame}")
     try:
         return read_annots(path)
     except NoPersonError:  # nobody detected in this view: every keypoint missing
