@@ -1,0 +1,186 @@
+"""The body fit: its reduced forward model, projection, and accuracy on the tiny synthetic capture against the
+ground-truth body parameters; bad inputs."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from smplxlite.body.keypoints import BODY, FACE, LEFT_HAND, RIGHT_HAND
+from smplxlite.body.lbs import LBS
+from smplxlite.body.model import load_body_model
+from smplxlite.fit.body_fit import FitError, FitSettings, fit_action, fit_sequence
+from smplxlite.fit.keypoint_model import joint_groups, keypoint_body_model
+from smplxlite.fit.losses import Projection
+from smplxlite.io.cameras import read_cameras_json
+from smplxlite.keypoints.formats import read_keypoints3d, read_smpl
+from smplxlite.keypoints.triangulate import TriangulationSettings, triangulate_chunk
+from smplxlite.render.rays import intrinsics, look_at
+
+FRAMES = [0, 1, 2]
+
+
+def test_reduced_model_gives_the_full_models_keypoints_and_joints(chain_model):
+    full, reduced = LBS(chain_model, torch.float64), LBS(keypoint_body_model(chain_model), torch.float64)
+    rng = np.random.default_rng(0)
+    arguments = dict(betas=torch.tensor(rng.normal(size=(2, 5))), expression=torch.tensor(rng.normal(size=(2, 3))),
+                     pose=torch.tensor(rng.normal(scale=0.4, size=(2, 4, 3))), translation=torch.tensor(rng.normal(size=(2, 3))))
+    a, b = full(**arguments), reduced(**arguments)
+    torch.testing.assert_close(full.keypoints(a), reduced.keypoints(b), rtol=0, atol=1e-12)
+    torch.testing.assert_close(a.joints, b.joints, rtol=0, atol=1e-12)
+
+
+def test_projection_matches_opencv():
+    K = intrinsics(640, 480, 70.0)
+    cameras = [look_at([2.0, 1.5, 2.0], [0, 1, 0], K, 640, 480, dist=[-0.2, 0.05, 0.001, -0.002, 0.01]),
+               look_at([-2.0, 1.0, 1.0], [0, 1, 0], K, 640, 480, dist=[0.1, -0.02, 0, 0, 0, 0.01, 0.002, 0.0])]
+    points = np.random.default_rng(1).uniform([-0.5, 0.3, -0.5], [0.5, 1.8, 0.5], (2, 30, 3))
+    pixels, depth = Projection(cameras, dtype=torch.float64)(torch.tensor(points))
+    for index, camera in enumerate(cameras):
+        expected = camera.project(points.reshape(-1, 3)).reshape(2, 30, 2)
+        np.testing.assert_allclose(pixels[:, index].numpy(), expected, atol=1e-6)
+        np.testing.assert_allclose(depth[:, index].numpy(), camera.world_to_camera(points.reshape(-1, 3))[:, 2].reshape(2, 30), atol=1e-9)
+
+
+def test_joint_groups_of_the_open_model(anny_model_file):
+    model = load_body_model(anny_model_file)
+    groups = joint_groups(model)
+    names = [str(name) for name in model.joint_names]
+    assert {names[j] for j in groups.face} == {"eye.L", "eye.R"}
+    assert all(names[j].endswith(".L") and ("finger" in names[j] or "metacarpal" in names[j]) for j in groups.left_hand)
+    assert len(groups.left_hand) == len(groups.right_hand) == 19
+    assert "wrist.L" in {names[j] for j in groups.body} and 0 not in groups.body
+    assert len(groups.body) + len(groups.hands) + len(groups.face) == model.num_joints - 1
+
+
+@pytest.fixture(scope="module")
+def fitted(anny_model_file, tmp_path_factory):
+    """The tiny capture of one action: its simulated detections triangulated with the true cameras (handed to the
+    stage as a calibration file, as an import would), then fitted. The tiny rig has 4 RGB cameras on a 120 degree
+    arc, so a keypoint is often seen by 2 views only: it triangulates with min_inliers 2, as config/tiny does."""
+    from smplxlite.synthetic import SyntheticSettings, generate_capture
+
+    root = tmp_path_factory.mktemp("fit") / "s01" / "greeting"
+    generate_capture(SyntheticSettings.from_config({"preset": "tiny"}, seed=4), anny_model_file, "s01", "greeting", FRAMES, root)
+    cameras_path = root / "gt" / "cameras.json"
+    keypoints3d_dir = root.parent / "keypoints3d"
+    triangulate_chunk(root / "annots", cameras_path, FRAMES, TriangulationSettings(min_inliers=2), keypoints3d_dir)
+    out = root.parent / "body_fit"
+    fit = fit_action([keypoints3d_dir], [root / "annots"], cameras_path, anny_model_file, FRAMES, FitSettings(), out)
+    return root, keypoints3d_dir, out, fit
+
+
+def _truth(root, model):
+    lbs = LBS(model, torch.float64)
+    truth = [json.loads((root / "gt" / "body" / f"{frame:06d}.json").read_text())[0] for frame in FRAMES]
+    tensor = lambda key: torch.tensor(np.array([t[key] for t in truth]), dtype=torch.float64)  # noqa: E731
+    output = lbs(betas=tensor("shapes")[:, 0], expression=tensor("expression")[:, 0], pose=tensor("pose"), translation=tensor("translation"))
+    return lbs, output
+
+
+def test_fit_meets_the_joint_and_vertex_goals_on_the_tiny_capture(fitted, anny_model_file):
+    root, _, out, fit = fitted
+    model = load_body_model(anny_model_file)
+    lbs, truth = _truth(root, model)
+    frames = len(FRAMES)
+    tensor = lambda array: torch.tensor(array, dtype=torch.float64)  # noqa: E731
+    ours = lbs(betas=tensor(np.repeat(fit.betas[None], frames, 0)), expression=tensor(fit.expression), pose=tensor(fit.pose),
+               translation=tensor(fit.translation))
+    joint_error = (ours.joints - truth.joints).norm(dim=-1).mean() * 1000
+    vertex_error = (ours.vertices - truth.vertices).norm(dim=-1).mean() * 1000
+    # goals of the fitting issue: joints within 20 mm and body vertices within 25 mm of the true body
+    assert joint_error <= 20.0, f"mean joint error {joint_error:.1f} mm"
+    assert vertex_error <= 25.0, f"mean vertex error {vertex_error:.1f} mm"
+
+
+def test_fit_is_smoother_than_the_triangulated_keypoints(fitted):
+    root, keypoints3d_dir, _, fit = fitted
+    truth = np.stack([read_keypoints3d(root / "gt" / "keypoints3d" / f"{frame:06d}.json")[:, :3] for frame in FRAMES])
+    triangulated = np.stack([read_keypoints3d(keypoints3d_dir / f"{frame:06d}.json") for frame in FRAMES])
+    seen = (triangulated[..., 3] > 0).all(0)
+    accel = lambda x: x[2:] - 2 * x[1:-1] + x[:-2]  # noqa: E731
+    # jitter: the acceleration that the truth does not have, over keypoints triangulated in every frame
+    jitter_fit = np.linalg.norm(accel(fit.keypoints) - accel(truth), axis=-1)[:, seen].mean()
+    jitter_triangulated = np.linalg.norm(accel(triangulated[..., :3]) - accel(truth), axis=-1)[:, seen].mean()
+    assert jitter_fit < jitter_triangulated
+
+
+def test_fit_files_follow_easymocaps_layout(fitted, anny_model_file):
+    root, _, out, fit = fitted
+    model = load_body_model(anny_model_file)
+    lbs, truth = _truth(root, model)
+    for index, frame in enumerate(FRAMES):
+        parameters = read_smpl(out / "smpl" / f"{frame:06d}.json")
+        assert parameters.poses.shape == (3 * model.num_joints,) and np.all(parameters.poses[:3] == 0)
+        # EasyMocap's convention: vertices = R(Rh) body(poses, shapes) + Th, the body without its global rotation
+        pose = torch.tensor(parameters.poses.reshape(-1, 3))[None]
+        body = lbs(betas=torch.tensor(parameters.shapes)[None], expression=torch.tensor(parameters.expression)[None], pose=pose)
+        rotation = _rotation(parameters.Rh)
+        vertices = body.vertices[0].numpy() @ rotation.T + parameters.Th
+        direct = lbs(betas=torch.tensor(fit.betas)[None], expression=torch.tensor(fit.expression[index])[None],
+                     pose=torch.tensor(fit.pose[index])[None], translation=torch.tensor(fit.translation[index])[None])
+        np.testing.assert_allclose(vertices, direct.vertices[0].numpy(), atol=1e-5)
+    with np.load(out / "fit.npz") as data:
+        assert list(data["frames"]) == FRAMES and data["pose"].shape == (len(FRAMES), model.num_joints, 3)
+    summary = (out / "summary.tsv").read_text().splitlines()
+    assert summary[0].startswith("frame\tbody_keypoints") and len(summary) == len(FRAMES) + 1
+
+
+def _rotation(rotvec):
+    from scipy.spatial.transform import Rotation
+
+    return Rotation.from_rotvec(rotvec).as_matrix()
+
+
+def test_a_frame_without_keypoints_is_fitted_from_its_neighbours(anny_model_file):
+    model = load_body_model(anny_model_file)
+    lbs = LBS(model, torch.float64)
+    pose = torch.zeros(3, model.num_joints, 3, dtype=torch.float64)
+    pose[:, 0, 1] = torch.tensor([0.0, 0.1, 0.2])
+    output = lbs(pose=pose, translation=torch.tensor([[0.0, 0.0, 0.0], [0.01, 0.0, 0.0], [0.02, 0.0, 0.0]]))
+    keypoints = np.concatenate([lbs.keypoints(output).numpy(), np.ones((3, 118, 1))], axis=-1)
+    keypoints[1] = 0.0  # nobody found in the middle frame
+    fit = fit_sequence(model, keypoints, FitSettings(iterations=(20, 20, 30, 10, 10)))
+    assert np.all(np.isfinite(fit.pose)) and np.all(np.isfinite(fit.keypoints))
+    middle = lbs.keypoints(output)[1, BODY].numpy()
+    assert np.linalg.norm(fit.keypoints[1, BODY] - middle, axis=-1).mean() < 0.05
+
+
+def test_bad_inputs_are_named(anny_model_file):
+    model = load_body_model(anny_model_file)
+    with pytest.raises(FitError, match="frames, 118, 4"):
+        fit_sequence(model, np.zeros((3, 117, 4)))
+    with pytest.raises(FitError, match="no 3D keypoint"):
+        fit_sequence(model, np.zeros((3, 118, 4)))
+    with pytest.raises(FitError, match="come together"):
+        fit_sequence(model, np.ones((3, 118, 4)), keypoints2d=np.zeros((3, 2, 118, 3)))
+    with pytest.raises(FitError, match="one per stage"):
+        FitSettings(iterations=(1, 2))
+    nan = np.full((2, 118, 4), np.nan)
+    with pytest.raises(FitError, match="no 3D keypoint"):
+        fit_sequence(model, nan)
+
+
+def test_a_camera_missing_from_the_calibration_is_named(fitted, anny_model_file, tmp_path):
+    root, keypoints3d_dir, _, _ = fitted
+    cameras = read_cameras_json(root / "gt" / "cameras.json")
+    from smplxlite.io.cameras import write_cameras_json
+
+    dropped = sorted(name for name in cameras if cameras[name].role == "rgb")[0]
+    write_cameras_json(tmp_path / "cameras.json", {name: camera for name, camera in cameras.items() if name != dropped})
+    with pytest.raises(ValueError, match=f"no calibration for camera.*{dropped}"):
+        fit_action([keypoints3d_dir], [root / "annots"], tmp_path / "cameras.json", anny_model_file, FRAMES, FitSettings(), tmp_path / "out")
+    assert not (tmp_path / "out").exists()
+
+
+def test_parts_are_reported(fitted):
+    _, _, out, _ = fitted
+    import pandas as pd
+
+    table = pd.read_csv(out / "summary.tsv", sep="\t")
+    assert set(table.columns) >= {"body_distance_mm", "hands_distance_mm", "face_distance_mm"}
+    assert (table.body_keypoints <= BODY.stop).all() and (table.face_keypoints <= FACE.stop - FACE.start).all()
+    assert (table.hands_keypoints <= (LEFT_HAND.stop - LEFT_HAND.start) + (RIGHT_HAND.stop - RIGHT_HAND.start)).all()
