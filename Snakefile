@@ -15,6 +15,7 @@ include: "workflow/rules/calibration.smk"
 include: "workflow/rules/capture.smk"
 include: "workflow/rules/scans.smk"
 include: "workflow/rules/keypoints.smk"
+include: "workflow/rules/fits.smk"
 
 
 rule all:

@@ -110,6 +110,39 @@ keypoints:
     box: null
     box_padding: 1.25
 
+triangulation:
+  threshold: 6.0
+  confidence: 0.999
+  sample_views: 2
+  max_iterations: 200
+  batch: 8
+  min_inliers: 3
+  min_confidence: 0.05
+  selection: inliers
+  refine_iterations: 1
+
+fit:
+  sigma_3d: 0.03
+  sigma_3d_initial: 0.5
+  sigma_2d: 8.0
+  min_confidence: 0.05
+  weight_3d: 1.0
+  weight_2d: 0.1
+  weight_limbs: 1.0
+  weight_shape: 1.0e-3
+  weight_expression: 1.0e-3
+  weight_pose_body: 1.0e-3
+  weight_pose_hands: 1.0e-3
+  weight_pose_face: 1.0e-2
+  weight_limits: 1.0
+  weight_smooth: 1.0
+  sigma_smooth: 0.02
+  pose_limit_body: 2.5
+  pose_limit_hands: 1.8
+  pose_limit_face: 0.5
+  iterations: [50, 30, 80, 60, 60]
+  free_shape_in_refine: true
+
 capture_check:
   decode: false
 

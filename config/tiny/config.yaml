@@ -5,3 +5,6 @@ frames_per_job: 3
 synthetic:
   preset: tiny
   root: resources/captures/tiny
+# 4 RGB cameras on a 120 degree arc: a keypoint is often seen by 2 views only, so 2 agreeing views make a point
+triangulation:
+  min_inliers: 2

@@ -74,10 +74,23 @@ def capture_dir(wildcards):
     return capture_row(wildcards).capture
 
 
-def synthetic_frames(wildcards):
-    """Every frame of a generated capture's sheet row."""
+def action_frames(wildcards):
+    """Every frame of a (subject, action) sheet row."""
     row = capture_row(wildcards)
     return list(range(row.first_frame, row.last_frame + 1))
+
+
+def action_chunks(pattern):
+    """An input function: `pattern` expanded over every {chunk} of the (subject, action) of the wildcards."""
+
+    def chunks(wildcards):
+        key = (wildcards.subject, wildcards.action)
+        return [
+            pattern.format(subject=key[0], action=key[1], chunk=chunk)
+            for chunk in CHUNKS[key]
+        ]
+
+    return chunks
 
 
 def smplx_source_file(wildcards):
@@ -161,6 +174,10 @@ def all_targets():
         *per_chunk(
             "results/{subject}/{action}/scans/{chunk}", captures_with_calibration()
         ),
+        *[
+            f"results/{subject}/{action}/body_fit"
+            for subject, action in captures_with_calibration().index
+        ],
     ]
 
 

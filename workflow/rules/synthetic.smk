@@ -17,7 +17,7 @@ rule synthetic_capture:
     params:
         settings=lookup(within=config, dpath="synthetic"),
         seed=lookup(within=config, dpath="seed"),
-        frames=synthetic_frames,
+        frames=action_frames,
     script:
         "../scripts/synthetic_capture.py"
 

@@ -208,6 +208,53 @@ properties:
             default: null
             description: "pixels (x0, y0, x1, y1) of the person crop in every view (null: the whole image)"
           box_padding: {type: number, exclusiveMinimum: 0, default: 1.25, description: factor on the box's size (the whole image is used unpadded)}
+  triangulation:
+    type: object
+    default: {}
+    additionalProperties: false
+    description: stage 7, RANSAC triangulation of the 2D keypoints (Algorithm 1 of the paper's appendix; docs/keypoints.md)
+    properties:
+      threshold: {type: number, exclusiveMinimum: 0, default: 6.0, description: "reprojection threshold tau (pixels) within which a view is an inlier"}
+      confidence: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.999, description: "RANSAC confidence p of the adaptive hypothesis count"}
+      sample_views: {type: integer, minimum: 2, default: 2, description: "views v per hypothesis"}
+      max_iterations: {type: integer, minimum: 1, default: 200, description: "cap of the adaptive hypothesis count I per keypoint"}
+      batch: {type: integer, minimum: 1, default: 8, description: "hypotheses drawn per keypoint and round (all keypoints of a chunk at once)"}
+      min_inliers: {type: integer, minimum: 2, default: 3, description: "fewest agreeing views for a 3D keypoint; fewer: missing, confidence 0"}
+      min_confidence: {type: number, minimum: 0, default: 0.05, description: "2D detections below it count as missing"}
+      selection: {enum: [inliers, mean_error], default: inliers, description: "rank hypotheses by inlier count then mean error, or by mean error alone as the paper's listing"}
+      refine_iterations: {type: integer, minimum: 0, default: 1, description: "Gauss-Newton steps on the winner's reprojection error"}
+  fit:
+    type: object
+    default: {}
+    additionalProperties: false
+    description: stage 8, multi-stage body fit per action to the 3D and 2D keypoints (docs/fitting.md)
+    properties:
+      sigma_3d: {type: number, exclusiveMinimum: 0, default: 0.03, description: "metres, Geman-McClure scale of 3D keypoint residuals in the hands/face and refine stages"}
+      sigma_3d_initial: {type: number, exclusiveMinimum: 0, default: 0.5, description: "metres, the same in the global and body stages"}
+      sigma_2d: {type: number, exclusiveMinimum: 0, default: 8.0, description: "pixels, Geman-McClure scale of 2D reprojection residuals (refine stage)"}
+      min_confidence: {type: number, minimum: 0, default: 0.05, description: "keypoints below it are ignored"}
+      weight_3d: {type: number, minimum: 0, default: 1.0, description: weight of the 3D keypoint term}
+      weight_2d: {type: number, minimum: 0, default: 0.1, description: weight of the 2D reprojection term}
+      weight_limbs: {type: number, minimum: 0, default: 1.0, description: weight of the limb lengths in the shape stage}
+      weight_shape: {type: number, minimum: 0, default: 1.0e-3, description: weight of the squared shape coefficients}
+      weight_expression: {type: number, minimum: 0, default: 1.0e-3, description: weight of the squared expression coefficients}
+      weight_pose_body: {type: number, minimum: 0, default: 1.0e-3, description: "weight of the squared rotation angles (rad) of the body joints"}
+      weight_pose_hands: {type: number, minimum: 0, default: 1.0e-3, description: "the same for the finger joints"}
+      weight_pose_face: {type: number, minimum: 0, default: 1.0e-2, description: "the same for the joints below the head (eyes, jaw)"}
+      weight_limits: {type: number, minimum: 0, default: 1.0, description: "weight of rotation angles beyond the joint limits"}
+      weight_smooth: {type: number, minimum: 0, default: 1.0, description: "weight of the robust acceleration penalty over consecutive frames"}
+      sigma_smooth: {type: number, exclusiveMinimum: 0, default: 0.02, description: "metres per frame squared, Geman-McClure scale of keypoint accelerations"}
+      pose_limit_body: {type: number, exclusiveMinimum: 0, default: 2.5, description: "largest rotation angle (rad) of a body joint"}
+      pose_limit_hands: {type: number, exclusiveMinimum: 0, default: 1.8, description: "the same for finger joints"}
+      pose_limit_face: {type: number, exclusiveMinimum: 0, default: 0.5, description: "the same for the joints below the head"}
+      iterations:
+        type: array
+        items: {type: integer, minimum: 0}
+        minItems: 5
+        maxItems: 5
+        default: [50, 30, 80, 60, 60]
+        description: "L-BFGS iterations of the stages shape, global, body, hands_face, refine (0 skips a stage)"
+      free_shape_in_refine: {type: boolean, default: true, description: "let the shape coefficients move in the refine stage"}
   capture_check:
     type: object
     default: {}
