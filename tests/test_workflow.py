@@ -84,7 +84,7 @@ def test_paper_preset_dry_run_builds_the_full_job_graph(workdir):
 
 
 @pytest.mark.slow
-def test_tiny_config_generates_its_captures_and_passes_the_capture_checks(workdir):
+def test_tiny_config_runs_from_captures_to_body_fits_then_reruns_nothing(workdir):
     snakemake(workdir, "--configfile=config/tiny/config.yaml")
     for action in ("greeting", "walking"):
         report = json.loads((workdir / "results" / "s01" / action / "capture_check" / "000000.json").read_text())
@@ -93,6 +93,11 @@ def test_tiny_config_generates_its_captures_and_passes_the_capture_checks(workdi
         assert sorted(path.name for path in scans.glob("*.ply")) == ["000000.ply", "000001.ply", "000002.ply"]
         assert (workdir / "results" / "s01" / action / "depth" / "000000" / "rectified.json").is_file()
         assert (workdir / "resources" / "captures" / "tiny" / "s01" / action / "contact_sheet.png").is_file()
+        keypoints3d = workdir / "results" / "s01" / action / "keypoints3d" / "000000"
+        assert sorted(path.name for path in keypoints3d.glob("*.json")) == ["000000.json", "000001.json", "000002.json"]
+        fit = workdir / "results" / "s01" / action / "body_fit"
+        assert sorted(path.name for path in (fit / "smpl").glob("*.json")) == ["000000.json", "000001.json", "000002.json"]
+        assert (fit / "fit.npz").is_file() and (fit / "summary.tsv").is_file()
     calibration = json.loads((workdir / "results" / "calibration" / "tiny_calibration" / "report.json").read_text())
     assert calibration["method"] == "charuco" and calibration["rms_px"] < 0.3
     rerun = snakemake(workdir, "-n", "--configfile=config/tiny/config.yaml")

@@ -26,6 +26,9 @@ def summarise(root: Path) -> list[str]:
                           if path.is_dir() and path.parent.name not in ("benchmarks", "calibration")):
         stages = sorted(child.name for child in results.iterdir() if child.is_dir())
         lines.append(f"  results          {results}: {', '.join(stages)}")
+        fit = results / "body_fit" / "summary.tsv"
+        if fit.is_file():
+            lines.append(f"  body fit         {fit.parent}: {_fit_line(fit)}")
     report = root / "results" / "report.html"
     if report.is_file():
         lines.append(f"  report           {report}")
@@ -42,6 +45,17 @@ def _calibration_line(path: Path) -> str:
     if not rms:
         return f"{data.get('method', '?')} ({len(data.get('cameras', {}))} cameras)"
     return f"{len(rms)} cameras, RMS reprojection error at most {max(rms):.3f} px"
+
+
+def _fit_line(path: Path) -> str:
+    import pandas as pd
+
+    table = pd.read_csv(path, sep="\t")
+    parts = [f"{len(table)} frames"] + [
+        f"{part} {table[f'{part}_distance_mm'].mean():.1f} mm" for part in ("body", "hands", "face")
+        if f"{part}_distance_mm" in table
+    ]
+    return ", ".join(parts) + " from the 3D keypoints (mean)"
 
 
 def _conversion_line(path: Path) -> str:
