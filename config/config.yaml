@@ -115,7 +115,7 @@ triangulation:
   confidence: 0.999
   sample_views: 2
   max_iterations: 200
-  batch: 8
+  batch: 4
   min_inliers: 3
   min_confidence: 0.05
   selection: inliers

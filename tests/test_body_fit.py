@@ -17,7 +17,7 @@ from smplxlite.fit.keypoint_model import joint_groups, keypoint_body_model
 from smplxlite.fit.losses import Projection
 from smplxlite.io.cameras import read_cameras_json
 from smplxlite.keypoints.formats import read_keypoints3d, read_smpl
-from smplxlite.keypoints.triangulate import TriangulationSettings, triangulate_chunk
+from smplxlite.keypoints.triangulation import TriangulationSettings, triangulate_chunk
 from smplxlite.render.rays import intrinsics, look_at
 
 FRAMES = [0, 1, 2]

@@ -174,3 +174,18 @@ def test_obj_polygons_are_triangulated_and_bad_lines_named(tmp_path):
     path.write_text("v 0 0 0\nv 1 0 0\nf 1 2 7\n")
     with pytest.raises(MeshFileError, match=r"quad.obj:3: malformed line"):
         read_mesh(path)
+
+
+def test_project_many_matches_opencv_for_every_camera():
+    from smplxlite.io.cameras import project_many
+    from smplxlite.render.rays import intrinsics, look_at
+
+    K = intrinsics(640, 480, 70.0)
+    cameras = [look_at([2.0, 1.5, 2.0], [0, 1, 0], K, 640, 480, dist=[-0.2, 0.05, 0.001, -0.002, 0.01]),
+               look_at([-2.0, 1.0, 1.0], [0, 1, 0], K, 640, 480, dist=[0.1, -0.02, 0, 0, 0, 0.01, 0.002, 0.0]),
+               look_at([0.0, 2.0, -2.5], [0, 1, 0], K, 640, 480)]
+    points = np.random.default_rng(3).uniform([-0.5, 0.3, -0.5], [0.5, 1.8, 0.5], (40, 3))
+    pixels, depth = project_many(cameras, points)
+    for index, camera in enumerate(cameras):
+        np.testing.assert_allclose(pixels[index], camera.project(points), atol=1e-8)  # OpenCV's own model, to rounding
+        np.testing.assert_allclose(depth[index], camera.world_to_camera(points)[:, 2], atol=1e-12)

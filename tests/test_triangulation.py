@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from smplxlite.keypoints.triangulate import (
+from smplxlite.keypoints.triangulation import (
     TriangulationError, TriangulationSettings, reproject, triangulate, triangulate_dlt,
 )
 from smplxlite.render.rays import intrinsics, look_at
@@ -123,7 +123,7 @@ def test_adaptive_budget_grows_with_the_outlier_ratio(scene):
     clean = triangulate(observe(cameras, truth, noise=1.0)[0], cameras, settings)
     noisy = triangulate(observe(cameras, truth, noise=1.0, outliers=0.4)[0], cameras, settings)
     assert np.median(clean.hypotheses) == 1
-    # inlier ratio 0.6 and v = 2: log(0.001) / log(1 - 0.36) = 15.5 hypotheses; drawn in rounds of 8
+    # inlier ratio 0.6 and v = 2: log(0.001) / log(1 - 0.36) = 15.5 hypotheses, drawn in rounds of `batch`
     assert 9 <= np.median(noisy.hypotheses) <= 64
     assert noisy.hypotheses.max() <= settings.max_iterations + settings.batch
 

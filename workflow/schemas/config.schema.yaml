@@ -218,7 +218,7 @@ properties:
       confidence: {type: number, exclusiveMinimum: 0, exclusiveMaximum: 1, default: 0.999, description: "RANSAC confidence p of the adaptive hypothesis count"}
       sample_views: {type: integer, minimum: 2, default: 2, description: "views v per hypothesis"}
       max_iterations: {type: integer, minimum: 1, default: 200, description: "cap of the adaptive hypothesis count I per keypoint"}
-      batch: {type: integer, minimum: 1, default: 8, description: "hypotheses drawn per keypoint and round (all keypoints of a chunk at once)"}
+      batch: {type: integer, minimum: 1, default: 4, description: "hypotheses drawn per keypoint and round (all keypoints of a chunk at once)"}
       min_inliers: {type: integer, minimum: 2, default: 3, description: "fewest agreeing views for a 3D keypoint; fewer: missing, confidence 0"}
       min_confidence: {type: number, minimum: 0, default: 0.05, description: "2D detections below it count as missing"}
       selection: {enum: [inliers, mean_error], default: inliers, description: "rank hypotheses by inlier count then mean error, or by mean error alone as the paper's listing"}

@@ -1,4 +1,4 @@
-from smplxlite.keypoints.triangulate import TriangulationSettings, triangulate_chunk
+from smplxlite.keypoints.triangulation import TriangulationSettings, triangulate_chunk
 from smplxlite.workflow import config_values, log_to
 
 with log_to(snakemake.log[0]):

@@ -433,7 +433,7 @@ def fit_action(keypoints3d_dirs: list, keypoints2d_dirs: list, cameras_path, bod
     from smplxlite.body.model import load_body_model
     from smplxlite.io.atomic import atomic_path, write_text_atomic
     from smplxlite.keypoints.formats import SmplParameters, read_keypoints3d, write_smpl
-    from smplxlite.keypoints.triangulate import calibrated_cameras, read_views
+    from smplxlite.keypoints.triangulation import calibrated_cameras, read_views
 
     started = time.perf_counter()
     model = load_body_model(body_model_path)

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from smplxlite.io.cameras import Camera
+from smplxlite.io.cameras import Camera, distort, distortion_table
 
 # Pairs of keypoints (smplxlite.body.keypoints order) whose distance does not change with pose: the shape stage
 # matches them. Body25 limbs, shoulder and hip widths, foot, and the hand bones of both hands.
@@ -41,26 +41,17 @@ class Projection(torch.nn.Module):
     def __init__(self, cameras: list[Camera], dtype: torch.dtype = torch.float32, device: str | torch.device = "cpu"):
         super().__init__()
         as_tensor = lambda array: torch.as_tensor(np.asarray(array), dtype=dtype, device=device)  # noqa: E731
-        dist = np.zeros((len(cameras), 8))
-        for index, camera in enumerate(cameras):
-            if len(camera.dist) > 8:
-                raise ValueError(f"camera {index}: {len(camera.dist)} distortion coefficients; the fit supports up to 8")
-            dist[index, :len(camera.dist)] = camera.dist
         self.register_buffer("rotation", as_tensor(np.stack([camera.R for camera in cameras])))
         self.register_buffer("translation", as_tensor(np.stack([camera.t for camera in cameras])))
         self.register_buffer("K", as_tensor(np.stack([camera.K for camera in cameras])))
-        self.register_buffer("dist", as_tensor(dist))
+        self.register_buffer("dist", as_tensor(distortion_table(cameras)[:, None, :, None]))  # (8, 1, C, 1)
 
     def forward(self, points: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """points: (B, M, 3) world metres; returns pixels (B, C, M, 2) and depth (B, C, M) in each camera."""
         camera = torch.einsum("cij,bmj->bcmi", self.rotation, points) + self.translation[None, :, None]
         depth = camera[..., 2]
         x, y = (camera[..., :2] / depth.clamp(min=1e-6)[..., None]).unbind(-1)
-        k1, k2, p1, p2, k3, k4, k5, k6 = (self.dist[None, :, None, index] for index in range(8))
-        r2 = x * x + y * y
-        radial = (1 + r2 * (k1 + r2 * (k2 + r2 * k3))) / (1 + r2 * (k4 + r2 * (k5 + r2 * k6)))
-        xd = x * radial + 2 * p1 * x * y + p2 * (r2 + 2 * x * x)
-        yd = y * radial + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y
+        xd, yd = distort(x, y, self.dist)
         K = self.K[None, :, None]
         u = K[..., 0, 0] * xd + K[..., 0, 1] * yd + K[..., 0, 2]
         v = K[..., 1, 1] * yd + K[..., 1, 2]

@@ -68,6 +68,43 @@ class Camera:
         return pixels.reshape(-1, 2)
 
 
+def distort(x, y, coefficients):
+    """OpenCV's lens model on normalised image coordinates x, y (numpy arrays or torch tensors, any shape):
+    coefficients (k1, k2, p1, p2, k3, k4, k5, k6), each broadcastable against x (missing ones as zeros). Returns
+    the distorted (x, y). Arithmetic only, so the same code serves numpy and torch (autograd included)."""
+    k1, k2, p1, p2, k3, k4, k5, k6 = coefficients
+    r2 = x * x + y * y
+    radial = (1 + r2 * (k1 + r2 * (k2 + r2 * k3))) / (1 + r2 * (k4 + r2 * (k5 + r2 * k6)))
+    return (x * radial + 2 * p1 * x * y + p2 * (r2 + 2 * x * x),
+            y * radial + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y)
+
+
+def project_many(cameras: list[Camera], points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """points: (M, 3) world metres; returns distorted pixels (C, M, 2) and depths (C, M) in each of the C cameras
+    (up to 8 distortion coefficients: k1, k2, p1, p2, k3, k4, k5, k6), vectorised over cameras."""
+    rotation = np.stack([camera.R for camera in cameras])
+    translation = np.stack([camera.t for camera in cameras])
+    camera_points = np.einsum("cij,mj->cmi", rotation, np.asarray(points, dtype=np.float64)) + translation[:, None]
+    depth = camera_points[..., 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        x, y = camera_points[..., 0] / depth, camera_points[..., 1] / depth
+    coefficients = distortion_table(cameras)[:, :, None]
+    x, y = distort(x, y, coefficients)
+    K = np.stack([camera.K for camera in cameras])[:, :, :, None]
+    pixels = np.stack([K[:, 0, 0] * x + K[:, 0, 1] * y + K[:, 0, 2], K[:, 1, 1] * y + K[:, 1, 2]], axis=-1)
+    return pixels, depth
+
+
+def distortion_table(cameras: list[Camera]) -> np.ndarray:
+    """(8, C) distortion coefficients k1, k2, p1, p2, k3, k4, k5, k6 per camera, zeros where not given."""
+    table = np.zeros((8, len(cameras)))
+    for index, camera in enumerate(cameras):
+        if len(camera.dist) > 8:
+            raise CameraFileError(f"camera {index}: {len(camera.dist)} distortion coefficients; up to 8 are supported here")
+        table[:len(camera.dist), index] = camera.dist
+    return table
+
+
 def read_cameras_json(path: str | os.PathLike) -> dict[str, Camera]:
     """Read cameras.json (DESIGN §4): {name: {K, dist, R, t, width, height, role}}; returns cameras by name."""
     path = Path(path)

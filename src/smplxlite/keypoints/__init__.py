@@ -6,5 +6,5 @@ from smplxlite.keypoints.formats import write_annots, write_keypoints3d, write_o
 from smplxlite.keypoints.detectors import AnnotsSettings, KeypointDetector, KeypointSettings
 from smplxlite.keypoints.detectors import OnnxWholeBodyDetector, OnnxWholeBodySettings, OpenPoseDetector, OpenPoseSettings
 from smplxlite.keypoints.detectors import PrecomputedKeypoints, coco_wholebody_to_ours, detect_chunk, detector_from_settings
-from smplxlite.keypoints.triangulate import Triangulation, TriangulationError, TriangulationSettings
-from smplxlite.keypoints.triangulate import read_views, reproject, triangulate, triangulate_chunk, triangulate_dlt
+from smplxlite.keypoints.triangulation import Triangulation, TriangulationError, TriangulationSettings
+from smplxlite.keypoints.triangulation import read_views, reproject, triangulate, triangulate_chunk, triangulate_dlt

@@ -14,9 +14,10 @@ configurable:
 - The adaptive ratio divides by the views that detected the keypoint, not by all cameras: a view that did not detect
   it can never be an inlier.
 
-The winner is refined by Gauss-Newton on the confidence-weighted reprojection error of its inliers (the DLT
-minimises an algebraic error, not pixels), its inliers are recomputed once and refined again (one local
-optimisation step, as LO-RANSAC does).
+The winner is refined by Gauss-Newton on the reprojection error of its inliers in pixels (the DLT minimises an
+algebraic error), its inliers are recomputed once and refined again (one local optimisation step, as LO-RANSAC
+does). The refinement weighs inliers equally: confidence picks and weights the views of the DLT, but once a view is
+an inlier its confidence says little about its pixel error (equal weights: 4.49 mm vs 4.77 mm on the benchmark rig).
 """
 
 from __future__ import annotations
@@ -33,10 +34,13 @@ import numpy as np
 
 from smplxlite.body.keypoints import BODY, FACE, LEFT_HAND, NUM_KEYPOINTS, RIGHT_HAND
 from smplxlite.io.atomic import write_text_atomic
-from smplxlite.io.cameras import Camera, read_cameras_json
+from smplxlite.io.cameras import Camera, project_many, read_cameras_json
 from smplxlite.keypoints.formats import NoPersonError, read_annots, write_annots, write_keypoints3d
 
 log = logging.getLogger(__name__)
+
+
+ROUND_HYPOTHESES = 4096  # hypotheses per round below which rounds draw more per keypoint (a speed knob only)
 
 
 class TriangulationError(ValueError):
@@ -55,7 +59,7 @@ class TriangulationSettings:
     confidence: float = 0.999
     sample_views: int = 2
     max_iterations: int = 200
-    batch: int = 8
+    batch: int = 4
     min_inliers: int = 3
     min_confidence: float = 0.05
     selection: str = "inliers"
@@ -99,8 +103,12 @@ def triangulate(keypoints2d: np.ndarray, cameras: list[Camera], settings: Triang
     best.update(active, *_score(observations, active, observations.valid[active, None], settings), drawn=1)
     active = best.unfinished(active)
     while len(active):
-        hypotheses = _sample_views(observations.valid[active], settings.sample_views, settings.batch, rng)
-        best.update(active, *_score(observations, active, hypotheses, settings), drawn=settings.batch)
+        # at least `batch` per keypoint; more once few keypoints are left, so that the last hard ones (low inlier
+        # ratios, large budgets) take a few rounds of ROUND_HYPOTHESES rather than many small ones
+        remaining = int((best.budget[active] - best.drawn[active]).max())
+        size = int(np.clip(ROUND_HYPOTHESES // len(active), settings.batch, max(settings.batch, remaining)))
+        hypotheses = _sample_views(observations.valid[active], settings.sample_views, size, rng)
+        best.update(active, *_score(observations, active, hypotheses, settings), drawn=size)
         active = best.unfinished(active)
     best_inliers, best_count, drawn, count = best.inliers, best.count, best.drawn, best.views
 
@@ -210,14 +218,11 @@ def reproject(points: np.ndarray, cameras: list[Camera]) -> np.ndarray:
     confidence where it lies in front of camera c and inside its image (0 and zeros elsewhere)."""
     frames, joints = points.shape[:2]
     flat = points.reshape(-1, 4)
-    result = np.zeros((len(cameras), len(flat), 3))
-    for index, camera in enumerate(cameras):
-        pixels = camera.project(flat[:, :3])
-        in_front = camera.world_to_camera(flat[:, :3])[:, 2] > 0
-        inside = (pixels[:, 0] >= 0) & (pixels[:, 0] < camera.width) & (pixels[:, 1] >= 0) & (pixels[:, 1] < camera.height)
-        seen = in_front & inside & (flat[:, 3] > 0)
-        result[index, seen, :2] = pixels[seen]
-        result[index, seen, 2] = flat[seen, 3]
+    pixels, depth = project_many(cameras, flat[:, :3])
+    size = np.array([[camera.width, camera.height] for camera in cameras])[:, None]
+    seen = (depth > 0) & np.all((pixels >= 0) & (pixels < size), axis=-1) & (flat[:, 3] > 0)
+    confidence = np.broadcast_to(flat[:, 3], depth.shape)[..., None]
+    result = np.where(seen[..., None], np.concatenate([pixels, confidence], axis=-1), 0.0)
     return result.reshape(len(cameras), frames, joints, 3).transpose(1, 0, 2, 3)
 
 
@@ -354,10 +359,19 @@ class _Observations:
         self.stacked_translation = self.translation.T.reshape(-1)
         # per keypoint and view the DLT rows' outer products (P, C, 16): a view subset's normal matrix is then one
         # weighted sum, (P, H, C) @ (P, C, 16)
-        projection = np.concatenate([self.rotation, self.translation[:, :, None]], axis=2)  # (C, 3, 4)
+        # weighted sum, (P, H, C) @ (P, C, 16). With rows x p3 - p1 and y p3 - p2 of the view's [R | t] = (p1; p2; p3),
+        # the sum is (x^2 + y^2) p3 p3' - x (p1 p3' + p3 p1') - y (p2 p3' + p3 p2') + p1 p1' + p2 p2': four
+        # per-camera constants mixed per keypoint
+        p1, p2, p3 = np.concatenate([self.rotation, self.translation[:, :, None]], axis=2).transpose(1, 0, 2)
+        outer = lambda a, b: (a[:, :, None] * b[:, None, :]).reshape(-1, 16)  # noqa: E731  (C, 16)
         x, y = self.normalised[..., 0, None], self.normalised[..., 1, None]
-        rows = np.stack([x * projection[:, 2] - projection[:, 0], y * projection[:, 2] - projection[:, 1]], axis=2)
-        self.normal_terms = (rows[..., :, None] * rows[..., None, :]).sum(2).reshape(*rows.shape[:2], 16)
+        self.normal_terms = ((x * x + y * y) * outer(p3, p3) - x * (outer(p1, p3) + outer(p3, p1))
+                             - y * (outer(p2, p3) + outer(p3, p2)) + outer(p1, p1) + outer(p2, p2))
+        # the hypothesis loop runs in float32: a third faster, and its answers are refined by Gauss-Newton anyway
+        # (the same mean error to 0.01 mm on the test rig)
+        for name in ("normalised", "confidence", "focal", "rotation", "translation", "stacked_rotation",
+                     "stacked_translation", "normal_terms"):
+            setattr(self, name, getattr(self, name).astype(np.float32))
 
     @classmethod
     def of(cls, keypoints2d: np.ndarray, cameras: list[Camera], min_confidence: float) -> "_Observations":
@@ -422,7 +436,7 @@ class _Observations:
         return world, inliers
 
     def _gauss_newton(self, points: np.ndarray, inliers: np.ndarray, world: np.ndarray, iterations: int) -> np.ndarray:
-        weight = (inliers * self.confidence[points] * self.focal) ** 2  # pixel-scaled squared residual weights (n, C)
+        weight = (inliers * self.focal) ** 2  # pixel-scaled squared residual weights (n, C)
         views = len(self.rotation)
         for _ in range(iterations):
             camera = world @ self.stacked_rotation + self.stacked_translation

@@ -1,0 +1,140 @@
+"""Body fit accuracy against the ground-truth body parameters, jitter, and seconds per frame. Prints TSV rows.
+
+- `demo`: each demo capture's simulated detections, triangulated (Algorithm 1) with the true cameras and with the
+  ChArUco calibration (its world aligned to the truth's through the camera centres), then fitted; mean joint error,
+  mean vertex error of the body (PVE) and keypoint error per part, in mm, and jitter (mean |acceleration - the
+  truth's| of the keypoints, mm per frame squared) of the fit vs the triangulated keypoints. Needs `make demo`.
+- `sequence`: speed on a longer clip: an action of `--frames` frames at 30 frames per second (the synthetic motion),
+  detected in 10 ring views with 1.5 px noise and 2 % outliers, triangulated and fitted (3D and 2D terms).
+
+    python benchmarks/body_fit.py [--frames 60] [--demo resources/captures/demo]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+from test_triangulation import observe, ring  # noqa: E402
+
+from smplxlite.body.keypoints import BODY, FACE, LEFT_HAND, RIGHT_HAND  # noqa: E402
+from smplxlite.body.lbs import LBS  # noqa: E402
+from smplxlite.body.model import load_body_model  # noqa: E402
+from smplxlite.fit.body_fit import FitSettings, fit_sequence  # noqa: E402
+from smplxlite.io.cameras import read_cameras_json  # noqa: E402
+from smplxlite.keypoints.formats import read_keypoints3d, read_smpl  # noqa: E402
+from smplxlite.keypoints.triangulation import TriangulationSettings, read_views, triangulate  # noqa: E402
+
+COLUMNS = ("scenario", "capture", "cameras", "frames", "seconds_per_frame", "joint_mm", "vertex_mm", "body_mm",
+           "hands_mm", "face_mm", "jitter_fit", "jitter_triangulated")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--frames", type=int, default=60)
+    parser.add_argument("--demo", default="resources/captures/demo")
+    parser.add_argument("--model", default="resources/body_models/anny/model.npz")
+    parser.add_argument("--calibration", default="results/calibration/demo_calibration/cameras.json")
+    arguments = parser.parse_args()
+    torch.set_num_threads(2)
+    model = load_body_model(arguments.model)
+    lbs = LBS(model, torch.float64)
+    print("\t".join(COLUMNS))
+    for capture in sorted(path.parent for path in Path(arguments.demo).glob("*/*/annots")):
+        frames = sorted(int(path.stem) for path in (capture / "gt" / "body").glob("*.json"))
+        names, views = read_views([capture / "annots"], frames)
+        truth = _truth_from_files(lbs, capture, frames)
+        keypoints_truth = np.stack([read_keypoints3d(capture / "gt" / "keypoints3d" / f"{f:06d}.json")[:, :3] for f in frames])
+        true_cameras = read_cameras_json(capture / "gt" / "cameras.json")
+        sources = {"true_cameras": (true_cameras, np.eye(4))}
+        if Path(arguments.calibration).is_file():
+            calibrated = read_cameras_json(arguments.calibration)
+            sources["charuco_calibration"] = (calibrated, _alignment(calibrated, true_cameras))
+        for label, (cameras, to_truth) in sources.items():
+            chosen = [cameras[name] for name in names]
+            triangulated = triangulate(views, chosen, TriangulationSettings()).points
+            started = time.perf_counter()
+            fit = fit_sequence(model, triangulated, FitSettings(), views, chosen)
+            seconds = time.perf_counter() - started
+            _row("demo", f"{capture.parent.name}/{capture.name}:{label}", len(names), lbs, fit, truth, keypoints_truth,
+                 triangulated, seconds, to_truth)
+    _sequence(model, lbs, arguments.frames)
+
+
+def _sequence(model, lbs, frames: int) -> None:
+    from smplxlite.synthetic.motion import action_motion
+    from smplxlite.synthetic.subjects import subject
+
+    betas = subject("s02").betas(model.num_shape)
+    rest = lbs(betas=torch.tensor(betas[None]))
+    joints_rest = model.J_regressor @ rest.v_shaped[0].numpy()
+    motion = action_motion("dancing", model.joint_names, joints_rest, model.meta.get("expression_components", []), frames,
+                           np.random.default_rng(0))
+    lift = -float(rest.v_shaped[0, :, 1].min())  # feet on the floor, as the generator stands its subjects
+    output = lbs(betas=torch.tensor(np.repeat(betas[None], frames, 0)), expression=torch.tensor(motion.expression),
+                 pose=torch.tensor(motion.rotations), translation=torch.tensor(motion.translation + [0.0, lift, 0.0]))
+    keypoints = lbs.keypoints(output).numpy()
+    cameras = ring(10)
+    views, _ = observe(cameras, keypoints, noise=1.5, outliers=0.02, dropout=0.03, seed=3)
+    triangulated = triangulate(views, cameras, TriangulationSettings()).points
+    started = time.perf_counter()
+    fit = fit_sequence(model, triangulated, FitSettings(), views, cameras)
+    seconds = time.perf_counter() - started
+    _row("sequence", f"dancing {frames} frames", len(cameras), lbs, fit, output, keypoints, triangulated, seconds, np.eye(4))
+
+
+def _row(scenario, name, cameras, lbs, fit, truth, keypoints_truth, triangulated, seconds, to_truth) -> None:
+    frames = len(fit.pose)
+    tensor = lambda array: torch.tensor(np.asarray(array), dtype=torch.float64)  # noqa: E731
+    ours = lbs(betas=tensor(np.repeat(fit.betas[None], frames, 0)), expression=tensor(fit.expression),
+               pose=tensor(fit.pose), translation=tensor(fit.translation))
+    move = lambda points: points @ to_truth[:3, :3].T + to_truth[:3, 3]  # noqa: E731
+    joint = np.linalg.norm(move(ours.joints.numpy()) - truth.joints.numpy(), axis=-1).mean() * 1000
+    vertex = np.linalg.norm(move(ours.vertices.numpy()) - truth.vertices.numpy(), axis=-1).mean() * 1000
+    error = np.linalg.norm(move(fit.keypoints) - keypoints_truth, axis=-1) * 1000
+    accel = lambda x: x[2:] - 2 * x[1:-1] + x[:-2]  # noqa: E731
+    seen = (triangulated[..., 3] > 0).all(0)
+    jitter_fit = np.linalg.norm(accel(move(fit.keypoints)) - accel(keypoints_truth), axis=-1)[:, seen].mean() * 1000
+    jitter_tri = np.linalg.norm(accel(move(triangulated[..., :3])) - accel(keypoints_truth), axis=-1)[:, seen].mean() * 1000
+    values = [scenario, name, cameras, frames, f"{seconds / frames:.3f}", f"{joint:.2f}", f"{vertex:.2f}",
+              f"{error[:, BODY].mean():.2f}", f"{error[:, np.r_[LEFT_HAND, RIGHT_HAND]].mean():.2f}",
+              f"{error[:, FACE].mean():.2f}", f"{jitter_fit:.2f}", f"{jitter_tri:.2f}"]
+    print("\t".join(map(str, values)), flush=True)
+
+
+def _truth_from_files(lbs, capture: Path, frames: list[int]):
+    """The true body of each frame from gt/body (EasyMocap layout: vertices = R(Rh) body(poses) + Th)."""
+    from scipy.spatial.transform import Rotation
+
+    parameters = [read_smpl(capture / "gt" / "body" / f"{frame:06d}.json") for frame in frames]
+    tensor = lambda key: torch.tensor(np.stack([getattr(p, key) for p in parameters]), dtype=torch.float64)  # noqa: E731
+    pose = tensor("poses").reshape(len(frames), -1, 3).clone()
+    rotation = torch.tensor(Rotation.from_rotvec(np.stack([p.Rh for p in parameters])).as_matrix())
+    body = lbs(betas=tensor("shapes"), expression=tensor("expression"), pose=pose)
+    th = tensor("Th")
+    body.vertices = torch.einsum("fij,fnj->fni", rotation, body.vertices) + th[:, None]
+    body.joints = torch.einsum("fij,fnj->fni", rotation, body.joints) + th[:, None]
+    return body
+
+
+def _alignment(estimated: dict, truth: dict) -> np.ndarray:
+    """(4, 4) rigid transform from the estimated world to the true one, least squares over camera centres."""
+    names = sorted(set(estimated) & set(truth))
+    source = np.stack([estimated[name].centre for name in names])
+    target = np.stack([truth[name].centre for name in names])
+    source_mean, target_mean = source.mean(0), target.mean(0)
+    u, _, vt = np.linalg.svd((target - target_mean).T @ (source - source_mean))
+    rotation = u @ np.diag([1.0, 1.0, np.sign(np.linalg.det(u @ vt))]) @ vt
+    transform = np.eye(4)
+    transform[:3, :3], transform[:3, 3] = rotation, target_mean - rotation @ source_mean
+    return transform
+
+
+if __name__ == "__main__":
+    main()
