@@ -4,7 +4,7 @@
   ChArUco calibration (its world aligned to the truth's through the camera centres), then fitted; mean joint error,
   mean vertex error of the body (PVE) and keypoint error per part, in mm, and jitter (mean |acceleration - the
   truth's| of the keypoints, mm per frame squared) of the fit vs the triangulated keypoints. Needs `make demo`.
-- `sequence`: speed on a longer clip: an action of `--frames` frames at 30 frames per second (the synthetic motion),
+- `sequence`: speed and jitter on a longer clip: walking over `--frames` frames (the synthetic motion),
   detected in 10 ring views with 1.5 px noise and 2 % outliers, triangulated and fitted (3D and 2D terms).
 
     python benchmarks/body_fit.py [--frames 60] [--demo resources/captures/demo]
@@ -74,7 +74,7 @@ def _sequence(model, lbs, frames: int) -> None:
     betas = subject("s02").betas(model.num_shape)
     rest = lbs(betas=torch.tensor(betas[None]))
     joints_rest = model.J_regressor @ rest.v_shaped[0].numpy()
-    motion = action_motion("dancing", model.joint_names, joints_rest, model.meta.get("expression_components", []), frames,
+    motion = action_motion("walking", model.joint_names, joints_rest, model.meta.get("expression_components", []), frames,
                            np.random.default_rng(0))
     lift = -float(rest.v_shaped[0, :, 1].min())  # feet on the floor, as the generator stands its subjects
     output = lbs(betas=torch.tensor(np.repeat(betas[None], frames, 0)), expression=torch.tensor(motion.expression),
@@ -86,7 +86,7 @@ def _sequence(model, lbs, frames: int) -> None:
     started = time.perf_counter()
     fit = fit_sequence(model, triangulated, FitSettings(), views, cameras)
     seconds = time.perf_counter() - started
-    _row("sequence", f"dancing {frames} frames", len(cameras), lbs, fit, output, keypoints, triangulated, seconds, np.eye(4))
+    _row("sequence", f"walking {frames} frames", len(cameras), lbs, fit, output, keypoints, triangulated, seconds, np.eye(4))
 
 
 def _row(scenario, name, cameras, lbs, fit, truth, keypoints_truth, triangulated, seconds, to_truth) -> None:
