@@ -143,6 +143,15 @@ fit:
   iterations: [50, 30, 80, 60, 60]
   free_shape_in_refine: true
 
+lite:
+  regions: [eyeballs, mouth_cavity, tongue, teeth, nostrils, inner_ears, toe_seams, inner_lips, eye_sockets, hidden]
+  hidden_directions: 256
+  flatten_rings: 2
+  rounds: 3
+  min_angle: 12.0
+  min_edge: 0.2
+  min_component: 0.01
+
 capture_check:
   decode: false
 

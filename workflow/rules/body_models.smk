@@ -1,4 +1,5 @@
-# Body models (DESIGN §4): the open default converted from anny, or the user's own SMPL-X file.
+# Body models (DESIGN §4): the open default converted from anny, or the user's own SMPL-X file, and the Lite
+# model of either (stage 9).
 
 
 rule convert_anny_body_model:
@@ -41,3 +42,25 @@ rule convert_smplx_body_model:
         ),
     script:
         "../scripts/convert_smplx.py"
+
+
+rule lite_body_model:
+    input:
+        model="resources/body_models/{model}/model.npz",
+    output:
+        model="resources/body_models/{model}_lite/model.npz",
+        report="resources/body_models/{model}_lite/lite.json",
+    log:
+        "logs/body_models/{model}_lite.log",
+    benchmark:
+        "results/benchmarks/body_models/{model}_lite.tsv"
+    wildcard_constraints:
+        model="[a-z0-9]+",
+    conda:
+        "../../envs/smplxlite.yaml"
+    resources:
+        mem_mb=4000,
+    params:
+        settings=lookup(within=config, dpath="lite"),
+    script:
+        "../scripts/lite_body_model.py"

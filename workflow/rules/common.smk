@@ -113,6 +113,13 @@ def body_model_file(name=None):
     return f"resources/body_models/{name or config['body_model']['name']}/model.npz"
 
 
+def lite_model_file(name=None):
+    """The Lite model (stage 9) of the body model that the stages use."""
+    return (
+        f"resources/body_models/{name or config['body_model']['name']}_lite/model.npz"
+    )
+
+
 def captures_on_disk():
     """Rows that are generated (under synthetic.root) or whose capture folder holds a rig.yaml. Other rows are
     reported, not silently dropped: their stages join the run once the capture exists.
@@ -167,6 +174,7 @@ def calibrations():
 def all_targets():
     return [
         body_model_file(),
+        lite_model_file(),
         *calibrations(),
         *per_chunk(
             "results/{subject}/{action}/capture_check/{chunk}.json", captures_on_disk()

@@ -255,6 +255,23 @@ properties:
         default: [50, 30, 80, 60, 60]
         description: "L-BFGS iterations of the stages shape, global, body, hands_face, refine (0 skips a stage)"
       free_shape_in_refine: {type: boolean, default: true, description: "let the shape coefficients move in the refine stage"}
+  lite:
+    type: object
+    default: {}
+    additionalProperties: false
+    description: stage 9, the SMPLX-Lite transfer of the body model (docs/lite.md)
+    properties:
+      regions:
+        type: array
+        items: {type: string}
+        default: [eyeballs, mouth_cavity, tongue, teeth, nostrils, inner_ears, toe_seams, inner_lips, eye_sockets, hidden]
+        description: "region labels whose vertices are removed; a model with none of them loses its vertices hidden from every direction instead"
+      hidden_directions: {type: integer, minimum: 8, default: 256, description: "rays per vertex for the hidden-vertex fallback"}
+      flatten_rings: {type: integer, minimum: 0, default: 2, description: "rings of kept vertices around each closed opening that flatten with it"}
+      rounds: {type: integer, minimum: 0, default: 3, description: "further rounds of deletion, re-meshing and flattening where patched faces are distorted"}
+      min_angle: {type: number, minimum: 0, maximum: 60, default: 12.0, description: "degrees, the smallest angle a patched face may keep"}
+      min_edge: {type: number, minimum: 0, default: 0.2, description: "shortest edge of a patched face, as a fraction of the source's mean edge length at its corners"}
+      min_component: {type: number, minimum: 0, maximum: 1, default: 0.01, description: "components with fewer vertices (fraction) are dropped as islands"}
   capture_check:
     type: object
     default: {}
