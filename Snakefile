@@ -16,6 +16,7 @@ include: "workflow/rules/capture.smk"
 include: "workflow/rules/scans.smk"
 include: "workflow/rules/keypoints.smk"
 include: "workflow/rules/fits.smk"
+include: "workflow/rules/lited.smk"
 
 
 rule all:

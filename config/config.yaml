@@ -152,6 +152,25 @@ lite:
   min_edge: 0.2
   min_component: 0.01
 
+lited:
+  node_rings: 2
+  alpha: 1.5
+  correspondence_updates: 6
+  gauss_newton_steps: 2
+  weight_fit: 1.0
+  weight_plane: 1.0
+  weight_rigid: 100.0
+  weight_smooth: 10.0
+  relax_floor: 0.25
+  max_distance: 0.1
+  max_normal_angle: 60.0
+  shift_updates: 3
+  shift_laplacian: 0.1
+  shift_max_distance: 0.02
+  min_matched: 0.3
+  untangle_rounds: 16
+  stages: both
+
 capture_check:
   decode: false
 

@@ -9,6 +9,8 @@ from smplxlite.body import smplx as smplx_body
 from smplxlite.body.keypoints import KEYPOINT_NAMES, NUM_KEYPOINTS
 from smplxlite.body.model import REGION_NAMES, BodyModel
 
+TINY_FIT_FRAMES = [0, 1, 2]
+
 
 def random_smplx_arrays(seed: int = 0) -> dict[str, np.ndarray]:
     """Random arrays with the exact keys and shapes of SMPLX_NEUTRAL.npz (v1.1: 300 shape + 100 expression)."""
@@ -94,6 +96,35 @@ def anny_model_file(tmp_path_factory):
     body, _ = convert_anny(AnnyConversionSettings())
     save_body_model(path, body)
     return path
+
+
+@pytest.fixture(scope="session")
+def tiny_fit(anny_model_file, tmp_path_factory):
+    """The tiny capture of one action: its simulated detections triangulated with the true cameras (handed to the
+    stage as a calibration file, as an import would), then fitted. The tiny rig has 4 RGB cameras on a 120 degree
+    arc, so a keypoint is often seen by 2 views only: it triangulates with min_inliers 2, as config/tiny does."""
+    from smplxlite.fit.body_fit import FitSettings, fit_action
+    from smplxlite.keypoints.triangulation import TriangulationSettings, triangulate_chunk
+    from smplxlite.synthetic import SyntheticSettings, generate_capture
+
+    root = tmp_path_factory.mktemp("fit") / "s01" / "greeting"
+    generate_capture(SyntheticSettings.from_config({"preset": "tiny"}, seed=4), anny_model_file, "s01", "greeting", TINY_FIT_FRAMES, root)
+    cameras_path = root / "gt" / "cameras.json"
+    keypoints3d_dir = root.parent / "keypoints3d"
+    triangulate_chunk(root / "annots", cameras_path, TINY_FIT_FRAMES, TriangulationSettings(min_inliers=2), keypoints3d_dir)
+    out = root.parent / "body_fit"
+    fit = fit_action([keypoints3d_dir], [root / "annots"], cameras_path, anny_model_file, TINY_FIT_FRAMES, FitSettings(), out)
+    return root, keypoints3d_dir, out, fit
+
+
+@pytest.fixture(scope="session")
+def anny_lite_file(anny_model_file, tmp_path_factory):
+    """The Lite transfer of the open default model (default settings) and its report, made once per session."""
+    from smplxlite.fit.lite import LiteSettings, lite_model_to_file
+
+    out = tmp_path_factory.mktemp("lite")
+    lite_model_to_file(anny_model_file, LiteSettings(), out / "model.npz", out / "lite.json")
+    return out / "model.npz"
 
 
 @pytest.fixture(scope="session")

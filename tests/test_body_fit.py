@@ -20,7 +20,7 @@ from smplxlite.keypoints.formats import read_keypoints3d, read_smpl
 from smplxlite.keypoints.triangulation import TriangulationSettings, triangulate_chunk
 from smplxlite.render.rays import intrinsics, look_at
 
-FRAMES = [0, 1, 2]
+from tests.conftest import TINY_FIT_FRAMES as FRAMES  # noqa: E402  the frames of the tiny_fit fixture
 
 
 def test_reduced_model_gives_the_full_models_keypoints_and_joints(chain_model):
@@ -56,23 +56,6 @@ def test_joint_groups_of_the_open_model(anny_model_file):
     assert len(groups.body) + len(groups.hands) + len(groups.face) == model.num_joints - 1
 
 
-@pytest.fixture(scope="module")
-def fitted(anny_model_file, tmp_path_factory):
-    """The tiny capture of one action: its simulated detections triangulated with the true cameras (handed to the
-    stage as a calibration file, as an import would), then fitted. The tiny rig has 4 RGB cameras on a 120 degree
-    arc, so a keypoint is often seen by 2 views only: it triangulates with min_inliers 2, as config/tiny does."""
-    from smplxlite.synthetic import SyntheticSettings, generate_capture
-
-    root = tmp_path_factory.mktemp("fit") / "s01" / "greeting"
-    generate_capture(SyntheticSettings.from_config({"preset": "tiny"}, seed=4), anny_model_file, "s01", "greeting", FRAMES, root)
-    cameras_path = root / "gt" / "cameras.json"
-    keypoints3d_dir = root.parent / "keypoints3d"
-    triangulate_chunk(root / "annots", cameras_path, FRAMES, TriangulationSettings(min_inliers=2), keypoints3d_dir)
-    out = root.parent / "body_fit"
-    fit = fit_action([keypoints3d_dir], [root / "annots"], cameras_path, anny_model_file, FRAMES, FitSettings(), out)
-    return root, keypoints3d_dir, out, fit
-
-
 def _truth(root, model):
     lbs = LBS(model, torch.float64)
     truth = [json.loads((root / "gt" / "body" / f"{frame:06d}.json").read_text())[0] for frame in FRAMES]
@@ -81,8 +64,8 @@ def _truth(root, model):
     return lbs, output
 
 
-def test_fit_meets_the_joint_and_vertex_goals_on_the_tiny_capture(fitted, anny_model_file):
-    root, _, out, fit = fitted
+def test_fit_meets_the_joint_and_vertex_goals_on_the_tiny_capture(tiny_fit, anny_model_file):
+    root, _, out, fit = tiny_fit
     model = load_body_model(anny_model_file)
     lbs, truth = _truth(root, model)
     frames = len(FRAMES)
@@ -96,8 +79,8 @@ def test_fit_meets_the_joint_and_vertex_goals_on_the_tiny_capture(fitted, anny_m
     assert vertex_error <= 25.0, f"mean vertex error {vertex_error:.1f} mm"
 
 
-def test_fit_is_smoother_than_the_triangulated_keypoints(fitted):
-    root, keypoints3d_dir, _, fit = fitted
+def test_fit_is_smoother_than_the_triangulated_keypoints(tiny_fit):
+    root, keypoints3d_dir, _, fit = tiny_fit
     truth = np.stack([read_keypoints3d(root / "gt" / "keypoints3d" / f"{frame:06d}.json")[:, :3] for frame in FRAMES])
     triangulated = np.stack([read_keypoints3d(keypoints3d_dir / f"{frame:06d}.json") for frame in FRAMES])
     seen = (triangulated[..., 3] > 0).all(0)
@@ -108,8 +91,8 @@ def test_fit_is_smoother_than_the_triangulated_keypoints(fitted):
     assert jitter_fit < jitter_triangulated
 
 
-def test_fit_files_follow_easymocaps_layout(fitted, anny_model_file):
-    root, _, out, fit = fitted
+def test_fit_files_follow_easymocaps_layout(tiny_fit, anny_model_file):
+    root, _, out, fit = tiny_fit
     model = load_body_model(anny_model_file)
     lbs, truth = _truth(root, model)
     for index, frame in enumerate(FRAMES):
@@ -164,8 +147,8 @@ def test_bad_inputs_are_named(anny_model_file):
         fit_sequence(model, nan)
 
 
-def test_a_camera_missing_from_the_calibration_is_named(fitted, anny_model_file, tmp_path):
-    root, keypoints3d_dir, _, _ = fitted
+def test_a_camera_missing_from_the_calibration_is_named(tiny_fit, anny_model_file, tmp_path):
+    root, keypoints3d_dir, _, _ = tiny_fit
     cameras = read_cameras_json(root / "gt" / "cameras.json")
     from smplxlite.io.cameras import write_cameras_json
 
@@ -176,8 +159,8 @@ def test_a_camera_missing_from_the_calibration_is_named(fitted, anny_model_file,
     assert not (tmp_path / "out").exists()
 
 
-def test_parts_are_reported(fitted):
-    _, _, out, _ = fitted
+def test_parts_are_reported(tiny_fit):
+    _, _, out, _ = tiny_fit
     import pandas as pd
 
     table = pd.read_csv(out / "summary.tsv", sep="\t")

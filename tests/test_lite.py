@@ -8,14 +8,12 @@ import numpy as np
 import pytest
 
 from smplxlite.body.model import REGION_NAMES, BodyModel, load_body_model
-from smplxlite.fit.lite import LiteSettings, lite_checks, lite_model, lite_model_to_file
+from smplxlite.fit.lite import LiteSettings, lite_checks, lite_model
 
 
 @pytest.fixture(scope="module")
-def transfer(anny_model_file, tmp_path_factory):
-    out = tmp_path_factory.mktemp("lite")
-    lite_model_to_file(anny_model_file, LiteSettings(), out / "model.npz", out / "lite.json")
-    return load_body_model(anny_model_file), load_body_model(out / "model.npz"), json.loads((out / "lite.json").read_text())
+def transfer(anny_model_file, anny_lite_file):
+    return load_body_model(anny_model_file), load_body_model(anny_lite_file), json.loads(anny_lite_file.with_name("lite.json").read_text())
 
 
 def test_joints_follow_the_source_over_shapes_expressions_and_poses(transfer):

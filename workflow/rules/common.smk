@@ -186,6 +186,9 @@ def all_targets():
             f"results/{subject}/{action}/body_fit"
             for subject, action in captures_with_calibration().index
         ],
+        *per_chunk(
+            "results/{subject}/{action}/lited/{chunk}", captures_with_calibration()
+        ),
     ]
 
 

@@ -272,6 +272,29 @@ properties:
       min_angle: {type: number, minimum: 0, maximum: 60, default: 12.0, description: "degrees, the smallest angle a patched face may keep"}
       min_edge: {type: number, minimum: 0, default: 0.2, description: "shortest edge of a patched face, as a fraction of the source's mean edge length at its corners"}
       min_component: {type: number, minimum: 0, maximum: 1, default: 0.01, description: "components with fewer vertices (fraction) are dropped as islands"}
+  lited:
+    type: object
+    default: {}
+    additionalProperties: false
+    description: stage 10, Lite-D fits per frame (embedded deformation, then vertex shifts; docs/lited.md)
+    properties:
+      node_rings: {type: integer, minimum: 1, default: 2, description: "k: a node's k-ring leaves the candidates"}
+      alpha: {type: number, exclusiveMinimum: 0, default: 1.5, description: "reach of a node's weights, in base radii"}
+      correspondence_updates: {type: integer, minimum: 1, default: 6, description: "closest-point updates of stage 1"}
+      gauss_newton_steps: {type: integer, minimum: 1, default: 2, description: "Gauss-Newton steps per update"}
+      weight_fit: {type: number, minimum: 0, default: 1.0, description: "point-to-point term"}
+      weight_plane: {type: number, minimum: 0, default: 1.0, description: "point-to-plane term"}
+      weight_rigid: {type: number, minimum: 0, default: 100.0, description: "orthonormality of the node maps, at the start"}
+      weight_smooth: {type: number, minimum: 0, default: 10.0, description: "agreement of neighbouring nodes, at the start"}
+      relax_floor: {type: number, minimum: 0, maximum: 1, default: 0.25, description: "rigid and smooth weights halve per update down to this fraction"}
+      max_distance: {type: number, exclusiveMinimum: 0, default: 0.1, description: "metres beyond which a closest scan point is no match (stage 1)"}
+      max_normal_angle: {type: number, minimum: 0, maximum: 180, default: 60.0, description: "degrees between vertex and scan normals beyond which it is no match"}
+      shift_updates: {type: integer, minimum: 0, default: 3, description: "closest-point updates of stage 2"}
+      shift_laplacian: {type: number, minimum: 0, default: 0.1, description: "weight of |L delta|^2 in stage 2"}
+      shift_max_distance: {type: number, exclusiveMinimum: 0, default: 0.02, description: "metres beyond which a scan point is no match (stage 2)"}
+      min_matched: {type: number, minimum: 0, maximum: 1, default: 0.3, description: "fewest matched vertices (fraction): fewer stop the job, the scan does not belong to the fit"}
+      untangle_rounds: {type: integer, minimum: 0, default: 16, description: "rounds of the repair of flipped faces (harmonic displacement over a patch one ring wider each round)"}
+      stages: {enum: [both, embedded, shifts], default: both, description: "stages that run (embedded or shifts alone for comparisons)"}
   capture_check:
     type: object
     default: {}

@@ -1,0 +1,138 @@
+"""Lite-D fits (App. C): the embedded graph, the two stages on the tiny capture's clothed truth as an ideal scan,
+the stage's files, and bad input (a scan of the wrong frame, a partial scan, a frame without a scan)."""
+
+from __future__ import annotations
+
+import shutil
+
+import numpy as np
+import pytest
+import torch
+
+from smplxlite.body.lbs import LBS
+from smplxlite.body.model import load_body_model
+from smplxlite.fit.lited import LiteDError, LiteDSettings, embedded_graph, fit_lited, lited_chunk, part_masks, surface_changes
+from smplxlite.io.meshes import Mesh, read_mesh
+from smplxlite.metrics import chamfer
+from tests.conftest import TINY_FIT_FRAMES
+
+
+@pytest.fixture(scope="module")
+def start(tiny_fit, anny_model_file, anny_lite_file):
+    """The Lite model posed with the tiny capture's body fit, frame 0, its rest mesh, and the outside of the clothed
+    truth as an ideal scan: the truth's mesh has anny's topology, mouth cavity and eyeballs included, which no
+    scanner sees, so the faces of the regions the Lite transfer removes are left out."""
+    from smplxlite.fit.lite import DEFAULT_REGIONS
+
+    root, _, body_fit, fit = tiny_fit
+    source = load_body_model(anny_model_file)
+    inner = np.zeros(source.num_vertices, dtype=bool)
+    for name in DEFAULT_REGIONS:
+        inner |= source.region_mask(name)
+    lite = load_body_model(anny_lite_file)
+    lbs = LBS(lite, torch.float64)
+    tensor = lambda array: torch.tensor(np.asarray(array)[None], dtype=torch.float64)  # noqa: E731
+    posed = lbs(betas=tensor(fit.betas), expression=tensor(fit.expression[0]), pose=tensor(fit.pose[0]),
+                translation=tensor(fit.translation[0]))
+    truth = read_mesh(root / "gt" / "meshes" / "000000.ply")
+    outside = Mesh(truth.vertices, truth.faces[~inner[truth.faces].any(1)])
+    return lite, posed.vertices[0].numpy(), posed.v_shaped[0].numpy(), outside
+
+
+@pytest.fixture(scope="module")
+def graph(start):
+    lite, _, rest, _ = start
+    return embedded_graph(rest, lite.f.astype(np.int64))
+
+
+def test_embedded_graph_follows_app_c(start, graph):
+    lite, _, rest, _ = start
+    weights = graph.weights
+    np.testing.assert_allclose(np.asarray(weights.sum(1)).ravel(), 1.0, atol=1e-9)
+    # nodes by connectivity with k = 2: no node lies within 2 edges of another
+    faces = lite.f.astype(np.int64)
+    import scipy.sparse as sparse
+
+    rows = np.concatenate([faces[:, 0], faces[:, 1], faces[:, 2]])
+    cols = np.concatenate([faces[:, 1], faces[:, 2], faces[:, 0]])
+    adjacency = sparse.coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(lite.num_vertices,) * 2).tocsr()
+    adjacency = ((adjacency + adjacency.T) > 0).astype(float)
+    two_ring = ((adjacency + adjacency @ adjacency) > 0)[graph.nodes][:, graph.nodes].toarray()
+    np.fill_diagonal(two_ring, False)
+    assert not two_ring.any()
+    assert 0.03 * lite.num_vertices < len(graph.nodes) < 0.2 * lite.num_vertices
+    assert np.all(graph.radius > 0) and len(graph.edges) > len(graph.nodes)
+    assert set(map(tuple, graph.edges.tolist())) == set(map(tuple, graph.edges[:, ::-1].tolist()))  # symmetric
+
+
+def test_two_stages_fit_an_ideal_scan_within_the_goal(start, graph):
+    lite, posed, _, truth = start
+    faces = lite.f.astype(np.int64)
+    result = fit_lited(posed, faces, graph, truth.vertices, truth.faces, LiteDSettings())
+    before = chamfer(Mesh(posed, faces), truth)["chamfer_mm"]
+    after = chamfer(Mesh(result.vertices, faces), truth)["chamfer_mm"]
+    # the issue's goal: chamfer Lite-D to scan at most 1.5 mm (here the scan is the clothed truth itself)
+    assert after <= 1.5, f"chamfer {after:.2f} mm (from {before:.2f})"
+    changes = surface_changes(posed, result.vertices, faces, part_masks(lite))
+    assert changes["face_flipped"] == changes["hands_flipped"] == changes["feet_flipped"] == 0
+    assert result.matched > 0.85  # the ideal scan is open at the mouth and eyes, whose border bands give no match
+
+
+def test_the_stage_writes_meshes_offsets_and_a_summary(tiny_fit, anny_lite_file, tmp_path):
+    root, _, body_fit, _ = tiny_fit
+    scans = tmp_path / "scans"
+    scans.mkdir()
+    shutil.copy(root / "gt" / "meshes" / "000000.ply", scans / "000000.ply")  # frame 1: no scan, nobody in view
+    table = lited_chunk(scans, body_fit, anny_lite_file, TINY_FIT_FRAMES[:2], LiteDSettings(correspondence_updates=3), tmp_path / "out")
+    assert list(table.fitted) == [True, False]
+    assert (tmp_path / "out" / "000000.ply").is_file() and not (tmp_path / "out" / "000001.ply").exists()
+    lite = load_body_model(anny_lite_file)
+    offsets = np.load(tmp_path / "out" / "000000_offsets.npy")
+    assert offsets.shape == (lite.num_vertices, 3) and offsets.dtype == np.float32
+    # D of Eq. 4: the Lite-D mesh is LBS of v_shaped + D
+    with np.load(body_fit / "fit.npz") as data:
+        fitted = {key: data[key] for key in ("betas", "pose", "translation", "expression")}
+    lbs = LBS(lite, torch.float64)
+    tensor = lambda array: torch.tensor(np.asarray(array)[None], dtype=torch.float64)  # noqa: E731
+    output = lbs(betas=tensor(fitted["betas"]), expression=tensor(fitted["expression"][0]), pose=tensor(fitted["pose"][0]),
+                 translation=tensor(fitted["translation"][0]))
+    reposed = lbs.repose(output.v_shaped + torch.tensor(offsets, dtype=torch.float64)[None], output)[0].numpy()
+    np.testing.assert_allclose(reposed, read_mesh(tmp_path / "out" / "000000.ply").vertices, atol=1e-4)  # float32 files
+
+
+def test_a_scan_of_another_frame_stops_with_the_frame_named(tiny_fit, anny_lite_file, tmp_path):
+    root, _, body_fit, _ = tiny_fit
+    scans = tmp_path / "scans"
+    scans.mkdir()
+    truth = read_mesh(root / "gt" / "meshes" / "000000.ply")
+    from smplxlite.io.meshes import write_mesh
+
+    write_mesh(scans / "000000.ply", Mesh(truth.vertices + [0.6, 0.0, 0.3], truth.faces))  # somebody else, elsewhere
+    with pytest.raises(LiteDError, match="frame 0 .*far from the body fit"):
+        lited_chunk(scans, body_fit, anny_lite_file, [0], LiteDSettings(), tmp_path / "out")
+
+
+def test_a_partial_scan_fits_what_it_covers_and_leaves_the_rest_near_the_start(start, graph):
+    lite, posed, _, truth = start
+    faces = lite.f.astype(np.int64)
+    height = truth.vertices[:, 1]
+    keep = height[truth.faces].min(1) > np.percentile(height, 40)  # the legs not scanned
+    partial = Mesh(truth.vertices, truth.faces[keep])
+    result = fit_lited(posed, faces, graph, partial.vertices, partial.faces, LiteDSettings())
+    upper = posed[:, 1] > np.percentile(height, 55)
+    lower = posed[:, 1] < np.percentile(height, 25)
+    from smplxlite.metrics import point_to_surface
+
+    assert np.median(point_to_surface(result.vertices[upper], partial)) < 0.002  # the scanned part is fitted
+    moved = np.linalg.norm(result.vertices[lower] - posed[lower], axis=1)
+    # the unscanned legs follow the embedded graph's regularisers (the documented fallback; the summary's matched
+    # fraction flags such frames): no collapse onto the scan's edge, which pulled them by 0.57 m before closest
+    # points in the scan's border band were refused
+    assert np.percentile(moved, 95) < 0.2
+    full = fit_lited(posed, faces, graph, truth.vertices, truth.faces, LiteDSettings())
+    assert result.matched < full.matched
+
+
+def test_settings_are_checked():
+    with pytest.raises(LiteDError, match="stages"):
+        LiteDSettings(stages="all")
