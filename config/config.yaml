@@ -168,6 +168,7 @@ lited:
   shift_laplacian: 0.1
   shift_max_distance: 0.02
   min_matched: 0.3
+  border_rings: 1
   untangle_rounds: 16
   stages: both
 

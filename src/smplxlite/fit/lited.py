@@ -43,7 +43,8 @@ class LiteDSettings:
     per update down to `relax_floor` of them); max_distance: metres beyond which a closest scan point is no match;
     max_normal_angle: degrees between the vertex and scan normals beyond which it is no match; shift_updates,
     shift_laplacian, shift_max_distance: stage 2; min_matched: fewest matched vertices (fraction) a frame needs;
-    untangle_rounds: rounds of the repair of flipped faces (0 none);
+    border_rings: rings of scan vertices along the scan's borders whose faces give no match (0: the border faces
+    only); untangle_rounds: rounds of the repair of flipped faces (0 none);
     stages: which stages run ('both', 'embedded', 'shifts'); seed: of the node selection."""
 
     node_rings: int = 2
@@ -61,6 +62,7 @@ class LiteDSettings:
     shift_laplacian: float = 0.1
     shift_max_distance: float = 0.02
     min_matched: float = 0.3
+    border_rings: int = 1
     untangle_rounds: int = 16
     stages: str = "both"
     seed: int = 0
@@ -142,7 +144,7 @@ def embedded_graph(rest_vertices: np.ndarray, faces: np.ndarray, rings: int = 2,
 def fit_lited(vertices: np.ndarray, faces: np.ndarray, graph: EmbeddedGraph, scan_vertices: np.ndarray,
               scan_faces: np.ndarray, settings: LiteDSettings = LiteDSettings()) -> LiteDFit:
     """Fit the posed Lite mesh vertices (N, 3), faces (F, 3) to the scan (M, 3), (S, 3) with the two stages."""
-    scan = _Scan(scan_vertices, scan_faces)
+    scan = _Scan(scan_vertices, scan_faces, settings.border_rings)
     seconds = {}
     start = time.perf_counter()
     current = np.asarray(vertices, dtype=np.float64)
@@ -318,15 +320,12 @@ def _uniform_laplacian(faces: np.ndarray, count: int) -> sparse.csr_matrix:
 
 # -- scan queries ------------------------------------------------------------------------------------------------
 
-_BORDER_RINGS = 2  # rings of scan vertices along a border whose faces give no match
-
-
 class _Scan:
     """Closest points on a scan surface (Embree through open3d), with the normals of the faces they lie on. A
     closest point on a face at the scan's border is no match (Turk and Levoy): a part the scan lacks would
     otherwise be pulled onto the edge of the part it has."""
 
-    def __init__(self, vertices: np.ndarray, faces: np.ndarray):
+    def __init__(self, vertices: np.ndarray, faces: np.ndarray, border_rings: int = 1):
         import open3d as o3d
 
         if len(faces) == 0:
@@ -338,7 +337,7 @@ class _Scan:
         border_edge = ~np.isin(reverse, keys)
         band = np.zeros(len(vertices), dtype=bool)
         band[half[border_edge].ravel()] = True
-        for _ in range(_BORDER_RINGS):  # a band along the border: its faces too are where the scan ends
+        for _ in range(border_rings):  # a band along the border: its faces too are where the scan ends
             band[faces[band[faces].any(1)].ravel()] = True
         self.border_face = band[faces].any(1)
         self.scene = o3d.t.geometry.RaycastingScene()
