@@ -4,7 +4,9 @@ nricp_sumner on the same scans. Prints TSV rows; writes close-up pictures with -
 Inputs per demo action (frame 0; needs `make demo`): the pipeline's scan and body fit (the calibration's world),
 and an ideal scan, the outside of the clothed truth (its mouth cavity and eyeballs left out), with a body fit from
 the true cameras. Methods, each from the body fit's pose:
-- `lite_d`: the Lite model, both stages (ours);
+- `lite_d`: the Lite model, both stages and the repair of flipped faces (ours, as the rule runs it);
+- `lite_d_no_repair`: the same without the repair; the comparisons below run without it too, which would hide
+  what they compare;
 - `lite_shifts_only`: the Lite model, stage 2 alone (the paper's Fig. 11 comparison: artifacts in fingers, ears);
 - `source_shifts_only`: the source model (anny) plus direct vertex displacement, stage 2 alone (Fig. 3: eyes, lips,
   nostrils, toes);
@@ -89,10 +91,12 @@ def _compare(label, scan, parameters, source, lite, areas, arguments) -> None:
         faces = np.asarray(model.f, dtype=np.int64)
         masks = _area_masks(source, model)
         graph = embedded_graph(rest, faces)
-        plans = [("lite_d", "both"), ("lite_shifts_only", "shifts")] if model_name == "lite" else [("source_shifts_only", "shifts")]
-        for method, stages in plans:
+        # the comparisons run without the repair of flipped faces, which would hide what they compare
+        plans = ([("lite_d", "both", 16), ("lite_d_no_repair", "both", 0), ("lite_shifts_only", "shifts", 0)]
+                 if model_name == "lite" else [("source_shifts_only", "shifts", 0)])
+        for method, stages, repair in plans:
             started = time.perf_counter()
-            result = fit_lited(start, faces, graph, scan.vertices, scan.faces, LiteDSettings(stages=stages))
+            result = fit_lited(start, faces, graph, scan.vertices, scan.faces, LiteDSettings(stages=stages, untangle_rounds=repair))
             runs[method] = (model, start, result.vertices, time.perf_counter() - started, result.seconds, masks)
         if model_name == "lite" and arguments.nricp:
             import trimesh

@@ -167,6 +167,7 @@ lited:
   shift_updates: 3
   shift_laplacian: 0.1
   shift_max_distance: 0.02
+  shift_damping: 0.01
   min_matched: 0.3
   border_rings: 1
   untangle_rounds: 16

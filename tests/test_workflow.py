@@ -84,7 +84,7 @@ def test_paper_preset_dry_run_builds_the_full_job_graph(workdir):
 
 
 @pytest.mark.slow
-def test_tiny_config_runs_from_captures_to_body_fits_then_reruns_nothing(workdir):
+def test_tiny_config_runs_from_captures_to_lited_fits_then_reruns_nothing(workdir):
     snakemake(workdir, "--configfile=config/tiny/config.yaml")
     for action in ("greeting", "walking"):
         report = json.loads((workdir / "results" / "s01" / action / "capture_check" / "000000.json").read_text())
@@ -98,6 +98,10 @@ def test_tiny_config_runs_from_captures_to_body_fits_then_reruns_nothing(workdir
         fit = workdir / "results" / "s01" / action / "body_fit"
         assert sorted(path.name for path in (fit / "smpl").glob("*.json")) == ["000000.json", "000001.json", "000002.json"]
         assert (fit / "fit.npz").is_file() and (fit / "summary.tsv").is_file()
+        lited = workdir / "results" / "s01" / action / "lited" / "000000"
+        assert sorted(path.name for path in lited.glob("*.ply")) == ["000000.ply", "000001.ply", "000002.ply"]
+        assert len(list(lited.glob("*_offsets.npy"))) == 3
+    assert (workdir / "resources" / "body_models" / "anny_lite" / "lite.json").is_file()
     calibration = json.loads((workdir / "results" / "calibration" / "tiny_calibration" / "report.json").read_text())
     assert calibration["method"] == "charuco" and calibration["rms_px"] < 0.3
     rerun = snakemake(workdir, "-n", "--configfile=config/tiny/config.yaml")

@@ -12,8 +12,9 @@ affine map A_i and a translation t_i; a vertex moves to sum_i w_ij (A_i (v_j - g
   + w_smooth |A_i (g_k - g_i) + g_i + t_i - (g_k + t_k)|^2 over node neighbours,
 each step one sparse linear solve; the rigid and smooth weights halve at each correspondence update down to a floor.
 
-Stage 2, vertex shifts: per-vertex offsets delta minimising w |v + delta - c|^2 + lambda |L delta|^2, L the Laplacian
-of the stage-1 mesh (so the shifts keep its details), one sparse solve per correspondence update.
+Stage 2, vertex shifts: per-vertex offsets delta minimising w |v + delta - c|^2 + lambda |L delta|^2 + mu |delta|^2,
+L the Laplacian of the stage-1 mesh (so the shifts keep its details; the small mu keeps unmatched vertices near
+stage 1), one sparse solve per correspondence update.
 
 The displacements D of Eq. 4 are the rest-pose offsets that LBS carries onto the fitted mesh: D = LBS^-1(v) - v_shaped.
 """
@@ -42,7 +43,8 @@ class LiteDSettings:
     and gauss_newton_steps: of stage 1; weight_*: terms of stage 1 (rigid and smooth at their start values, halved
     per update down to `relax_floor` of them); max_distance: metres beyond which a closest scan point is no match;
     max_normal_angle: degrees between the vertex and scan normals beyond which it is no match; shift_updates,
-    shift_laplacian, shift_max_distance: stage 2; min_matched: fewest matched vertices (fraction) a frame needs;
+    shift_laplacian, shift_max_distance: stage 2; shift_damping: weight of |delta|^2, which keeps vertices without a
+    match near stage 1 (|L delta|^2 alone extrapolates a slope along an unmatched finger); min_matched: fewest matched vertices (fraction) a frame needs;
     border_rings: rings of scan vertices along the scan's borders whose faces give no match (0: the border faces
     only); untangle_rounds: rounds of the repair of flipped faces (0 none);
     stages: which stages run ('both', 'embedded', 'shifts'); seed: of the node selection."""
@@ -61,6 +63,7 @@ class LiteDSettings:
     shift_updates: int = 3
     shift_laplacian: float = 0.1
     shift_max_distance: float = 0.02
+    shift_damping: float = 0.01
     min_matched: float = 0.3
     border_rings: int = 1
     untangle_rounds: int = 16
@@ -207,12 +210,21 @@ def _embedded_deformation(vertices, faces, graph: EmbeddedGraph, scan: "_Scan", 
                   + w_smooth * (smooth.T @ smooth)).tocsc()
         linear_rhs = (settings.weight_fit * (fit_matrix.T @ fit_rhs) + settings.weight_plane * (plane_matrix.T @ plane_rhs)
                       + w_smooth * (smooth.T @ smooth_rhs))
+        def energy(values: np.ndarray) -> float:  # up to a constant
+            return float(values @ (linear @ values) - 2 * linear_rhs @ values + w_rigid * np.sum(_rotation_terms(values, nodes)[1] ** 2))
+
         for _ in range(settings.gauss_newton_steps):
             rot_jacobian, rot_residual = _rotation_terms(x, nodes)
             hessian = linear + w_rigid * (rot_jacobian.T @ rot_jacobian)
             gradient = linear @ x - linear_rhs + w_rigid * (rot_jacobian.T @ rot_residual)
-            step = splu((hessian + 1e-9 * sparse.identity(hessian.shape[0])).tocsc()).solve(-gradient)
-            x = x + step
+            # Levenberg-Marquardt damping on the diagonal, and a step halved until the energy falls: the rotation
+            # term is not quadratic, and a node with few matches can otherwise overshoot
+            damped = hessian + sparse.diags(1e-4 * hessian.diagonal() + 1e-9)
+            step = splu(damped.tocsc()).solve(-gradient)
+            before, scale = energy(x), 1.0
+            while scale > 1e-3 and energy(x + scale * step) > before:
+                scale *= 0.5
+            x = x + scale * step
         log.debug("embedded update %d: %.0f%% matched, rigid %.3g, smooth %.3g", update, 100 * good.mean(), w_rigid, w_smooth)
         factor = max(factor * 0.5, settings.relax_floor)
     return (warp @ x + base).reshape(-1, 3)
@@ -272,7 +284,7 @@ def _vertex_shifts(vertices: np.ndarray, faces: np.ndarray, scan: "_Scan", setti
         targets, normals, good = scan.match(current, _vertex_normals(current, faces), settings.shift_max_distance,
                                             settings.max_normal_angle)
         data = sparse.diags(good.astype(np.float64))
-        solver = splu((data + regulariser + 1e-9 * sparse.identity(len(vertices))).tocsc())
+        solver = splu((data + regulariser + settings.shift_damping * sparse.identity(len(vertices))).tocsc())
         # shifts of the stage-1 mesh: the data pulls matched vertices onto the scan, |L delta|^2 keeps its details
         rhs = data @ (np.where(good[:, None], targets, current) - vertices)
         current = vertices + np.column_stack([solver.solve(rhs[:, axis]) for axis in range(3)])
