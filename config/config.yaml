@@ -168,7 +168,7 @@ lited:
   shift_laplacian: 0.1
   shift_max_distance: 0.02
   shift_damping: 0.01
-  min_matched: 0.3
+  min_matched: 0.5
   border_rings: 1
   untangle_rounds: 16
   stages: both

@@ -108,7 +108,7 @@ def test_a_scan_of_another_frame_stops_with_the_frame_named(tiny_fit, anny_lite_
     from smplxlite.io.meshes import write_mesh
 
     write_mesh(scans / "000000.ply", Mesh(truth.vertices + [0.6, 0.0, 0.3], truth.faces))  # somebody else, elsewhere
-    with pytest.raises(LiteDError, match="frame 0 .*far from the body fit"):
+    with pytest.raises(LiteDError, match="frame 0 .*far from the fit"):
         lited_chunk(scans, body_fit, anny_lite_file, [0], LiteDSettings(), tmp_path / "out")
 
 

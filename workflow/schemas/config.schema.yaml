@@ -293,7 +293,7 @@ properties:
       shift_laplacian: {type: number, minimum: 0, default: 0.1, description: "weight of |L delta|^2 in stage 2"}
       shift_max_distance: {type: number, exclusiveMinimum: 0, default: 0.02, description: "metres beyond which a scan point is no match (stage 2)"}
       shift_damping: {type: number, minimum: 0, default: 0.01, description: "weight of |delta|^2 in stage 2: keeps vertices without a match near stage 1"}
-      min_matched: {type: number, minimum: 0, maximum: 1, default: 0.3, description: "fewest matched vertices (fraction): fewer stop the job, the scan does not belong to the fit"}
+      min_matched: {type: number, minimum: 0, maximum: 1, default: 0.5, description: "fewest scan points (fraction) within max_distance of the posed body fit: fewer stop the job, the scan belongs to another frame"}
       border_rings: {type: integer, minimum: 0, default: 1, description: "rings of scan vertices along the scan's borders whose faces give no match (0: border faces only)"}
       untangle_rounds: {type: integer, minimum: 0, default: 16, description: "rounds of the repair of flipped faces (harmonic displacement over a patch one ring wider each round)"}
       stages: {enum: [both, embedded, shifts], default: both, description: "stages that run (embedded or shifts alone for comparisons)"}

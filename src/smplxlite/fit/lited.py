@@ -44,7 +44,8 @@ class LiteDSettings:
     per update down to `relax_floor` of them); max_distance: metres beyond which a closest scan point is no match;
     max_normal_angle: degrees between the vertex and scan normals beyond which it is no match; shift_updates,
     shift_laplacian, shift_max_distance: stage 2; shift_damping: weight of |delta|^2, which keeps vertices without a
-    match near stage 1 (|L delta|^2 alone extrapolates a slope along an unmatched finger); min_matched: fewest matched vertices (fraction) a frame needs;
+    match near stage 1 (|L delta|^2 alone extrapolates a slope along an unmatched finger); min_matched: fewest
+    scan points (fraction) within max_distance of the posed start that a frame needs (fewer: another frame);
     border_rings: rings of scan vertices along the scan's borders whose faces give no match (0: the border faces
     only); untangle_rounds: rounds of the repair of flipped faces (0 none);
     stages: which stages run ('both', 'embedded', 'shifts'); seed: of the node selection."""
@@ -64,7 +65,7 @@ class LiteDSettings:
     shift_laplacian: float = 0.1
     shift_max_distance: float = 0.02
     shift_damping: float = 0.01
-    min_matched: float = 0.3
+    min_matched: float = 0.5
     border_rings: int = 1
     untangle_rounds: int = 16
     stages: str = "both"
@@ -148,6 +149,10 @@ def fit_lited(vertices: np.ndarray, faces: np.ndarray, graph: EmbeddedGraph, sca
               scan_faces: np.ndarray, settings: LiteDSettings = LiteDSettings()) -> LiteDFit:
     """Fit the posed Lite mesh vertices (N, 3), faces (F, 3) to the scan (M, 3), (S, 3) with the two stages."""
     scan = _Scan(scan_vertices, scan_faces, settings.border_rings)
+    near = _near_fraction(np.asarray(scan_vertices), np.asarray(vertices), faces, settings.max_distance)
+    if near < settings.min_matched:
+        raise LiteDError(f"only {near:.0%} of the scan lies within {settings.max_distance * 1000:.0f} mm of the posed "
+                         "body fit: the scan is far from the fit (wrong frame, somebody else?)")
     seconds = {}
     start = time.perf_counter()
     current = np.asarray(vertices, dtype=np.float64)
@@ -162,6 +167,18 @@ def fit_lited(vertices: np.ndarray, faces: np.ndarray, graph: EmbeddedGraph, sca
     seconds["stage2"] = time.perf_counter() - start
     matched = scan.match(current, _vertex_normals(current, faces), settings.shift_max_distance, settings.max_normal_angle)[2].mean()
     return LiteDFit(vertices=current, stage1=stage1, matched=float(matched), seconds=seconds, nodes=len(graph.nodes))
+
+
+def _near_fraction(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray, distance: float, samples: int = 20000) -> float:
+    """Fraction of (up to `samples` of) the scan's points within `distance` metres of the mesh: a scan of the
+    right frame lies on the body, however little of it the cameras saw."""
+    import open3d as o3d
+
+    if len(points) > samples:
+        points = points[np.random.default_rng(0).choice(len(points), samples, replace=False)]
+    scene = o3d.t.geometry.RaycastingScene()
+    scene.add_triangles(o3d.core.Tensor(np.asarray(vertices, dtype=np.float32)), o3d.core.Tensor(np.asarray(faces, dtype=np.uint32)))
+    return float((scene.compute_distance(o3d.core.Tensor(np.asarray(points, dtype=np.float32))).numpy() < distance).mean())
 
 
 # -- stage 1 -----------------------------------------------------------------------------------------------------
@@ -193,9 +210,6 @@ def _embedded_deformation(vertices, faces, graph: EmbeddedGraph, scan: "_Scan", 
     for update in range(settings.correspondence_updates):
         warped = (warp @ x + base).reshape(-1, 3)
         targets, normals, good = scan.match(warped, _vertex_normals(warped, faces), settings.max_distance, settings.max_normal_angle)
-        if good.mean() < settings.min_matched:
-            raise LiteDError(f"only {good.mean():.0%} of the Lite vertices find a scan point within "
-                             f"{settings.max_distance * 1000:.0f} mm: the scan is far from the body fit (wrong frame?)")
         index = np.flatnonzero(good)
         select = sparse.csr_matrix((np.ones(3 * len(index)), (np.arange(3 * len(index)), (3 * index[:, None] + np.arange(3)).ravel())),
                                    shape=(3 * len(index), 3 * count))
