@@ -195,3 +195,17 @@ def test_anny_conversion_rule_writes_model_and_report_then_reruns_nothing(workdi
     assert "joint regressor on 20 held-out phenotypes" in (workdir / "logs" / "body_models" / "convert_anny.log").read_text()
     rerun = snakemake(workdir, f"--configfile={config}", target)
     assert "Nothing to be done" in rerun.stdout + rerun.stderr
+
+
+def test_the_run_summary_names_fits_and_lited_results(tmp_path):
+    from smplxlite.workflow.summary import summarise
+
+    results = tmp_path / "results" / "s1" / "jump"
+    (results / "body_fit").mkdir(parents=True)
+    (results / "body_fit" / "summary.tsv").write_text("frame\tbody_distance_mm\thands_distance_mm\tface_distance_mm\n0\t9.0\t11.0\t8.0\n")
+    (results / "lited" / "000000").mkdir(parents=True)
+    (results / "lited" / "000000" / "summary.tsv").write_text(
+        "frame\tfitted\tchamfer_mm\tstart_chamfer_mm\tmatched\n0\tTrue\t4.0\t9.0\t0.6\n1\tFalse\t\t\t\n")
+    lines = "\n".join(summarise(tmp_path))
+    assert "1 frames, body 9.0 mm, hands 11.0 mm, face 8.0 mm" in lines
+    assert "1 of 2 frames fitted, chamfer to the scan 4.00 mm (from 9.00 mm at the body fit), 60% of vertices matched" in lines

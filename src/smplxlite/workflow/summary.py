@@ -29,6 +29,9 @@ def summarise(root: Path) -> list[str]:
         fit = results / "body_fit" / "summary.tsv"
         if fit.is_file():
             lines.append(f"  body fit         {fit.parent}: {_fit_line(fit)}")
+        lited = sorted((results / "lited").glob("*/summary.tsv"))
+        if lited:
+            lines.append(f"  Lite-D           {results / 'lited'}: {_lited_line(lited)}")
     report = root / "results" / "report.html"
     if report.is_file():
         lines.append(f"  report           {report}")
@@ -56,6 +59,17 @@ def _fit_line(path: Path) -> str:
         if f"{part}_distance_mm" in table
     ]
     return ", ".join(parts) + " from the 3D keypoints (mean)"
+
+
+def _lited_line(paths: list[Path]) -> str:
+    import pandas as pd
+
+    table = pd.concat([pd.read_csv(path, sep="\t") for path in paths])
+    fitted = table[table.fitted.astype(bool)] if "fitted" in table else table
+    if fitted.empty:
+        return f"{len(table)} frames, none with a scan"
+    return (f"{len(fitted)} of {len(table)} frames fitted, chamfer to the scan {fitted.chamfer_mm.mean():.2f} mm "
+            f"(from {fitted.start_chamfer_mm.mean():.2f} mm at the body fit), {fitted.matched.mean():.0%} of vertices matched")
 
 
 def _conversion_line(path: Path) -> str:
