@@ -54,6 +54,17 @@ def keypoint_body_model(model: BodyModel) -> BodyModel:
     )
 
 
+def descendants(parents: np.ndarray, joint: int) -> np.ndarray:
+    """(D,) sorted ids of the joints below `joint` in the tree `parents` (K,), the joint itself excluded."""
+    parents = np.asarray(parents)
+    found, stack = [], list(np.flatnonzero(parents == joint))
+    while stack:
+        child = int(stack.pop())
+        found.append(child)
+        stack.extend(np.flatnonzero(parents == child))
+    return np.array(sorted(found), dtype=np.int64)
+
+
 @dataclass(frozen=True)
 class JointGroups:
     """Joint indices per group (root excluded): body (torso, limbs, neck, head, feet and toes), left_hand and
@@ -77,25 +88,16 @@ def joint_groups(model: BodyModel) -> JointGroups:
     joints = model.J_regressor @ model.v_template
     rest = model.keypoint_regressor @ np.concatenate([model.v_template, joints])
     parents = np.asarray(model.parents)
-    children = [np.flatnonzero(parents == joint) for joint in range(len(parents))]
 
     def nearest(point: np.ndarray) -> int:
         return int(np.argmin(np.linalg.norm(joints - point, axis=1)))
 
-    def below(joint: int) -> np.ndarray:
-        found, stack = [], list(children[joint])
-        while stack:
-            child = stack.pop()
-            found.append(child)
-            stack.extend(children[child])
-        return np.array(sorted(found), dtype=np.int64)
-
-    left = below(nearest(rest[names.index("left_hand_wrist")]))
-    right = below(nearest(rest[names.index("right_hand_wrist")]))
+    left = descendants(parents, nearest(rest[names.index("left_hand_wrist")]))
+    right = descendants(parents, nearest(rest[names.index("right_hand_wrist")]))
     head = nearest(rest[FACE].mean(0))
-    if len(children[head]) == 0:
+    if not np.any(parents == head):
         head = int(parents[head])
-    face = below(head)
+    face = descendants(parents, head)
     taken = np.zeros(len(parents), dtype=bool)
     taken[0] = True
     for group in (left, right, face):

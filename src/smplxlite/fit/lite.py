@@ -26,10 +26,10 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sparse
 from scipy.sparse.csgraph import connected_components
-from scipy.sparse.linalg import spsolve
 from scipy.spatial import cKDTree
 
 from smplxlite.body.model import BodyModel
+from smplxlite.fit.surface import adjacency, face_neighbours, grow, half_edges, harmonic
 
 log = logging.getLogger(__name__)
 
@@ -102,8 +102,11 @@ def lite_model(model: BodyModel, settings: LiteSettings = LiteSettings()) -> tup
         filled = np.concatenate([kept, *fills]) if fills else kept
         loop_vertices = np.unique(np.concatenate(loops)) if loops else np.zeros(0, dtype=np.int64)
         patched[loop_vertices] = True
-        free = _rings(filled, loop_vertices, settings.flatten_rings, len(vertices)) & alive
-        vertices = _flatten(vertices, filled, free)
+        neighbours = adjacency(filled, len(vertices))
+        seeds = np.zeros(len(vertices), dtype=bool)
+        seeds[loop_vertices] = True
+        free = grow(seeds, neighbours, settings.flatten_rings) & alive
+        vertices = harmonic(vertices, neighbours, free)
         faces = filled
         new_faces = np.concatenate([new_faces, *fills]) if fills else new_faces
         changed |= patched | free
@@ -149,8 +152,7 @@ def _vertices_to_remove(model: BodyModel, settings: LiteSettings) -> tuple[np.nd
 
 def _boundary_edges(faces: np.ndarray) -> set:
     """Directed boundary half-edges (a, b) of a face list: those whose reverse is no face's edge."""
-    half = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
-    present = set(map(tuple, half.tolist()))
+    present = set(map(tuple, half_edges(faces).tolist()))
     return {edge for edge in present if (edge[1], edge[0]) not in present}
 
 
@@ -176,10 +178,7 @@ def _manifold_boundary(faces: np.ndarray, alive: np.ndarray, count: int) -> np.n
 
 def _drop_islands(faces: np.ndarray, alive: np.ndarray, count: int, fraction: float) -> np.ndarray:
     kept = faces[alive[faces].all(1)]
-    rows = np.concatenate([kept[:, 0], kept[:, 1], kept[:, 2]])
-    cols = np.concatenate([kept[:, 1], kept[:, 2], kept[:, 0]])
-    graph = sparse.coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(count, count))
-    _, labels = connected_components(graph, directed=False)
+    _, labels = connected_components(adjacency(kept, count), directed=False)
     sizes = np.bincount(labels[alive], minlength=labels.max() + 1)
     small = sizes[labels] < fraction * alive.sum()
     return alive & ~small
@@ -213,7 +212,7 @@ def _fill(loop: np.ndarray, vertices: np.ndarray, faces: np.ndarray) -> np.ndarr
     n = len(polygon)
     if n == 3:
         return polygon[None].copy()
-    existing = set(map(tuple, np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1).tolist()))
+    existing = set(map(tuple, np.sort(half_edges(faces), axis=1).tolist()))
     points = vertices[polygon]
     inner_edge_taken = np.zeros((n, n), dtype=bool)
     for i in range(n):
@@ -250,31 +249,6 @@ def _fill(loop: np.ndarray, vertices: np.ndarray, faces: np.ndarray) -> np.ndarr
     return np.array(triangles, dtype=np.int64)
 
 
-def _rings(faces: np.ndarray, seeds: np.ndarray, rings: int, count: int) -> np.ndarray:
-    """(count,) bool: the seed vertices and those within `rings` edges of them."""
-    adjacency = _adjacency(faces, count)
-    mask = np.zeros(count, dtype=bool)
-    mask[seeds] = True
-    for _ in range(rings):
-        mask |= (adjacency @ mask.astype(np.float64)) > 0
-    return mask
-
-
-def _flatten(vertices: np.ndarray, faces: np.ndarray, free: np.ndarray) -> np.ndarray:
-    """Constrained Laplacian smoothing: each free vertex at the mean of its neighbours, the others fixed."""
-    if not free.any():
-        return vertices
-    adjacency = _adjacency(faces, len(vertices)).tocsr()
-    degree = np.asarray(adjacency.sum(1)).ravel()
-    laplacian = sparse.diags(degree) - adjacency
-    free_ids, fixed_ids = np.flatnonzero(free), np.flatnonzero(~free)
-    system = laplacian[free_ids][:, free_ids].tocsc()
-    rhs = -laplacian[free_ids][:, fixed_ids] @ vertices[fixed_ids]
-    result = vertices.copy()
-    result[free_ids] = np.column_stack([spsolve(system, rhs[:, axis]) for axis in range(3)])
-    return result
-
-
 def _bad_faces(vertices: np.ndarray, faces: np.ndarray, changed: np.ndarray, min_angle: float, min_edge: np.ndarray) -> np.ndarray:
     """Ids of faces touching a changed vertex whose smallest angle is below min_angle (degrees) or whose
     shortest edge is below the mean of min_edge (metres, per vertex) over its corners."""
@@ -303,14 +277,6 @@ def _vertices_of_bad_faces(vertices: np.ndarray, bad: np.ndarray, patched: np.nd
                 remove[vertex] = True
                 break
     return remove
-
-
-def _adjacency(faces: np.ndarray, count: int) -> sparse.csr_matrix:
-    rows = np.concatenate([faces[:, 0], faces[:, 1], faces[:, 2], faces[:, 1], faces[:, 2], faces[:, 0]])
-    cols = np.concatenate([faces[:, 1], faces[:, 2], faces[:, 0], faces[:, 0], faces[:, 1], faces[:, 2]])
-    adjacency = sparse.coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(count, count)).tocsr()
-    adjacency.data[:] = 1.0
-    return adjacency
 
 
 def _vertex_edge_scale(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
@@ -344,7 +310,7 @@ def _transfer(model: BodyModel, vertices: np.ndarray, faces: np.ndarray, source_
         posedirs = np.zeros((0, 3 * len(vertices)))
     keypoints = np.asarray(model.keypoint_regressor)
     keypoint_vertices = np.asarray(keypoints[:, :n] @ gather)
-    uv_of_vertex = _a_uv_per_vertex(model, len(vertices), source_ids)
+    uv_of_vertex = _a_uv_per_vertex(model, source_ids)
     ft = np.zeros((len(faces), 3), dtype=np.int64)
     kept_uv = _kept_face_uvs(model, faces, source_ids, created)
     ft[~created] = kept_uv
@@ -393,7 +359,7 @@ def _matched_joint_regressor(model: BodyModel, aggregated: np.ndarray, vertices:
     return corrected
 
 
-def _a_uv_per_vertex(model: BodyModel, count: int, source_ids: np.ndarray) -> np.ndarray:
+def _a_uv_per_vertex(model: BodyModel, source_ids: np.ndarray) -> np.ndarray:
     """(M,) one UV index per Lite vertex: that of a wedge of the source vertex in any source face."""
     table = np.zeros(model.num_vertices, dtype=np.int64)
     table[np.asarray(model.f).ravel()] = np.asarray(model.ft).ravel()
@@ -458,9 +424,8 @@ def _folded_edges(vertices: np.ndarray, faces: np.ndarray) -> int:
     """Interior edges whose two faces' normals are more than 120 degrees apart (a fold or a flipped face)."""
     normals = np.cross(vertices[faces[:, 1]] - vertices[faces[:, 0]], vertices[faces[:, 2]] - vertices[faces[:, 0]])
     normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-20)
-    half = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
-    owner = np.tile(np.arange(len(faces)), 3)
-    index = {edge: face for edge, face in zip(map(tuple, half.tolist()), owner.tolist())}
-    twins = [(face, index.get((b, a))) for (a, b), face in zip(half.tolist(), owner.tolist())]
-    pairs = np.array([(face, twin) for face, twin in twins if twin is not None and face < twin], dtype=np.int64).reshape(-1, 2)
+    across = face_neighbours(faces)
+    face = np.repeat(np.arange(len(faces)), 3)
+    pairs = np.stack([face, across.ravel()], axis=1)
+    pairs = pairs[pairs[:, 1] > pairs[:, 0]]  # each interior edge once
     return int(((normals[pairs[:, 0]] * normals[pairs[:, 1]]).sum(1) < -0.5).sum())

@@ -30,6 +30,8 @@ import scipy.sparse as sparse
 from scipy.sparse.csgraph import dijkstra
 from scipy.sparse.linalg import splu
 
+from smplxlite.fit.surface import adjacency, face_neighbours, grow, half_edges, harmonic, uniform_laplacian, vertex_normals
+
 log = logging.getLogger(__name__)
 
 
@@ -104,11 +106,11 @@ def embedded_graph(rest_vertices: np.ndarray, faces: np.ndarray, rings: int = 2,
     """The nodes of App. C on a rest mesh (N, 3), faces (F, 3): selection by connectivity, base radii, geodesic
     weights (Dijkstra along edges) and node neighbours."""
     count = len(rest_vertices)
-    edges = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
+    edges = half_edges(faces)
     lengths = np.linalg.norm(rest_vertices[edges[:, 0]] - rest_vertices[edges[:, 1]], axis=1)
     graph = sparse.coo_matrix((lengths, (edges[:, 0], edges[:, 1])), shape=(count, count)).tocsr()
     graph = graph.maximum(graph.T)
-    adjacency = (graph > 0).astype(np.float64)
+    neighbours = adjacency(faces, count)
     rng = np.random.default_rng(seed)
     candidate = np.zeros(count, dtype=bool)
     used = np.zeros(count, dtype=bool)
@@ -118,12 +120,9 @@ def embedded_graph(rest_vertices: np.ndarray, faces: np.ndarray, rings: int = 2,
     for vertex in rng.permutation(np.flatnonzero(candidate)):
         if not candidate[vertex]:
             continue
-        ring = np.zeros(count)
-        ring[vertex] = 1.0
-        reach = ring.copy()
-        for _ in range(rings):
-            reach = np.minimum(reach + adjacency @ reach, 1.0)
-        within = np.flatnonzero(reach > 0)
+        seed_mask = np.zeros(count, dtype=bool)
+        seed_mask[vertex] = True
+        within = np.flatnonzero(grow(seed_mask, neighbours, rings))
         candidate[within] = False
         nodes.append(vertex)
         others = within[within != vertex]
@@ -165,20 +164,19 @@ def fit_lited(vertices: np.ndarray, faces: np.ndarray, graph: EmbeddedGraph, sca
         current = _vertex_shifts(current, faces, scan, settings)
     current = _untangle(np.asarray(vertices, dtype=np.float64), current, faces, settings.untangle_rounds)
     seconds["stage2"] = time.perf_counter() - start
-    matched = scan.match(current, _vertex_normals(current, faces), settings.shift_max_distance, settings.max_normal_angle)[2].mean()
+    matched = scan.match(current, vertex_normals(current, faces), settings.shift_max_distance, settings.max_normal_angle)[2].mean()
     return LiteDFit(vertices=current, stage1=stage1, matched=float(matched), seconds=seconds, nodes=len(graph.nodes))
 
 
 def _near_fraction(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray, distance: float, samples: int = 20000) -> float:
     """Fraction of (up to `samples` of) the scan's points within `distance` metres of the mesh: a scan of the
     right frame lies on the body, however little of it the cameras saw."""
-    import open3d as o3d
+    from smplxlite.io.meshes import Mesh
+    from smplxlite.metrics import point_to_surface
 
     if len(points) > samples:
         points = points[np.random.default_rng(0).choice(len(points), samples, replace=False)]
-    scene = o3d.t.geometry.RaycastingScene()
-    scene.add_triangles(o3d.core.Tensor(np.asarray(vertices, dtype=np.float32)), o3d.core.Tensor(np.asarray(faces, dtype=np.uint32)))
-    return float((scene.compute_distance(o3d.core.Tensor(np.asarray(points, dtype=np.float32))).numpy() < distance).mean())
+    return float((point_to_surface(points, Mesh(np.asarray(vertices), np.asarray(faces))) < distance).mean())
 
 
 # -- stage 1 -----------------------------------------------------------------------------------------------------
@@ -209,7 +207,7 @@ def _embedded_deformation(vertices, faces, graph: EmbeddedGraph, scan: "_Scan", 
     factor = 1.0
     for update in range(settings.correspondence_updates):
         warped = (warp @ x + base).reshape(-1, 3)
-        targets, normals, good = scan.match(warped, _vertex_normals(warped, faces), settings.max_distance, settings.max_normal_angle)
+        targets, normals, good = scan.match(warped, vertex_normals(warped, faces), settings.max_distance, settings.max_normal_angle)
         index = np.flatnonzero(good)
         select = sparse.csr_matrix((np.ones(3 * len(index)), (np.arange(3 * len(index)), (3 * index[:, None] + np.arange(3)).ravel())),
                                    shape=(3 * len(index), 3 * count))
@@ -291,11 +289,11 @@ def _rotation_terms(x: np.ndarray, nodes: int) -> tuple[sparse.csr_matrix, np.nd
 # -- stage 2 -----------------------------------------------------------------------------------------------------
 
 def _vertex_shifts(vertices: np.ndarray, faces: np.ndarray, scan: "_Scan", settings: LiteDSettings) -> np.ndarray:
-    laplacian = _uniform_laplacian(faces, len(vertices))
+    laplacian = uniform_laplacian(adjacency(faces, len(vertices)))
     regulariser = settings.shift_laplacian * (laplacian.T @ laplacian)
     current = vertices.copy()
     for _ in range(settings.shift_updates):
-        targets, normals, good = scan.match(current, _vertex_normals(current, faces), settings.shift_max_distance,
+        targets, normals, good = scan.match(current, vertex_normals(current, faces), settings.shift_max_distance,
                                             settings.max_normal_angle)
         data = sparse.diags(good.astype(np.float64))
         solver = splu((data + regulariser + settings.shift_damping * sparse.identity(len(vertices))).tocsc())
@@ -311,37 +309,16 @@ def _untangle(start: np.ndarray, end: np.ndarray, faces: np.ndarray, rounds: int
     around (constrained Laplacian smoothing of the displacement), for up to `rounds` rounds, the patch one ring
     wider each round. The start mesh is
     smooth there, so the repaired patch follows its neighbours' motion without folding."""
-    laplacian = _uniform_laplacian(faces, len(start))
+    neighbours = adjacency(faces, len(start))
     for round_index in range(rounds):
         flipped = _flipped_faces(start, end, faces)
         if not flipped.any():
             break
         free = np.zeros(len(start), dtype=bool)
         free[faces[flipped].ravel()] = True
-        for _ in range(round_index + 1):  # a wider patch each round, for folds that one ring does not undo
-            free |= (abs(laplacian) @ free.astype(np.float64)) > 0
-        end = start + _harmonic(end - start, laplacian, free)
+        free = grow(free, neighbours, round_index + 1)  # a wider patch each round, for folds one ring does not undo
+        end = start + harmonic(end - start, neighbours, free)
     return end
-
-
-def _harmonic(values: np.ndarray, laplacian: sparse.csr_matrix, free: np.ndarray) -> np.ndarray:
-    """values (N, 3) with the free ones replaced so that the Laplacian vanishes there, the others fixed."""
-    free_ids, fixed_ids = np.flatnonzero(free), np.flatnonzero(~free)
-    system = laplacian[free_ids][:, free_ids].tocsc()
-    rhs = -laplacian[free_ids][:, fixed_ids] @ values[fixed_ids]
-    solver = splu(system)
-    result = values.copy()
-    result[free_ids] = np.column_stack([solver.solve(rhs[:, axis]) for axis in range(3)])
-    return result
-
-
-def _uniform_laplacian(faces: np.ndarray, count: int) -> sparse.csr_matrix:
-    rows = np.concatenate([faces[:, 0], faces[:, 1], faces[:, 2], faces[:, 1], faces[:, 2], faces[:, 0]])
-    cols = np.concatenate([faces[:, 1], faces[:, 2], faces[:, 0], faces[:, 0], faces[:, 1], faces[:, 2]])
-    adjacency = sparse.coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(count, count)).tocsr()
-    adjacency.data[:] = 1.0
-    degree = np.asarray(adjacency.sum(1)).ravel()
-    return sparse.identity(count) - sparse.diags(1.0 / np.maximum(degree, 1)) @ adjacency
 
 
 # -- scan queries ------------------------------------------------------------------------------------------------
@@ -357,14 +334,10 @@ class _Scan:
         if len(faces) == 0:
             raise LiteDError("the scan has no faces")
         faces = np.asarray(faces, dtype=np.int64)
-        half = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
-        keys = half[:, 0] * (faces.max() + 1) + half[:, 1]
-        reverse = half[:, 1] * (faces.max() + 1) + half[:, 0]
-        border_edge = ~np.isin(reverse, keys)
+        border_edge = face_neighbours(faces).T.ravel() < 0  # in half_edges' order
         band = np.zeros(len(vertices), dtype=bool)
-        band[half[border_edge].ravel()] = True
-        for _ in range(border_rings):  # a band along the border: its faces too are where the scan ends
-            band[faces[band[faces].any(1)].ravel()] = True
+        band[half_edges(faces)[border_edge].ravel()] = True
+        band = grow(band, adjacency(faces, len(vertices)), border_rings)  # its faces too are where the scan ends
         self.border_face = band[faces].any(1)
         self.scene = o3d.t.geometry.RaycastingScene()
         self.scene.add_triangles(o3d.core.Tensor(np.asarray(vertices, dtype=np.float32)),
@@ -384,21 +357,13 @@ class _Scan:
         return closest, scan_normals, (distance < max_distance) & agree & ~on_border
 
 
-def _vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    face_normals = np.cross(vertices[faces[:, 1]] - vertices[faces[:, 0]], vertices[faces[:, 2]] - vertices[faces[:, 0]])
-    normals = np.zeros_like(vertices)
-    for corner in range(3):
-        np.add.at(normals, faces[:, corner], face_normals)
-    return normals / np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-20)
-
-
 # -- checks ------------------------------------------------------------------------------------------------------
 
 def part_masks(model) -> dict[str, np.ndarray]:
     """(N,) bool masks of the parts whose faces the checks report: 'face' (skinned mostly to the head or a joint
     below it), 'hands' (to a finger joint), 'feet' (to the ankle joint or below); 'body' the rest."""
     from smplxlite.body.keypoints import KEYPOINT_NAMES
-    from smplxlite.fit.keypoint_model import joint_groups
+    from smplxlite.fit.keypoint_model import descendants, joint_groups
 
     groups = joint_groups(model)
     dominant = np.argmax(np.asarray(model.weights), axis=1)
@@ -407,20 +372,12 @@ def part_masks(model) -> dict[str, np.ndarray]:
     rest_keypoints = np.asarray(model.keypoint_regressor) @ np.concatenate([model.v_template, joints])
     head = int(parents[groups.face[0]]) if len(groups.face) else int(np.argmin(np.linalg.norm(joints - rest_keypoints[0], axis=1)))
 
-    def below(joint: int) -> set:
-        found, stack = {joint}, [joint]
-        while stack:
-            for child in np.flatnonzero(parents == stack.pop()):
-                found.add(int(child))
-                stack.append(int(child))
-        return found
-
-    feet = set()
+    feet = []
     for name in ("left_ankle", "right_ankle"):
         ankle = int(np.argmin(np.linalg.norm(joints - rest_keypoints[KEYPOINT_NAMES.index(name)], axis=1)))
-        feet |= below(ankle)
-    masks = {"face": np.isin(dominant, sorted(below(head))), "hands": np.isin(dominant, groups.hands),
-             "feet": np.isin(dominant, sorted(feet))}
+        feet += [ankle, *descendants(parents, ankle)]
+    masks = {"face": np.isin(dominant, [head, *descendants(parents, head)]), "hands": np.isin(dominant, groups.hands),
+             "feet": np.isin(dominant, feet)}
     masks["body"] = ~(masks["face"] | masks["hands"] | masks["feet"])
     return masks
 
@@ -447,7 +404,7 @@ def surface_changes(start: np.ndarray, end: np.ndarray, faces: np.ndarray, masks
 def _flipped_faces(start: np.ndarray, end: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """(F,) bool: faces whose start normal, turned by the best rotation (Kabsch) of the face and its three edge
     neighbours from start to end, points against the end normal."""
-    neighbours = _face_neighbours(faces)
+    neighbours = face_neighbours(faces)
     around = np.concatenate([faces, faces[np.maximum(neighbours, 0)].reshape(len(faces), -1)], axis=1)  # (F, 12)
     p, q = start[around], end[around]
     p, q = p - p.mean(1, keepdims=True), q - q.mean(1, keepdims=True)
@@ -456,15 +413,6 @@ def _flipped_faces(start: np.ndarray, end: np.ndarray, faces: np.ndarray) -> np.
     rotation = u @ vt
     normals = lambda v: np.cross(v[faces[:, 1]] - v[faces[:, 0]], v[faces[:, 2]] - v[faces[:, 0]])  # noqa: E731
     return (np.einsum("fij,fj->fi", rotation, normals(start)) * normals(end)).sum(1) < 0
-
-
-def _face_neighbours(faces: np.ndarray) -> np.ndarray:
-    """(F, 3) the face across each edge (-1 on a boundary)."""
-    half = np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]])
-    owner = np.tile(np.arange(len(faces)), 3)
-    index = {edge: face for edge, face in zip(map(tuple, half.tolist()), owner.tolist())}
-    across = np.array([index.get((b, a), -1) for a, b in half.tolist()], dtype=np.int64)
-    return across.reshape(3, len(faces)).T
 
 
 # -- the stage ---------------------------------------------------------------------------------------------------

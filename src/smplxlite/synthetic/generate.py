@@ -22,6 +22,7 @@ import numpy as np
 import torch
 
 from smplxlite.body import LBS, BodyModel, load_body_model, matrix_to_axis_angle
+from smplxlite.fit.surface import vertex_normals
 from smplxlite.io.atomic import write_text_atomic
 from smplxlite.io.cameras import Camera, write_cameras_json
 from smplxlite.io.images import write_image
@@ -131,7 +132,7 @@ class _Capture:
         rest = self.lbs(betas=torch.as_tensor(self.betas[None]))
         self.rest_vertices = rest.v_shaped[0].numpy()
         self.rest_joints = (body.J_regressor @ self.rest_vertices)
-        self.rest_normals = _vertex_normals(self.rest_vertices, body.f)
+        self.rest_normals = vertex_normals(self.rest_vertices, body.f)
         self.garments = dress(body, self.person, self.rest_vertices, self.rest_normals, self.rest_joints)
         self.lift = -self.rest_vertices[:, 1].min() + 0.005  # stand on the floor
         rest_keypoints = self.lbs.keypoints(rest)[0].numpy()
@@ -274,12 +275,6 @@ def _keypoint_tolerance(body: BodyModel, rest_vertices: np.ndarray) -> np.ndarra
 
 def _light_direction() -> np.ndarray:
     return np.array([0.3, 1.0, 0.6])
-
-
-def _vertex_normals(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
-    from smplxlite.render import vertex_normals
-
-    return vertex_normals(torch.as_tensor(vertices), torch.as_tensor(faces)).numpy()
 
 
 def _write_rig(root: Path, rig: SyntheticRig, preset_: Preset) -> None:
