@@ -30,6 +30,7 @@ from smplxlite.fit.body_fit import FitSettings, fit_sequence  # noqa: E402
 from smplxlite.io.cameras import read_cameras_json  # noqa: E402
 from smplxlite.keypoints.formats import read_keypoints3d, read_smpl  # noqa: E402
 from smplxlite.keypoints.triangulation import TriangulationSettings, read_views, triangulate  # noqa: E402
+from smplxlite.metrics import rigid_alignment  # noqa: E402
 
 COLUMNS = ("scenario", "capture", "cameras", "frames", "seconds_per_frame", "joint_mm", "vertex_mm", "body_mm",
            "hands_mm", "face_mm", "jitter_fit", "jitter_triangulated")
@@ -126,13 +127,10 @@ def _truth_from_files(lbs, capture: Path, frames: list[int]):
 def _alignment(estimated: dict, truth: dict) -> np.ndarray:
     """(4, 4) rigid transform from the estimated world to the true one, least squares over camera centres."""
     names = sorted(set(estimated) & set(truth))
-    source = np.stack([estimated[name].centre for name in names])
-    target = np.stack([truth[name].centre for name in names])
-    source_mean, target_mean = source.mean(0), target.mean(0)
-    u, _, vt = np.linalg.svd((target - target_mean).T @ (source - source_mean))
-    rotation = u @ np.diag([1.0, 1.0, np.sign(np.linalg.det(u @ vt))]) @ vt
+    rotation, translation = rigid_alignment(np.stack([estimated[name].centre for name in names]),
+                                            np.stack([truth[name].centre for name in names]))
     transform = np.eye(4)
-    transform[:3, :3], transform[:3, 3] = rotation, target_mean - rotation @ source_mean
+    transform[:3, :3], transform[:3, 3] = rotation, translation
     return transform
 
 

@@ -19,7 +19,7 @@ from smplxlite.io.cameras import read_cameras_json
 from smplxlite.io.capture import read_capture
 from smplxlite.io.images import read_image
 from smplxlite.io.meshes import read_mesh
-from smplxlite.metrics import chamfer, sample_surface
+from smplxlite.metrics import chamfer, rigid_alignment, sample_surface
 from smplxlite.recon import ReconSettings, fuse, reconstruct
 from smplxlite.render import RayScene, camera_rays
 from smplxlite.segment import SegmentationSettings, iou, ir_mask, rgb_mask
@@ -31,11 +31,10 @@ def calibration_errors(estimated: dict, truth: dict) -> tuple[float, float, floa
     names = list(truth)
     a = np.array([estimated[n].centre for n in names])
     b = np.array([truth[n].centre for n in names])
-    u, _, vt = np.linalg.svd((a - a.mean(0)).T @ (b - b.mean(0)))
-    rotation = vt.T @ np.diag([1, 1, np.sign(np.linalg.det(vt.T @ u.T))]) @ u.T
+    rotation, translation = rigid_alignment(a, b)
     centres, angles = [], []
     for n in names:
-        centres.append(np.linalg.norm(rotation @ (estimated[n].centre - a.mean(0)) + b.mean(0) - truth[n].centre) * 1000)
+        centres.append(np.linalg.norm(rotation @ estimated[n].centre + translation - truth[n].centre) * 1000)
         relative = (estimated[n].R @ rotation.T).T @ truth[n].R
         angles.append(np.degrees(np.arccos(np.clip((np.trace(relative) - 1) / 2, -1, 1))))
     return float(np.max(centres)), float(np.max(angles)), float(np.median(centres))

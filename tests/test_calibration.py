@@ -18,6 +18,7 @@ import pytest
 from smplxlite.calib import CalibrationError, CalibrationSettings, calibrate_session, import_calibration, require_cameras
 from smplxlite.io.cameras import read_cameras_json, write_cameras_json, write_easymocap
 from smplxlite.io.capture import read_rig
+from smplxlite.metrics import rigid_alignment
 
 pytestmark = pytest.mark.slow
 
@@ -28,11 +29,10 @@ def align(estimated: dict, truth: dict) -> dict[str, tuple[float, float]]:
     names = list(truth)
     a = np.array([estimated[n].centre for n in names])
     b = np.array([truth[n].centre for n in names])
-    u, _, vt = np.linalg.svd((a - a.mean(0)).T @ (b - b.mean(0)))
-    rotation = vt.T @ np.diag([1, 1, np.sign(np.linalg.det(vt.T @ u.T))]) @ u.T
+    rotation, translation = rigid_alignment(a, b)
     errors = {}
     for n in names:
-        centre = rotation @ (estimated[n].centre - a.mean(0)) + b.mean(0)
+        centre = rotation @ estimated[n].centre + translation
         relative = (estimated[n].R @ rotation.T).T @ truth[n].R
         angle = np.degrees(np.arccos(np.clip((np.trace(relative) - 1) / 2, -1, 1)))
         errors[n] = (float(np.linalg.norm(centre - truth[n].centre) * 1000), float(angle))

@@ -28,6 +28,16 @@ def point_to_surface(points: np.ndarray, mesh: Mesh) -> np.ndarray:
     return scene.compute_distance(o3d.core.Tensor(points.astype(np.float32))).numpy().astype(np.float64)
 
 
+def rigid_alignment(source: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Rotation R (3, 3) and translation t (3,) minimising sum |R source + t - target|^2 over points (n, 3) (Kabsch,
+    reflections excluded): how evaluations align an estimated world, e.g. calibrated camera centres, to the truth."""
+    source, target = np.asarray(source, dtype=np.float64), np.asarray(target, dtype=np.float64)
+    source_mean, target_mean = source.mean(0), target.mean(0)
+    u, _, vt = np.linalg.svd((target - target_mean).T @ (source - source_mean))
+    rotation = u @ np.diag([1.0, 1.0, np.sign(np.linalg.det(u @ vt))]) @ vt
+    return rotation, target_mean - rotation @ source_mean
+
+
 def chamfer(prediction: Mesh, truth: Mesh, samples: int = 100_000, seed: int = 0, truth_points: np.ndarray | None = None) -> dict:
     """Chamfer distance between two meshes: the mean of both directed mean point-to-surface distances over points
     sampled by area (mm), with precision, recall and F-score at 2 mm and 5 mm. truth_points: the ground-truth samples

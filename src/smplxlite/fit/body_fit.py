@@ -25,7 +25,7 @@ import numpy as np
 import torch
 
 from smplxlite.body.keypoints import BODY, FACE, LEFT_HAND, RIGHT_HAND
-from smplxlite.body.lbs import LBS, axis_angle_to_matrix
+from smplxlite.body.lbs import LBS, axis_angle_to_matrix, matrix_to_axis_angle
 from smplxlite.body.model import BodyModel
 from smplxlite.fit.keypoint_model import JointGroups, joint_groups, keypoint_body_model
 from smplxlite.fit.losses import LIMBS, Projection, acceleration, geman_mcclure, limb_lengths
@@ -226,7 +226,7 @@ class _Problem:
                 weight = self.confidence[source, TORSO]
                 rotation, translation = _kabsch(rest[TORSO], self.target[source, TORSO], weight)
                 # LBS rotates about the root joint, then translates: R (x - j0) + j0 + t = R x + (t + j0 - R j0)
-                self.pose[frame, 0] = _matrix_to_rotvec(rotation)
+                self.pose[frame, 0] = matrix_to_axis_angle(rotation)
                 self.translation[frame] = translation - root + rotation @ root
 
     def _aim_bones(self, joints: np.ndarray, only: np.ndarray | None = None) -> None:
@@ -273,7 +273,7 @@ class _Problem:
                     observed = self.target[frame, keys] - output.joints[frame, joint]
                     turn = _aligning_rotation(current, observed, self.confidence[frame, keys])
                     local = parent_world[frame].T @ turn @ world[frame]
-                    self.pose[frame, joint] = _matrix_to_rotvec(local)
+                    self.pose[frame, joint] = matrix_to_axis_angle(local)
                 if aimed:  # frames that see nothing below this joint start from the nearest frame that does
                     aimed = np.array(aimed)
                     for frame in sorted(set(range(len(self.pose))) - set(aimed.tolist())):
@@ -377,12 +377,17 @@ def _kabsch(source: torch.Tensor, target: torch.Tensor, weight: torch.Tensor) ->
     weight = weight / weight.sum()
     source_mean = (weight[:, None] * source).sum(0)
     target_mean = (weight[:, None] * target).sum(0)
-    covariance = ((target - target_mean) * weight[:, None]).T @ (source - source_mean)
-    u, _, vt = torch.linalg.svd(covariance.double())
-    sign = torch.sign(torch.linalg.det(u @ vt))
-    correction = torch.diag(torch.tensor([1.0, 1.0, float(sign)], dtype=torch.float64, device=u.device))
-    rotation = (u @ correction @ vt).to(source.dtype)
+    rotation = _best_rotation(source - source_mean, target - target_mean, weight)
     return rotation, target_mean - rotation @ source_mean
+
+
+def _best_rotation(source: torch.Tensor, target: torch.Tensor, weight: torch.Tensor) -> torch.Tensor:
+    """The rotation (3, 3) minimising sum w |R source - target|^2 over vectors (n, 3) with weights (n,) (SVD of
+    the weighted covariance, reflections excluded)."""
+    covariance = (target * weight[:, None]).T.double() @ source.double()
+    u, _, vt = torch.linalg.svd(covariance)
+    sign = float(torch.sign(torch.linalg.det(u @ vt)))
+    return (u @ torch.diag(torch.tensor([1.0, 1.0, sign], dtype=torch.float64, device=u.device)) @ vt).to(source.dtype)
 
 
 def _observed_below(joint: int, children: dict, keys: dict, seen: np.ndarray) -> list[int]:
@@ -407,16 +412,7 @@ def _aligning_rotation(current: torch.Tensor, observed: torch.Tensor, weight: to
         if sine < 1e-8:
             return torch.eye(3, dtype=current.dtype, device=current.device)
         return axis_angle_to_matrix(axis / sine * torch.atan2(sine, cosine))
-    covariance = (observed * weight[:, None]).T.double() @ current.double()
-    u, _, vt = torch.linalg.svd(covariance)
-    sign = float(torch.sign(torch.linalg.det(u @ vt)))
-    return (u @ torch.diag(torch.tensor([1.0, 1.0, sign], dtype=torch.float64, device=u.device)) @ vt).to(current.dtype)
-
-
-def _matrix_to_rotvec(matrix: torch.Tensor) -> torch.Tensor:
-    from smplxlite.body.lbs import matrix_to_axis_angle
-
-    return matrix_to_axis_angle(matrix)
+    return _best_rotation(current, observed, weight)
 
 
 def fit_action(keypoints3d_dirs: list, keypoints2d_dirs: list, cameras_path, body_model_path, frames: list[int],
