@@ -46,11 +46,14 @@ segmentation:
   opening: 3
   closing: 5
   min_component: 0.05
+  max_hole: 0.01
   model: null
 
 stereo:
-  num_disparities: 96
+  depth_range: [1.0, 5.0]
+  num_disparities: null
   block_size: 5
+  pre_filter_cap: 63
   uniqueness: 10
   speckle_window: 50
   speckle_range: 2
@@ -58,7 +61,6 @@ stereo:
   wls_sigma: 1.2
   min_confidence: 0.3
   max_lr_difference: 1.0
-  depth_range: [0.3, 6.0]
   model: null
 
 scan:

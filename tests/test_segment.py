@@ -60,13 +60,15 @@ def test_an_empty_frame_is_reported_not_failed(tiny_capture, tmp_path, caplog):
     assert (tmp_path / "masks" / "summary.tsv").is_file()
 
 
-def test_clean_mask_keeps_large_components_and_fills_holes():
+def test_clean_mask_keeps_large_components_and_fills_small_holes():
     mask = np.zeros((60, 60), dtype=bool)
     mask[10:50, 10:50] = True
-    mask[25:30, 25:30] = False  # a hole
+    mask[14:17, 14:17] = False  # a small hole: 9 pixels, under 1 % of the foreground
+    mask[30:45, 30:45] = False  # a gap such as between an arm and the body: 225 pixels
     mask[2, 2] = True  # speckle
     cleaned = clean_mask(mask, SegmentationSettings(opening=1, closing=1))
-    assert cleaned[27, 27] and not cleaned[2, 2] and cleaned.sum() == 1600
+    assert cleaned[15, 15] and not cleaned[2, 2] and not cleaned[37, 37] and cleaned.sum() == 1600 - 225
+    assert clean_mask(mask, SegmentationSettings(opening=1, closing=1, max_hole=1.0)).sum() == 1600
 
 
 def test_a_matting_model_given_as_onnx_replaces_the_difference(tmp_path):

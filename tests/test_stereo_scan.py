@@ -1,7 +1,7 @@
 """IR stereo depth and scans on the tiny capture against its ground truth; pairs that cannot be rectified; the
 ONNX matcher hook; an empty frame.
 
-Thresholds on the tiny rig (IR 400 x 300, focal 376 px, 12 cm baseline, subject 2.4 m away): a disparity error of
+Thresholds on the tiny rig (IR 400 x 300, focal 376 px, 25 cm baseline, subject 2.4 m away): a disparity error of
 0.15 px, what SGBM's sub-pixel interpolation gives on dot patterns, is 18 mm of depth there, so the test holds the
 median depth error at 25 mm and valid depth on 80 % of the foreground; the scan's chamfer distance to the part of the
 clothed ground truth that the IR cameras see at 25 mm, as one component. The goals (3 mm depth, 3 mm chamfer) need
@@ -20,7 +20,7 @@ from smplxlite.io.meshes import read_mesh
 from smplxlite.metrics import chamfer, sample_surface
 from smplxlite.recon import ReconSettings, reconstruct, fuse
 from smplxlite.render import RayScene, camera_rays
-from smplxlite.stereo import StereoError, StereoSettings, pair_depth, rectify_pair
+from smplxlite.stereo import StereoError, StereoSettings, disparity_search, pair_depth, rectify_pair
 
 pytestmark = pytest.mark.slow
 FRAME = 1
@@ -95,6 +95,17 @@ def test_pairs_that_cannot_be_rectified_are_named():
         rectify_pair(left, Camera(K=K, t=[0, -0.12, 0], width=320, height=240, role="ir"), "a-b")
     with pytest.raises(StereoError, match="image sizes differ"):
         rectify_pair(left, Camera(K=K, t=[-0.12, 0, 0], width=640, height=480, role="ir"), "a-b")
+
+
+def test_the_disparity_search_covers_the_configured_depth_range():
+    # focal x baseline 94 px m (the tiny rig): 1 m is 94 px of disparity and 5 m 18.8 px
+    low, count = disparity_search(94.0, StereoSettings(depth_range=(1.0, 5.0)))
+    assert low == 18 and low + count >= 94 and count % 16 == 0 and count < 94
+    assert disparity_search(94.0, StereoSettings(depth_range=(1.0, 5.0), num_disparities=32)) == (18, 32)
+    with pytest.raises(StereoError, match="more than 512: raise near"):
+        disparity_search(94.0, StereoSettings(depth_range=(0.1, 5.0)))
+    with pytest.raises(StereoError, match="0 < near < far"):
+        disparity_search(94.0, StereoSettings(depth_range=(3.0, 2.0)))
 
 
 def test_a_learned_matcher_given_as_onnx_replaces_sgbm(tmp_path):

@@ -25,8 +25,9 @@ class SegmentationSettings:
     shadow_ratio: (low, high) brightness ratio to the plate that may be a shadow; shadow_chroma: chromaticity change a
     shadow may bring; ir_threshold: local IR brightening (0 to 1) of the subject; ir_window: pixels of the IR local
     mean; blur: Gaussian sigma (pixels) before differencing; opening, closing: structuring element sizes (pixels);
-    min_component: components smaller than this fraction of the largest are dropped; model: ONNX matting model used
-    for RGB views instead of the difference (None: none)."""
+    min_component: components smaller than this fraction of the largest are dropped; max_hole: holes up to this
+    fraction of the foreground's area are filled, larger ones (the gap between an arm on the hip and the body) stay
+    background; model: ONNX matting model used for RGB views instead of the difference (None: none)."""
 
     rgb_threshold: float = 0.06
     shadow_ratio: tuple[float, float] = (0.4, 0.97)
@@ -37,6 +38,7 @@ class SegmentationSettings:
     opening: int = 3
     closing: int = 5
     min_component: float = 0.05
+    max_hole: float = 0.01
     model: str | None = None
 
 
@@ -68,7 +70,7 @@ def ir_mask(image: np.ndarray, background: np.ndarray, settings: SegmentationSet
 
 
 def clean_mask(mask: np.ndarray, settings: SegmentationSettings) -> np.ndarray:
-    """Opening, closing, dropping components below min_component of the largest, filling holes."""
+    """Opening, closing, dropping components below min_component of the largest, filling holes up to max_hole."""
     mask = mask.astype(np.uint8)
     if settings.opening > 1:
         mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (settings.opening,) * 2))
@@ -78,8 +80,11 @@ def clean_mask(mask: np.ndarray, settings: SegmentationSettings) -> np.ndarray:
     if count <= 1:
         return np.zeros(mask.shape, dtype=bool)
     areas = stats[1:, cv2.CC_STAT_AREA]
-    keep = np.flatnonzero(areas >= settings.min_component * areas.max()) + 1
-    return ndimage.binary_fill_holes(np.isin(labels, keep))
+    keep = np.isin(labels, np.flatnonzero(areas >= settings.min_component * areas.max()) + 1)
+    holes = ndimage.binary_fill_holes(keep) & ~keep
+    count, labels, stats, _ = cv2.connectedComponentsWithStats(holes.astype(np.uint8), connectivity=4)
+    small = np.flatnonzero(stats[1:, cv2.CC_STAT_AREA] <= settings.max_hole * keep.sum()) + 1
+    return keep | np.isin(labels, small)
 
 
 def onnx_alpha(model_path: str, image: np.ndarray, background: np.ndarray) -> np.ndarray:

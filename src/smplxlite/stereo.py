@@ -17,6 +17,7 @@ import numpy as np
 from smplxlite.io.cameras import Camera
 
 log = logging.getLogger(__name__)
+MAX_DISPARITIES = 512  # SGBM's cost grows with the search range; wider ranges mean a depth_range far beyond the volume
 
 
 class StereoError(ValueError):
@@ -25,13 +26,18 @@ class StereoError(ValueError):
 
 @dataclass(frozen=True)
 class StereoSettings:
-    """num_disparities: SGBM search range (a multiple of 16); block_size: SGBM window (odd); uniqueness,
-    speckle_window, speckle_range: SGBM filters; wls_lambda, wls_sigma: WLS smoothing; min_confidence: WLS confidence
-    (0 to 1) below which depth is dropped; max_lr_difference: pixels by which left and right disparities may disagree;
-    depth_range: metres kept; model: ONNX matcher replacing SGBM (None: SGBM)."""
+    """depth_range: metres searched and kept (near, far), the capture volume's depths from the IR cameras;
+    num_disparities: SGBM search range in pixels (a multiple of 16) from the far depth's disparity, None to cover the
+    whole depth_range; block_size: SGBM window (odd); pre_filter_cap: clip of SGBM's x-derivative pre-filter (1 to
+    63; a wider clip keeps the dot pattern's contrast, which sharpens the sub-pixel fit); uniqueness, speckle_window,
+    speckle_range: SGBM filters;
+    wls_lambda, wls_sigma: WLS smoothing; min_confidence: WLS confidence (0 to 1) below which depth is dropped;
+    max_lr_difference: pixels by which left and right disparities may disagree; model: ONNX matcher replacing SGBM
+    (None: SGBM)."""
 
-    num_disparities: int = 96
+    num_disparities: int | None = None
     block_size: int = 5
+    pre_filter_cap: int = 63
     uniqueness: int = 10
     speckle_window: int = 50
     speckle_range: int = 2
@@ -39,7 +45,7 @@ class StereoSettings:
     wls_sigma: float = 1.2
     min_confidence: float = 0.3
     max_lr_difference: float = 1.0
-    depth_range: tuple[float, float] = (0.3, 6.0)
+    depth_range: tuple[float, float] = (1.0, 5.0)
     model: str | None = None
 
 
@@ -85,11 +91,11 @@ def pair_depth(left: np.ndarray, right: np.ndarray, left_mask: np.ndarray | None
     as_bytes = lambda image: np.round(np.clip(np.asarray(image, dtype=np.float32).reshape(image.shape[0], image.shape[1]), 0, 1) * 255).astype(np.uint8)  # noqa: E731
     left_r = cv2.remap(as_bytes(left), lx, ly, cv2.INTER_LINEAR)
     right_r = cv2.remap(as_bytes(right), rx, ry, cv2.INTER_LINEAR)
+    focal = rectification.camera.K[0, 0]
     if settings.model:
         disparity, confidence = _onnx_disparity(settings.model, left_r, right_r), None
     else:
-        disparity, confidence = _sgbm(left_r, right_r, settings)
-    focal = rectification.camera.K[0, 0]
+        disparity, confidence = _sgbm(left_r, right_r, disparity_search(focal * rectification.baseline, settings), settings)
     valid = disparity > 0.5
     depth = np.where(valid, focal * rectification.baseline / np.maximum(disparity, 1e-6), 0.0)
     valid &= (depth >= settings.depth_range[0]) & (depth <= settings.depth_range[1])
@@ -102,11 +108,29 @@ def pair_depth(left: np.ndarray, right: np.ndarray, left_mask: np.ndarray | None
     return np.where(valid, depth, 0.0).astype(np.float32), np.where(valid, confidence, 0.0).astype(np.float32)
 
 
-def _sgbm(left: np.ndarray, right: np.ndarray, settings: StereoSettings) -> tuple[np.ndarray, np.ndarray]:
-    """Left disparity (pixels, float) after the WLS filter, and its confidence in [0, 1] with the left-right check."""
+def disparity_search(focal_baseline: float, settings: StereoSettings) -> tuple[int, int]:
+    """(min_disparity, num_disparities) in pixels that SGBM searches for a rectified pair whose focal length times
+    baseline is `focal_baseline` (pixel metres): from the far depth's disparity over num_disparities, or up to the
+    near depth's when that is None."""
+    near, far = settings.depth_range
+    if not 0 < near < far:
+        raise StereoError(f"stereo.depth_range must be 0 < near < far, got {list(settings.depth_range)}")
+    low = int(np.floor(focal_baseline / far))
+    if settings.num_disparities is not None:
+        return low, settings.num_disparities
+    count = int(np.ceil((focal_baseline / near - low) / 16) * 16)
+    if count > MAX_DISPARITIES:
+        raise StereoError(f"stereo.depth_range {list(settings.depth_range)} spans {count} pixels of disparity for this "
+                          f"rig (focal x baseline {focal_baseline:.1f} px m), more than {MAX_DISPARITIES}: raise near")
+    return low, count
+
+
+def _sgbm(left: np.ndarray, right: np.ndarray, search: tuple[int, int], settings: StereoSettings) -> tuple[np.ndarray, np.ndarray]:
+    """Left disparity (pixels, float) after the WLS filter, and its confidence in [0, 1] with the left-right check;
+    search: (min_disparity, num_disparities)."""
     block = settings.block_size
-    matcher = cv2.StereoSGBM_create(minDisparity=0, numDisparities=settings.num_disparities, blockSize=block,
-                                    P1=8 * block * block, P2=32 * block * block, uniquenessRatio=settings.uniqueness,
+    matcher = cv2.StereoSGBM_create(minDisparity=search[0], numDisparities=search[1], blockSize=block,
+                                    P1=8 * block * block, P2=32 * block * block, preFilterCap=settings.pre_filter_cap, uniquenessRatio=settings.uniqueness,
                                     speckleWindowSize=settings.speckle_window, speckleRange=settings.speckle_range,
                                     disp12MaxDiff=int(np.ceil(settings.max_lr_difference)), mode=cv2.STEREO_SGBM_MODE_SGBM_3WAY)
     right_matcher = cv2.ximgproc.createRightMatcher(matcher)
@@ -119,7 +143,7 @@ def _sgbm(left: np.ndarray, right: np.ndarray, settings: StereoSettings) -> tupl
     confidence = wls.getConfidenceMap().astype(np.float32) / 255.0
     # where SGBM itself found nothing (occlusions, left-right failures), the filter's fill-in is not trusted
     raw = left_disparity.astype(np.float32) / 16.0
-    confidence[raw <= 0] = 0.0
+    confidence[raw < search[0]] = 0.0
     return filtered, confidence
 
 

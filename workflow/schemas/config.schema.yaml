@@ -108,14 +108,17 @@ properties:
       opening: {type: integer, minimum: 1, default: 3, description: pixels of the morphological opening}
       closing: {type: integer, minimum: 1, default: 5, description: pixels of the morphological closing}
       min_component: {type: number, minimum: 0, maximum: 1, default: 0.05, description: components below this fraction of the largest are dropped}
+      max_hole: {type: number, minimum: 0, maximum: 1, default: 0.01, description: "holes up to this fraction of the foreground's area are filled"}
       model: {type: [string, "null"], default: null, description: "ONNX matting model (inputs image, background; output alpha) used for RGB views"}
   stereo:
     type: object
     default: {}
     additionalProperties: false
     properties:
-      num_disparities: {type: integer, minimum: 16, multipleOf: 16, default: 96, description: SGBM disparity search range}
+      depth_range: {type: array, items: {type: number, exclusiveMinimum: 0}, minItems: 2, maxItems: 2, default: [1.0, 5.0], description: "metres of depth searched and kept (near, far): the capture volume seen from the IR cameras"}
+      num_disparities: {type: [integer, "null"], minimum: 16, multipleOf: 16, default: null, description: "SGBM search range in pixels from the far depth's disparity; null covers the whole depth_range"}
       block_size: {type: integer, minimum: 1, default: 5, description: SGBM window (odd)}
+      pre_filter_cap: {type: integer, minimum: 1, maximum: 63, default: 63, description: "clip of SGBM's x-derivative pre-filter"}
       uniqueness: {type: integer, minimum: 0, default: 10, description: SGBM uniqueness ratio (percent)}
       speckle_window: {type: integer, minimum: 0, default: 50, description: SGBM speckle filter window}
       speckle_range: {type: integer, minimum: 0, default: 2, description: SGBM speckle filter range}
@@ -123,7 +126,6 @@ properties:
       wls_sigma: {type: number, exclusiveMinimum: 0, default: 1.2, description: WLS filter colour sensitivity}
       min_confidence: {type: number, minimum: 0, maximum: 1, default: 0.3, description: WLS confidence below which depth is dropped}
       max_lr_difference: {type: number, minimum: 0, default: 1.0, description: "pixels by which left and right disparities may disagree"}
-      depth_range: {type: array, items: {type: number}, minItems: 2, maxItems: 2, default: [0.3, 6.0], description: metres of depth kept}
       model: {type: [string, "null"], default: null, description: "ONNX stereo matcher (inputs left, right grey; output left disparity) replacing SGBM"}
   scan:
     type: object
