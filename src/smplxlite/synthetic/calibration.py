@@ -46,9 +46,11 @@ def _board_quad(spec: dict) -> np.ndarray:
     return np.array([[x0, y0, 0], [x1, y0, 0], [x1, y1, 0], [x0, y1, 0]])
 
 
-def board_poses(cameras: list, count: int, rng: np.random.Generator, distance: tuple[float, float] = (0.9, 1.5)) -> list[BoardPose]:
+def board_poses(cameras: list, count: int, rng: np.random.Generator, distance: tuple[float, float] = (0.9, 1.5),
+                field: float = 0.6) -> list[BoardPose]:
     """`count` poses as a person walking the board around the rig would hold them. Even poses face camera
-    k/2 mod n at `distance` metres along its optical axis; odd poses face the point between that camera and the next
+    k/2 mod n at `distance` metres, centred anywhere within `field` of its half field of view (so that corners reach
+    the image's edges, where the distortion shows); odd poses face the point between that camera and the next
     one around the rig from the middle of the volume, so that both see it and the pose graph connects.
     Each is tilted (by up to 40 degrees facing a camera, 12 between two) and jittered sideways."""
     centres = np.array([camera.centre for camera in cameras])
@@ -57,7 +59,9 @@ def board_poses(cameras: list, count: int, rng: np.random.Generator, distance: t
     for k in range(count):
         camera = cameras[(k // 2) % len(cameras)]
         if k % 2 == 0:
-            centre = camera.centre + camera.R[2] * rng.uniform(*distance)
+            half_field = np.array([camera.width, camera.height]) / 2 / np.diag(camera.K)[:2]  # tangents
+            ray = np.append(rng.uniform(-field, field, 2) * half_field, 1.0) @ camera.R
+            centre = camera.centre + ray / np.linalg.norm(ray) * rng.uniform(*distance)
             viewer = camera.centre
         else:
             i = (k // 2) % len(cameras)
@@ -68,7 +72,7 @@ def board_poses(cameras: list, count: int, rng: np.random.Generator, distance: t
             viewer = 0.5 * (centres[i] + centres[int(np.argmin(gaps))])
             horizontal = viewer * [1.0, 0.0, 1.0]
             centre = horizontal / max(np.linalg.norm(horizontal), 1e-9) * 0.6 + [0.0, viewer[1], 0.0]
-        centre = centre + camera.R[:2].T @ rng.uniform(-0.1, 0.1, 2)
+            centre = centre + camera.R[:2].T @ rng.uniform(-0.1, 0.1, 2)
         centre[1] = np.clip(centre[1], 0.5, 2.0)
         # board axes: x right and y down on the face, z into the board, the face towards the viewer; then tilted
         z_axis = centre - viewer
@@ -100,3 +104,18 @@ def board_faces_camera(spec: dict, pose: BoardPose, camera, max_angle: float = 3
         return False
     pixels = camera.project(corners)
     return bool(np.all((pixels >= 0) & (pixels < [camera.width, camera.height])))
+
+
+def board_in_view(spec: dict, pose: BoardPose, camera) -> bool:
+    """Whether any of the board's printed face can show in the camera's image: turned towards it, in front of it
+    and overlapping the image (a cheap test that lets renders skip the views that see only the room)."""
+    corners = board_world_vertices(spec, pose)
+    if -pose.rotation[:, 2] @ (camera.centre - pose.centre) <= 0:
+        return False
+    depth = camera.world_to_camera(corners)[:, 2]
+    if np.all(depth <= 0):
+        return False
+    if np.any(depth <= 0):
+        return True  # straddles the camera's plane: leave it to the renderer
+    pixels = camera.project(corners)
+    return bool(np.all(pixels.max(0) >= 0) and np.all(pixels.min(0) < [camera.width, camera.height]))

@@ -28,7 +28,7 @@ from smplxlite.io.cameras import Camera, write_cameras_json
 from smplxlite.io.images import write_image
 from smplxlite.io.meshes import Mesh, write_mesh
 from smplxlite.render import IRSensor, Lighting, RayScene, TexturedMesh, camera_rays, render, render_ir
-from smplxlite.synthetic.calibration import board_poses, board_surface, board_world_vertices
+from smplxlite.synthetic.calibration import board_in_view, board_poses, board_surface, board_world_vertices
 from smplxlite.synthetic.detector import DetectorNoise, detect, keypoint_visibility, write_annots
 from smplxlite.synthetic.environment import studio
 from smplxlite.synthetic.motion import action_motion
@@ -40,6 +40,7 @@ from smplxlite.workflow import Progress, config_values
 
 log = logging.getLogger(__name__)
 PERSON_IR_ALBEDO = 0.65
+_CALIBRATION_ROOM_GREY = 0.35
 _SHEET_VIEWS = {"rgb": 4, "ir": 2}  # views per role on the contact sheet
 # how far (metres) a ray may stop short of a keypoint and the keypoint still count as seen (keypoint_visibility):
 # a surface keypoint by `surface`; a joint inside the body by `surface` plus `joint_depth` times its depth under the
@@ -102,11 +103,15 @@ def generate_calibration(settings: SyntheticSettings, out_dir: str | os.PathLike
         for k, pose in enumerate(poses):
             board = TexturedMesh.from_arrays(board_world_vertices(spec, pose), faces, uvs, faces, texture)
             for name, camera in rig.cameras.items():
-                lighting = Lighting(_light_direction(), settings.ambient)
-                # a plain grey room behind the board: only the board's pixels need shading
-                grey = torch.full((fine[name].height, fine[name].width, 3), 0.35, dtype=board.texture.dtype)
-                image = render([board], fine[name], lighting, background=grey, rays=rays[name]).image.numpy()
-                image = cv2.resize(image, (camera.width, camera.height), interpolation=cv2.INTER_AREA).reshape(camera.height, camera.width, -1)
+                # a plain grey room behind the board: only the board's pixels need shading, and only views that
+                # can see the board need rendering
+                if board_in_view(spec, pose, camera):
+                    grey = torch.full((fine[name].height, fine[name].width, 3), _CALIBRATION_ROOM_GREY, dtype=board.texture.dtype)
+                    lighting = Lighting(_light_direction(), settings.ambient)
+                    image = render([board], fine[name], lighting, background=grey, rays=rays[name]).image.numpy()
+                    image = cv2.resize(image, (camera.width, camera.height), interpolation=cv2.INTER_AREA).reshape(camera.height, camera.width, -1)
+                else:
+                    image = np.full((camera.height, camera.width, 3), _CALIBRATION_ROOM_GREY, dtype=np.float32)
                 if camera.role == "ir":  # IR calibration views are flood-lit: the board's grey levels, IR noise
                     image = image.mean(axis=2, keepdims=True)
                 image = np.clip(image + rng.normal(0, settings.rgb_noise, image.shape), 0, 1)

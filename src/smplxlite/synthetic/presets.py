@@ -61,7 +61,9 @@ PRESETS: dict[str, Preset] = {
     "demo": Preset(
         name="demo", rgb_rings=(Ring(6, 1.1, 2.8), Ring(2, 2.0, 2.6, 90.0)), telephoto_rings=(Ring(2, 1.6, 3.0, 30.0),),
         ir_rings=(Ring(4, 1.3, 2.5, 45.0),), rgb_size=(400, 300), rgb_fov=56.0, telephoto_fov=24.0,
-        ir_size=(400, 300), ir_fov=56.0, frames_per_action=4, calibration_views=72, texture_size=512),
+        ir_size=(800, 600), ir_fov=56.0, baseline=0.3, projector_size=(800, 600), frames_per_action=4,
+        calibration_views=96, texture_size=512,
+        board={"squares_x": 7, "squares_y": 5, "square_length": 0.1, "marker_length": 0.075, "dictionary": "DICT_4X4_50"}),
     "paper": Preset(
         name="paper", rgb_rings=(Ring(8, 0.6, 3.0), Ring(8, 1.3, 3.0, 22.5), Ring(8, 2.1, 2.8)),
         telephoto_rings=(Ring(8, 1.6, 3.2, 11.25),), ir_rings=(Ring(12, 1.0, 2.6, 15.0), Ring(12, 1.8, 2.6)),
