@@ -40,6 +40,14 @@ def calibration_errors(estimated: dict, truth: dict) -> tuple[float, float, floa
     return float(np.max(centres)), float(np.max(angles)), float(np.median(centres))
 
 
+def _seen_from(scene: RayScene, centre: np.ndarray, points: np.ndarray, tolerance: float = 0.003) -> np.ndarray:
+    """(P,) whether each of points (P, 3) on the scene's surface is in direct view of `centre` (nothing nearer on
+    the ray by more than `tolerance` metres)."""
+    directions = points - centre
+    distance = np.linalg.norm(directions, axis=1)
+    return scene.cast(np.broadcast_to(centre, points.shape).copy(), directions / distance[:, None]).distance > distance - tolerance
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--root", default="resources/captures/demo")
@@ -64,7 +72,7 @@ def main():
     # the stages below run in the ground truth's frame so that depth and scans compare directly
     cameras = truth_cameras
     settings = SegmentationSettings()
-    print("capture\tframe\trgb_iou\tir_iou\tsegment_s\tdepth_valid\tdepth_median_mm\tstereo_s_per_pair\tfusion_s\t"
+    print("capture\tframe\trgb_iou\tir_iou\tsegment_s\tdepth_valid\tdepth_valid_both_seen\tdepth_median_mm\twls_valid_both_seen\twls_median_mm\tstereo_s_per_pair\tfusion_s\t"
           "open3d_s\tpymeshlab_s\tchamfer_mm\tchamfer_visible_mm\tfscore_5mm\tfscore_5mm_visible\tpymeshlab_chamfer_visible_mm")
     for capture_root in captures:
         capture = read_capture(capture_root)
@@ -81,20 +89,32 @@ def main():
                     masks[name] = mask
                     ious[role].append(iou(mask, read_image(capture_root / "gt" / "masks" / name / f"{frame:06d}.png")[..., 0] > 0.5))
             segment_seconds = time.perf_counter() - start
-            start = time.perf_counter()
-            views, valid_fraction, errors = [], [], []
+            stereo_seconds = 0.0
+            views, valid_fraction, valid_both, errors, wls_valid_both, wls_errors = [], [], [], [], [], []
             for left, right in capture.rig.stereo_pairs:
+                start = time.perf_counter()
                 rectification = rectify_pair(cameras[left], cameras[right])
                 depth, _ = pair_depth(read_image(capture.view_path("ir", left, frame)), read_image(capture.view_path("ir", right, frame)),
                                       masks[left], rectification, StereoSettings())
+                stereo_seconds += (time.perf_counter() - start) / len(capture.rig.stereo_pairs)
                 views.append((depth, rectification.camera))
                 origins, directions = camera_rays(rectification.camera)
                 hits = scene.cast(origins, directions)
                 true_depth = np.where(hits.hit, hits.distance * (directions @ rectification.camera.R[2]), 0.0).reshape(depth.shape)
                 valid = (depth > 0) & (true_depth > 0)
                 valid_fraction.append(valid.sum() / max((true_depth > 0).sum(), 1))
+                # the foreground that the right camera sees too: where matching can find depth at all
+                points = origins[hits.hit] + directions[hits.hit] * hits.distance[hits.hit, None]
+                both = np.zeros(len(origins), dtype=bool)
+                both[hits.hit] = _seen_from(scene, cameras[right].centre, points)
+                both = both.reshape(depth.shape)
+                valid_both.append((valid & both).sum() / max(both.sum(), 1))
+                filtered, _ = pair_depth(read_image(capture.view_path("ir", left, frame)), read_image(capture.view_path("ir", right, frame)),
+                                         masks[left], rectification, StereoSettings(filter="wls"))
+                kept = (filtered > 0) & (true_depth > 0)
+                wls_valid_both.append((kept & both).sum() / max(both.sum(), 1))
+                wls_errors.append(np.abs(filtered[kept] - true_depth[kept]))
                 errors.append(np.abs(depth[valid] - true_depth[valid]))
-            stereo_seconds = (time.perf_counter() - start) / len(capture.rig.stereo_pairs)
             start = time.perf_counter()
             cloud = fuse(views, ReconSettings())
             fusion_seconds = time.perf_counter() - start
@@ -108,13 +128,12 @@ def main():
             seen = np.zeros(len(points), dtype=bool)
             for camera in cameras.values():
                 if camera.role == "ir":
-                    directions = points - camera.centre
-                    distance = np.linalg.norm(directions, axis=1)
-                    seen |= scene.cast(np.broadcast_to(camera.centre, points.shape).copy(), directions / distance[:, None]).distance > distance - 0.003
+                    seen |= _seen_from(scene, camera.centre, points)
             whole, visible = chamfer(mesh, truth), chamfer(mesh, truth, truth_points=points[seen])
             other = chamfer(alternative, truth, truth_points=points[seen])
             print(f"{capture_root.parent.name}/{capture_root.name}\t{frame}\t{np.mean(ious['rgb']):.4f}\t{np.mean(ious['ir']):.4f}\t"
-                  f"{segment_seconds:.2f}\t{np.mean(valid_fraction):.3f}\t{np.median(np.concatenate(errors)) * 1000:.2f}\t"
+                  f"{segment_seconds:.2f}\t{np.mean(valid_fraction):.3f}\t{np.mean(valid_both):.3f}\t{np.median(np.concatenate(errors)) * 1000:.2f}\t"
+                  f"{np.mean(wls_valid_both):.3f}\t{np.median(np.concatenate(wls_errors)) * 1000:.2f}\t"
                   f"{stereo_seconds:.2f}\t{fusion_seconds:.2f}\t{open3d_seconds:.2f}\t{pymeshlab_seconds:.2f}\t"
                   f"{whole['chamfer_mm']:.2f}\t{visible['chamfer_mm']:.2f}\t{whole['fscore_5mm']:.3f}\t{visible['fscore_5mm']:.3f}\t"
                   f"{other['chamfer_mm']:.2f}")

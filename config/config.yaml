@@ -57,6 +57,7 @@ stereo:
   uniqueness: 10
   speckle_window: 50
   speckle_range: 2
+  filter: lr
   wls_lambda: 4000.0
   wls_sigma: 1.2
   min_confidence: 0.3

@@ -2,10 +2,10 @@
 ONNX matcher hook; an empty frame.
 
 Thresholds on the tiny rig (IR 400 x 300, focal 376 px, 25 cm baseline, subject 2.4 m away): a disparity error of
-0.15 px, what SGBM's sub-pixel interpolation gives on dot patterns, is 18 mm of depth there, so the test holds the
-median depth error at 25 mm and valid depth on 80 % of the foreground; the scan's chamfer distance to the part of the
-clothed ground truth that the IR cameras see at 25 mm, as one component. The goals (3 mm depth, 3 mm chamfer) need
-the paper rig's resolution and baselines; docs/benchmarks.md has the demo preset's figures.
+0.12 px, what SGBM's sub-pixel interpolation gives on dot patterns, is 7 mm of depth there (7.4 mm measured), so the
+test holds the median depth error at 10 mm and valid depth on 90 % of the foreground (98 % measured); the scan's
+chamfer distance to the part of the clothed ground truth that the IR cameras see at 20 mm, as one component. The
+demo rig (800 x 600, 30 cm) reaches the 3 mm goals; docs/benchmarks.md has its figures.
 """
 
 from __future__ import annotations
@@ -60,9 +60,25 @@ def test_depth_matches_the_ground_truth_on_the_foreground(depths):
     for depth, confidence, truth, _ in views:
         foreground = truth > 0
         valid = (depth > 0) & foreground
-        assert valid.sum() >= 0.8 * foreground.sum()
-        assert np.median(np.abs(depth[valid] - truth[valid])) < 0.015
+        assert valid.sum() >= 0.9 * foreground.sum()
+        assert np.median(np.abs(depth[valid] - truth[valid])) < 0.010
         assert np.all(confidence[depth > 0] >= StereoSettings().min_confidence)
+
+
+def test_the_wls_filter_is_the_alternative(depths, capture):
+    views, *_ = depths
+    loaded = read_capture(capture)
+    cameras = read_cameras_json(capture / "gt" / "cameras.json")
+    for (left, right), (depth, _, truth, _) in zip(loaded.rig.stereo_pairs, views):
+        mask = read_image(capture / "gt" / "masks" / left / f"{FRAME:06d}.png")[..., 0] > 0.5
+        filtered, _ = pair_depth(read_image(loaded.view_path("ir", left, FRAME)), read_image(loaded.view_path("ir", right, FRAME)),
+                                 mask, rectify_pair(cameras[left], cameras[right]), StereoSettings(filter="wls"))
+        kept = (filtered > 0) & (truth > 0)
+        assert np.median(np.abs(filtered[kept] - truth[kept])) < 0.015
+        # the left-right confidence keeps the silhouette's rim, which the WLS confidence drops
+        assert ((depth > 0) & (truth > 0)).sum() > kept.sum()
+    with pytest.raises(StereoError, match="must be 'lr' or 'wls'"):
+        StereoSettings(filter="median")
 
 
 def test_scan_is_one_surface_near_the_ground_truth(depths):

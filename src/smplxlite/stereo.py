@@ -1,6 +1,6 @@
-"""IR stereo depth (DESIGN §1, stage 3): rectify each pair, match with SGBM (left and right disparities, WLS filter
-from opencv-contrib, sub-pixel), or with a learned matcher given as ONNX; depth and confidence in the rectified left
-camera, masked to the foreground.
+"""IR stereo depth (DESIGN §1, stage 3): rectify each pair, match with SGBM over the disparities of the configured
+depth range (left and right disparities, sub-pixel, left-right check; optionally the WLS filter from opencv-contrib),
+or with a learned matcher given as ONNX; depth and confidence in the rectified left camera, masked to the foreground.
 
 A learned matcher takes two rectified grey images (1, 1, H, W) in [0, 1] (left, right) and returns the left
 disparity (1, 1, H, W) in pixels, as CREStereo-style exports do.
@@ -31,7 +31,9 @@ class StereoSettings:
     whole depth_range; block_size: SGBM window (odd); pre_filter_cap: clip of SGBM's x-derivative pre-filter (1 to
     63; a wider clip keeps the dot pattern's contrast, which sharpens the sub-pixel fit); uniqueness, speckle_window,
     speckle_range: SGBM filters;
-    wls_lambda, wls_sigma: WLS smoothing; min_confidence: WLS confidence (0 to 1) below which depth is dropped;
+    filter: 'lr' (SGBM's sub-pixel disparity, confidence from the left-right agreement) or 'wls' (the WLS filter of
+    opencv-contrib, smoothed and filled; on dot patterns it is no more accurate and drops the silhouette's rim);
+    wls_lambda, wls_sigma: WLS smoothing; min_confidence: confidence (0 to 1) below which depth is dropped;
     max_lr_difference: pixels by which left and right disparities may disagree; model: ONNX matcher replacing SGBM
     (None: SGBM)."""
 
@@ -41,12 +43,17 @@ class StereoSettings:
     uniqueness: int = 10
     speckle_window: int = 50
     speckle_range: int = 2
+    filter: str = "lr"
     wls_lambda: float = 4000.0
     wls_sigma: float = 1.2
     min_confidence: float = 0.3
     max_lr_difference: float = 1.0
     depth_range: tuple[float, float] = (1.0, 5.0)
     model: str | None = None
+
+    def __post_init__(self):
+        if self.filter not in ("lr", "wls"):
+            raise StereoError(f"stereo.filter must be 'lr' or 'wls', got '{self.filter}'")
 
 
 @dataclass
@@ -126,8 +133,9 @@ def disparity_search(focal_baseline: float, settings: StereoSettings) -> tuple[i
 
 
 def _sgbm(left: np.ndarray, right: np.ndarray, search: tuple[int, int], settings: StereoSettings) -> tuple[np.ndarray, np.ndarray]:
-    """Left disparity (pixels, float) after the WLS filter, and its confidence in [0, 1] with the left-right check;
-    search: (min_disparity, num_disparities)."""
+    """Left disparity (pixels, float) and its confidence in [0, 1]; search: (min_disparity, num_disparities).
+    filter 'lr': SGBM's own sub-pixel disparity, confidence falling linearly with the left-right disagreement to 0 at
+    max_lr_difference; 'wls': the WLS filter's disparity and confidence."""
     block = settings.block_size
     matcher = cv2.StereoSGBM_create(minDisparity=search[0], numDisparities=search[1], blockSize=block,
                                     P1=8 * block * block, P2=32 * block * block, preFilterCap=settings.pre_filter_cap, uniquenessRatio=settings.uniqueness,
@@ -136,14 +144,25 @@ def _sgbm(left: np.ndarray, right: np.ndarray, search: tuple[int, int], settings
     right_matcher = cv2.ximgproc.createRightMatcher(matcher)
     left_disparity = matcher.compute(left, right)
     right_disparity = right_matcher.compute(right, left)
+    raw = left_disparity.astype(np.float32) / 16.0
+    found = raw >= search[0]  # SGBM marks occlusions and failed checks below the search range
+    if settings.filter == "lr":
+        # the right view's disparity (negative, OpenCV's convention) at the pixel each left disparity points to
+        columns = np.arange(raw.shape[1])[None, :] - np.round(raw).astype(int)
+        found &= columns >= 0
+        rows = np.broadcast_to(np.arange(raw.shape[0])[:, None], raw.shape)
+        back = np.zeros_like(raw)
+        back[found] = -right_disparity[rows[found], columns[found]].astype(np.float32) / 16.0
+        confidence = np.clip(1.0 - np.abs(raw - back) / max(settings.max_lr_difference, 1e-6), 0.0, 1.0)
+        confidence[~found] = 0.0
+        return raw, confidence.astype(np.float32)
     wls = cv2.ximgproc.createDisparityWLSFilter(matcher)
     wls.setLambda(settings.wls_lambda)
     wls.setSigmaColor(settings.wls_sigma)
     filtered = wls.filter(left_disparity, left, disparity_map_right=right_disparity).astype(np.float32) / 16.0
     confidence = wls.getConfidenceMap().astype(np.float32) / 255.0
     # where SGBM itself found nothing (occlusions, left-right failures), the filter's fill-in is not trusted
-    raw = left_disparity.astype(np.float32) / 16.0
-    confidence[raw < search[0]] = 0.0
+    confidence[~found] = 0.0
     return filtered, confidence
 
 

@@ -122,9 +122,10 @@ properties:
       uniqueness: {type: integer, minimum: 0, default: 10, description: SGBM uniqueness ratio (percent)}
       speckle_window: {type: integer, minimum: 0, default: 50, description: SGBM speckle filter window}
       speckle_range: {type: integer, minimum: 0, default: 2, description: SGBM speckle filter range}
+      filter: {type: string, enum: [lr, wls], default: lr, description: "lr: SGBM's disparity with a left-right confidence; wls: the WLS filter's"}
       wls_lambda: {type: number, minimum: 0, default: 4000.0, description: WLS filter smoothness}
       wls_sigma: {type: number, exclusiveMinimum: 0, default: 1.2, description: WLS filter colour sensitivity}
-      min_confidence: {type: number, minimum: 0, maximum: 1, default: 0.3, description: WLS confidence below which depth is dropped}
+      min_confidence: {type: number, minimum: 0, maximum: 1, default: 0.3, description: confidence below which depth is dropped}
       max_lr_difference: {type: number, minimum: 0, default: 1.0, description: "pixels by which left and right disparities may disagree"}
       model: {type: [string, "null"], default: null, description: "ONNX stereo matcher (inputs left, right grey; output left disparity) replacing SGBM"}
   scan:
