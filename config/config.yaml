@@ -41,6 +41,7 @@ segmentation:
   shadow_ratio: [0.4, 0.97]
   shadow_chroma: 0.025
   ir_threshold: 0.03
+  ir_brightening: 0.01
   ir_window: 5
   blur: 0.0
   opening: 3

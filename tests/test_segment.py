@@ -1,7 +1,8 @@
 """Segmentation against the tiny capture's ground-truth masks, an empty frame, and the ONNX matting hook.
 
-RGB: mean IoU at least 0.97 (the goal). IR: the goal is 0.95; the plate-difference method reaches about 0.9 on the
-synthetic IR views (legs against the lit floor), so the test holds it at 0.85 as a regression bound.
+RGB: mean IoU at least 0.97 (the goal). IR: the goal is 0.95, which the demo's 800 x 600 IR views reach (0.95); on
+the tiny capture's 400 x 300 views the plate difference gives 0.90 (a one-pixel error along the silhouette is a large
+share of a small mask), so the test holds 0.88 as a regression bound.
 """
 
 from __future__ import annotations
@@ -41,7 +42,25 @@ def test_rgb_masks_match_the_ground_truth(tiny_capture):
 
 
 def test_ir_masks_match_the_ground_truth(tiny_capture):
-    assert mean_iou(tiny_capture, "ir", ir_mask) >= 0.85
+    assert mean_iou(tiny_capture, "ir", ir_mask) >= 0.88
+
+
+def test_a_shadow_of_one_projector_of_two_stays_background():
+    rng = np.random.default_rng(0)
+    dots = lambda: (rng.random((120, 160)) < 0.12) * 0.3  # noqa: E731  one projector's dots on a surface
+    first, second = dots(), dots()
+    background = 0.05 + first + second
+    image = background.copy()
+    image[20:60, 20:60] = 0.05 + first[20:60, 20:60]  # the subject blocks the second projector here: dots go
+    image[40:100, 90:130] = 0.05 + dots()[40:100, 90:130] + dots()[40:100, 90:130]  # the subject, its own dots
+    noise = lambda: rng.normal(0, 0.01, image.shape)  # noqa: E731
+    mask = ir_mask((image + noise()).astype(np.float32), (background + noise()).astype(np.float32), SegmentationSettings())
+    subject = np.zeros(image.shape, dtype=bool)
+    subject[40:100, 90:130] = True
+    assert not mask[25:55, 25:55].any()
+    assert iou(mask, subject) > 0.9
+    assert ir_mask((image + noise()).astype(np.float32), (background + noise()).astype(np.float32),
+                   SegmentationSettings(ir_brightening=0.0))[25:55, 25:55].mean() > 0.5  # what the test above guards
 
 
 def test_an_empty_frame_is_reported_not_failed(tiny_capture, tmp_path, caplog):

@@ -1,9 +1,9 @@
 """Foreground masks of RGB and IR views from the capture's background plates (DESIGN §1, stage 2).
 
 RGB: colour difference to the plate after a light blur, except where the change looks like a shadow (darker by a
-bounded factor with the same chromaticity). IR: the subject stands nearer to the projectors than the walls and
-floor, so its dots are brighter: the local mean brightening over the plate (one-sided, so projector shadows stay
-background). Both are cleaned by morphology, keeping the large components and filling holes. A learned matting model
+bounded factor with the same chromaticity). IR: the subject carries its own dot pattern, nearer the projectors than
+the walls and floor: the local mean change to the plate, where some pixels brightened (projector shadows, full or
+from one projector of several, only darken, so they stay background). Both are cleaned by morphology, keeping the large components and filling holes. A learned matting model
 (ONNX: inputs image and background (1, 3, H, W) in [0, 1], output alpha (1, 1, H, W)) can replace the difference.
 """
 
@@ -23,8 +23,9 @@ log = logging.getLogger(__name__)
 class SegmentationSettings:
     """rgb_threshold: colour distance (0 to 1, per-channel RMS) above which a pixel differs from the plate;
     shadow_ratio: (low, high) brightness ratio to the plate that may be a shadow; shadow_chroma: chromaticity change a
-    shadow may bring; ir_threshold: local IR brightening (0 to 1) of the subject; ir_window: pixels of the IR local
-    mean; blur: Gaussian sigma (pixels) before differencing; opening, closing: structuring element sizes (pixels);
+    shadow may bring; ir_threshold: local mean IR change (0 to 1) of the subject; ir_brightening: local mean of the
+    IR brightening over the plate that the subject's own dots bring, above what sensor noise alone gives (about 0.008
+    for the default sensor); ir_window: pixels of the IR local means; blur: Gaussian sigma (pixels) before differencing; opening, closing: structuring element sizes (pixels);
     min_component: components smaller than this fraction of the largest are dropped; max_hole: holes up to this
     fraction of the foreground's area are filled, larger ones (the gap between an arm on the hip and the body) stay
     background; model: ONNX matting model used for RGB views instead of the difference (None: none)."""
@@ -33,6 +34,7 @@ class SegmentationSettings:
     shadow_ratio: tuple[float, float] = (0.4, 0.97)
     shadow_chroma: float = 0.025
     ir_threshold: float = 0.03
+    ir_brightening: float = 0.01
     ir_window: int = 5
     blur: float = 0.0
     opening: int = 3
@@ -57,12 +59,16 @@ def rgb_mask(image: np.ndarray, background: np.ndarray, settings: SegmentationSe
 def ir_mask(image: np.ndarray, background: np.ndarray, settings: SegmentationSettings) -> np.ndarray:
     """(H, W) bool foreground of an IR view (H, W) or (H, W, 1) in [0, 1] against its plate: where the dot pattern
     changed (the local mean of |image - plate| exceeds ir_threshold) without darkening to a projector shadow (local
-    brightness under shadow_ratio[0] of the plate's)."""
+    brightness under shadow_ratio[0] of the plate's) and with some pixels brighter than the plate (the local mean of
+    max(image - plate, 0) above ir_brightening: a partial shadow, one projector of several blocked, only darkens)."""
     image, background = (np.asarray(x, dtype=np.float32).reshape(x.shape[0], x.shape[1]) for x in (image, background))
     size = (settings.ir_window, settings.ir_window)
-    change = cv2.blur(np.abs(image - background), size)
+    difference = image - background
+    change = cv2.blur(np.abs(difference), size)
     shadow = cv2.blur(image, size) < settings.shadow_ratio[0] * cv2.blur(background, size)
-    changed = ((change > settings.ir_threshold) & ~shadow).astype(np.uint8)
+    # a shadow cast by one projector of several only takes light away; the subject's own dots also add some
+    brightened = cv2.blur(np.clip(difference, 0, None), size) > settings.ir_brightening
+    changed = ((change > settings.ir_threshold) & ~shadow & brightened).astype(np.uint8)
     # the local mean spreads a change by half its window: erode it back
     spread = settings.ir_window // 2
     changed = cv2.erode(changed, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (spread + 1,) * 2))

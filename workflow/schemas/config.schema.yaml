@@ -103,6 +103,7 @@ properties:
       shadow_ratio: {type: array, items: {type: number}, minItems: 2, maxItems: 2, default: [0.4, 0.97], description: "brightness ratio to the plate that may be a shadow (RGB); IR: darker than the low end is a projector shadow"}
       shadow_chroma: {type: number, minimum: 0, default: 0.025, description: chromaticity change a shadow may bring}
       ir_threshold: {type: number, exclusiveMinimum: 0, default: 0.03, description: "local mean change of the IR dot pattern (0 to 1) of a foreground pixel"}
+      ir_brightening: {type: number, minimum: 0, default: 0.01, description: "local mean IR brightening over the plate below which a change is a projector shadow"}
       ir_window: {type: integer, minimum: 3, default: 5, description: pixels of the IR local mean}
       blur: {type: number, minimum: 0, default: 0.0, description: Gaussian sigma (pixels) applied before the RGB difference}
       opening: {type: integer, minimum: 1, default: 3, description: pixels of the morphological opening}
