@@ -1,10 +1,10 @@
 """Calibration of the tiny synthetic rig against its ground truth, import of given calibrations, bad input.
 
-Thresholds on the tiny rig (400 x 300 pixels, 48 board views, each camera seeing 13 to 23): RMS reprojection at most
-0.3 px (the demo goal, reached here too: corners are found to about 0.1 px); after a rigid alignment of the world
-frames, camera centres within 10 mm, rotations within 1 degree and focal lengths within 1 % (measured: 5.7 mm, 0.50
-degrees, 0.26 %). Board poses reach the image edges, but 400 x 300 images leave focal length, distortion and distance
-less separable than the demo's 800 x 600 IR cameras: the demo preset's figures are in docs/benchmarks.md.
+Thresholds on the tiny rig (400 x 300 pixels, 48 views of a 5 x 4 board of 14 cm squares, each camera seeing 14 to
+22): RMS reprojection at most 0.3 px (the demo goal, reached here too: corners are found to about 0.1 px); after a
+rigid alignment of the world frames, camera centres within 5 mm, rotations within 1 degree and focal lengths within
+0.5 % (measured: 1.9 mm, 0.53 degrees, 0.16 %). Rotations are the weak part at 400 x 300 (a principal point a few
+pixels off turns the camera); the demo preset's figures are in docs/benchmarks.md.
 """
 
 from __future__ import annotations
@@ -52,9 +52,9 @@ def test_charuco_calibration_matches_the_ground_truth_rig(calibrated, tiny_calib
         assert entry["rms_px"] <= 0.3 and entry["corners"] >= 24, name
         assert cameras[name].role == truth[name].role
     for name, (centre_mm, rotation_deg) in align(cameras, truth).items():
-        assert centre_mm < 10 and rotation_deg < 1.0, (name, centre_mm, rotation_deg)
+        assert centre_mm < 5 and rotation_deg < 1.0, (name, centre_mm, rotation_deg)
     focal = np.array([cameras[n].K[0, 0] / truth[n].K[0, 0] for n in truth])
-    assert np.all(np.abs(focal - 1) < 0.01)
+    assert np.all(np.abs(focal - 1) < 0.005)
     # metric scale from the board: distances between camera centres within 1 %
     pairs = [(a, b) for a in truth for b in truth if a < b]
     ratios = [np.linalg.norm(cameras[a].centre - cameras[b].centre) / np.linalg.norm(truth[a].centre - truth[b].centre) for a, b in pairs]

@@ -28,7 +28,9 @@ class Preset:
     """A synthetic rig and clip. rgb_rings / telephoto_rings / ir_rings: where cameras stand (an IR ring places stereo
     pairs, each with a projector); sizes (width, height) in pixels and horizontal fields of view; baseline: IR pair
     spacing; frames_per_action: clip length that motions are spread over; calibration_views: ChArUco board poses;
-    texture_size: texels per side of each subject's texture; board: ChArUco spec (squares, lengths, dictionary)."""
+    texture_size: texels per side of each subject's texture; board: ChArUco spec (squares, lengths, dictionary; the
+    markers leave a margin of a fifth of the square on each side, so that the corner refinement of small views does
+    not reach their edges)."""
 
     name: str
     rgb_rings: tuple[Ring, ...]
@@ -50,7 +52,7 @@ class Preset:
     texture_size: int = 512
     subjects: int = 1
     board: dict = field(default_factory=lambda: {
-        "squares_x": 5, "squares_y": 4, "square_length": 0.12, "marker_length": 0.09, "dictionary": "DICT_4X4_50"})
+        "squares_x": 5, "squares_y": 4, "square_length": 0.14, "marker_length": 0.09, "dictionary": "DICT_4X4_50"})
 
 
 PRESETS: dict[str, Preset] = {
@@ -63,13 +65,13 @@ PRESETS: dict[str, Preset] = {
         ir_rings=(Ring(4, 1.3, 2.5, 45.0),), rgb_size=(400, 300), rgb_fov=56.0, telephoto_fov=24.0,
         ir_size=(800, 600), ir_fov=56.0, baseline=0.3, projector_size=(800, 600), frames_per_action=4,
         calibration_views=96, texture_size=512,
-        board={"squares_x": 7, "squares_y": 5, "square_length": 0.1, "marker_length": 0.075, "dictionary": "DICT_4X4_50"}),
+        board={"squares_x": 7, "squares_y": 5, "square_length": 0.12, "marker_length": 0.075, "dictionary": "DICT_4X4_50"}),
     "paper": Preset(
         name="paper", rgb_rings=(Ring(8, 0.6, 3.0), Ring(8, 1.3, 3.0, 22.5), Ring(8, 2.1, 2.8)),
         telephoto_rings=(Ring(8, 1.6, 3.2, 11.25),), ir_rings=(Ring(12, 1.0, 2.6, 15.0), Ring(12, 1.8, 2.6)),
         rgb_size=(2048, 1536), rgb_fov=50.0, telephoto_fov=20.0, ir_size=(1280, 1024), ir_fov=55.0,
         frames_per_action=200, calibration_views=256, texture_size=2048, subjects=5,
-        board={"squares_x": 7, "squares_y": 5, "square_length": 0.12, "marker_length": 0.09, "dictionary": "DICT_5X5_100"}),
+        board={"squares_x": 7, "squares_y": 5, "square_length": 0.12, "marker_length": 0.075, "dictionary": "DICT_5X5_100"}),
 }
 
 
