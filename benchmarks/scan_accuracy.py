@@ -20,7 +20,7 @@ from smplxlite.io.capture import read_capture
 from smplxlite.io.images import read_image
 from smplxlite.io.meshes import read_mesh
 from smplxlite.metrics import chamfer, rigid_alignment, sample_surface
-from smplxlite.recon import ReconSettings, fuse, reconstruct
+from smplxlite.recon import ReconSettings, fuse, holes, reconstruct
 from smplxlite.render import RayScene, camera_rays
 from smplxlite.segment import SegmentationSettings, iou, ir_mask, rgb_mask
 from smplxlite.stereo import StereoSettings, pair_depth, rectify_pair
@@ -73,7 +73,7 @@ def main():
     cameras = truth_cameras
     settings = SegmentationSettings()
     print("capture\tframe\trgb_iou\tir_iou\tsegment_s\tdepth_valid\tdepth_valid_both_seen\tdepth_median_mm\twls_valid_both_seen\twls_median_mm\tstereo_s_per_pair\tfusion_s\t"
-          "open3d_s\tpymeshlab_s\tchamfer_mm\tchamfer_visible_mm\tfscore_5mm\tfscore_5mm_visible\tpymeshlab_chamfer_visible_mm")
+          "open3d_s\tpymeshlab_s\tchamfer_mm\tchamfer_visible_mm\tfscore_5mm\tfscore_5mm_visible\tpymeshlab_chamfer_visible_mm\tholes\tholes_over_max\tlargest_hole_mm")
     for capture_root in captures:
         capture = read_capture(capture_root)
         for frame in capture.frames:
@@ -121,6 +121,7 @@ def main():
             start = time.perf_counter()
             mesh = reconstruct(cloud, ReconSettings())
             open3d_seconds = time.perf_counter() - start
+            radii = holes(mesh)
             start = time.perf_counter()
             alternative = reconstruct(cloud, ReconSettings(method="pymeshlab"))
             pymeshlab_seconds = time.perf_counter() - start
@@ -136,7 +137,7 @@ def main():
                   f"{np.mean(wls_valid_both):.3f}\t{np.median(np.concatenate(wls_errors)) * 1000:.2f}\t"
                   f"{stereo_seconds:.2f}\t{fusion_seconds:.2f}\t{open3d_seconds:.2f}\t{pymeshlab_seconds:.2f}\t"
                   f"{whole['chamfer_mm']:.2f}\t{visible['chamfer_mm']:.2f}\t{whole['fscore_5mm']:.3f}\t{visible['fscore_5mm']:.3f}\t"
-                  f"{other['chamfer_mm']:.2f}")
+                  f"{other['chamfer_mm']:.2f}\t{len(radii)}\t{int(np.sum(radii > ReconSettings().max_hole))}\t{radii.max(initial=0) * 1000:.0f}")
 
 
 if __name__ == "__main__":

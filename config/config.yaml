@@ -74,6 +74,7 @@ scan:
   depth: 8
   density_quantile: 0.03
   trim_distance: 0.015
+  max_hole: 0.05
   target_faces: 60000
   min_points: 2000
 

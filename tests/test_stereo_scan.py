@@ -18,7 +18,7 @@ from smplxlite.io.capture import read_capture
 from smplxlite.io.images import read_image
 from smplxlite.io.meshes import read_mesh
 from smplxlite.metrics import chamfer, sample_surface
-from smplxlite.recon import ReconSettings, reconstruct, fuse
+from smplxlite.recon import ReconSettings, fuse, holes, reconstruct
 from smplxlite.render import RayScene, camera_rays
 from smplxlite.stereo import StereoError, StereoSettings, disparity_search, pair_depth, rectify_pair
 
@@ -100,6 +100,17 @@ def test_scan_is_one_surface_near_the_ground_truth(depths):
         seen |= hits.distance > distance - 0.003
     result = chamfer(mesh, truth, samples=50_000, truth_points=points[seen])
     assert result["chamfer_mm"] < 20
+
+
+def test_holes_are_measured_by_their_radius():
+    from smplxlite.io.meshes import Mesh
+
+    corners = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], dtype=float)
+    quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
+    faces = np.array([tri for a, b, c, d in quads for tri in ((a, b, c), (a, c, d))])
+    assert len(holes(Mesh(corners, faces))) == 0
+    open_box = holes(Mesh(corners, faces[2:]))  # one side of the unit cube missing
+    assert len(open_box) == 1 and open_box[0] == pytest.approx(np.sqrt(0.5))
 
 
 def test_pairs_that_cannot_be_rectified_are_named():

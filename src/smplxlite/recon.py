@@ -20,8 +20,11 @@ log = logging.getLogger(__name__)
 class ReconSettings:
     """voxel: metres of the point cloud's downsampling grid (0: none); outlier_neighbours, outlier_std: statistical
     outlier removal; normal_neighbours: points per normal fit; method: 'open3d' or 'pymeshlab'; depth: Poisson octree
-    depth; density_quantile: fraction of lowest-density vertices trimmed (open3d); target_faces: decimation target
-    (0: none); min_points: fewer fused points than this means nobody is in view."""
+    depth; density_quantile: fraction of lowest-density vertices trimmed (open3d); trim_distance: metres from the
+    nearest point beyond which the surface is trimmed; max_hole: metres, the radius of a hole (see `holes`) above
+    which the scan summary and the log report it (trimming opens holes where no camera looked; they are reported,
+    not made up);
+    target_faces: decimation target (0: none); min_points: fewer fused points than this means nobody is in view."""
 
     voxel: float = 0.004
     outlier_neighbours: int = 20
@@ -31,6 +34,7 @@ class ReconSettings:
     depth: int = 8
     density_quantile: float = 0.03
     trim_distance: float = 0.015
+    max_hole: float = 0.05
     target_faces: int = 60000
     min_points: int = 2000
 
@@ -96,6 +100,29 @@ def reconstruct(cloud, settings: ReconSettings) -> Mesh:
     return Mesh(np.asarray(mesh.vertices), np.asarray(mesh.triangles), vertex_normals=np.asarray(mesh.vertex_normals))
 
 
+def holes(mesh: Mesh) -> np.ndarray:
+    """Radii (metres, largest first) of the mesh's holes: each connected set of boundary edges (edges of one face),
+    measured as the largest distance of its vertices from their centroid, the size that `max_hole` bounds."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    from smplxlite.fit.surface import half_edges
+
+    edges = half_edges(mesh.faces)
+    count = len(mesh.vertices)
+    boundary = edges[~np.isin(edges[:, 0] * count + edges[:, 1], edges[:, 1] * count + edges[:, 0])]
+    if not len(boundary):
+        return np.zeros(0)
+    graph = coo_matrix((np.ones(len(boundary)), (boundary[:, 0], boundary[:, 1])), shape=(count, count))
+    _, labels = connected_components(graph, directed=False)
+    on_boundary = np.unique(boundary)
+    radii = []
+    for label in np.unique(labels[on_boundary]):
+        points = mesh.vertices[on_boundary[labels[on_boundary] == label]]
+        radii.append(np.linalg.norm(points - points.mean(0), axis=1).max())
+    return np.sort(radii)[::-1]
+
+
 def scan(views: list[tuple[np.ndarray, Camera]], settings: ReconSettings) -> Mesh | None:
     """The scan of one frame from its pairs' depth maps; None (with a warning) when too few points were found."""
     cloud = fuse(views, settings)
@@ -121,7 +148,8 @@ def _pymeshlab_poisson(cloud, settings: ReconSettings):
 
 def scan_chunk(depth_dir, frames: list[int], settings: ReconSettings, out_dir) -> None:
     """Scans of `frames` from a depth folder of `smplxlite.stereo.depth_chunk`: out_dir/<frame>.ply, and
-    out_dir/summary.tsv (frame, points, vertices, faces, status). A frame with too few points is reported as empty."""
+    out_dir/summary.tsv (frame, points, vertices, faces, holes, largest_hole_mm, holes_over_max, status). A frame
+    with too few points is reported as empty; holes larger than settings.max_hole are reported in the log."""
     from pathlib import Path
 
     import pandas as pd
@@ -138,12 +166,19 @@ def scan_chunk(depth_dir, frames: list[int], settings: ReconSettings, out_dir) -
     for frame in frames:
         views = [(read_image(depth_dir / name / f"{frame:06d}_depth.exr")[..., 0], camera) for name, camera in cameras.items()]
         cloud = fuse(views, settings)
-        row = {"frame": frame, "points": len(cloud.points), "vertices": 0, "faces": 0, "status": "empty"}
+        row = {"frame": frame, "points": len(cloud.points), "vertices": 0, "faces": 0, "holes": 0, "largest_hole_mm": 0.0,
+               "holes_over_max": 0, "status": "empty"}
         if len(cloud.points) >= settings.min_points:
             mesh = reconstruct(cloud, settings)
             write_mesh(out_dir / f"{frame:06d}.ply", mesh)
-            row.update(vertices=len(mesh.vertices), faces=len(mesh.faces), status="ok")
-            log.info("frame %d: %d points -> %d faces", frame, len(cloud.points), len(mesh.faces))
+            radii = holes(mesh)
+            over = int(np.sum(radii > settings.max_hole))
+            row.update(vertices=len(mesh.vertices), faces=len(mesh.faces), holes=len(radii),
+                       largest_hole_mm=round(float(radii.max(initial=0.0)) * 1000, 1), holes_over_max=over, status="ok")
+            log.info("frame %d: %d points -> %d faces, %d holes", frame, len(cloud.points), len(mesh.faces), len(radii))
+            if over:
+                log.warning("frame %d: %d holes wider than scan.max_hole = %.0f mm (largest %.0f mm): parts no IR pair saw",
+                            frame, over, settings.max_hole * 1000, radii.max() * 1000)
         else:
             log.warning("frame %d: only %d points fused (scan.min_points = %d): nobody in view; no scan written",
                         frame, len(cloud.points), settings.min_points)

@@ -142,6 +142,7 @@ properties:
       depth: {type: integer, minimum: 4, maximum: 12, default: 8, description: Poisson octree depth}
       density_quantile: {type: number, minimum: 0, maximum: 1, default: 0.03, description: "fraction of lowest-density vertices trimmed (open3d)"}
       trim_distance: {type: number, minimum: 0, default: 0.015, description: "metres from the nearest fused point beyond which the Poisson surface is trimmed (0 none)"}
+      max_hole: {type: number, exclusiveMinimum: 0, default: 0.05, description: "metres, radius of a hole above which the scan summary and the log report it"}
       target_faces: {type: integer, minimum: 0, default: 60000, description: decimation target (0 none)}
       min_points: {type: integer, minimum: 1, default: 2000, description: fewer fused points mean nobody is in view (frame reported, no scan)}
   keypoints:
