@@ -25,7 +25,7 @@ synthetic:
 
 calibration:
   method: charuco
-  distortion: k1k2p1p2
+  distortion: k1k2
   min_corners: 24
   min_views: 2
   min_view_corners: 6

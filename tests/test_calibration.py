@@ -2,9 +2,10 @@
 
 Thresholds on the tiny rig (400 x 300 pixels, 48 views of a 5 x 4 board of 14 cm squares, each camera seeing 14 to
 22): RMS reprojection at most 0.3 px (the demo goal, reached here too: corners are found to about 0.1 px); after a
-rigid alignment of the world frames, camera centres within 5 mm, rotations within 1 degree and focal lengths within
-0.5 % (measured: 1.9 mm, 0.53 degrees, 0.16 %). Rotations are the weak part at 400 x 300 (a principal point a few
-pixels off turns the camera); the demo preset's figures are in docs/benchmarks.md.
+rigid alignment of the world frames, camera centres within 5 mm, rotations within 0.3 degrees and focal lengths
+within 0.5 % (measured with the default radial lens model: 1.5 mm, 0.13 degrees, 0.15 %; with the tangential terms
+as well, 1.9 mm and 0.53 degrees, a principal point 3 px off turning the camera). The demo preset's figures are in
+docs/benchmarks.md.
 """
 
 from __future__ import annotations
@@ -52,7 +53,7 @@ def test_charuco_calibration_matches_the_ground_truth_rig(calibrated, tiny_calib
         assert entry["rms_px"] <= 0.3 and entry["corners"] >= 24, name
         assert cameras[name].role == truth[name].role
     for name, (centre_mm, rotation_deg) in align(cameras, truth).items():
-        assert centre_mm < 5 and rotation_deg < 1.0, (name, centre_mm, rotation_deg)
+        assert centre_mm < 5 and rotation_deg < 0.3, (name, centre_mm, rotation_deg)
     focal = np.array([cameras[n].K[0, 0] / truth[n].K[0, 0] for n in truth])
     assert np.all(np.abs(focal - 1) < 0.005)
     # metric scale from the board: distances between camera centres within 1 %
@@ -105,3 +106,35 @@ def test_board_anchor_puts_the_chosen_board_view_at_the_origin(tiny_calibration)
     for name in truth:
         expected = rotation.T @ (truth[name].centre - origin)
         assert np.linalg.norm(cameras[name].centre - expected) < 0.03, name
+
+
+def test_corners_on_one_line_do_not_count():
+    from scipy.spatial.transform import Rotation
+
+    from smplxlite.calib.charuco import Observation, calibrate_rig, charuco_board, usable_views
+    from smplxlite.io.cameras import Camera
+    from smplxlite.io.capture import Board
+
+    board = Board(squares_x=7, squares_y=5, square_length=0.1, marker_length=0.0625, dictionary="DICT_4X4_50")
+    corners = charuco_board(board).getChessboardCorners().astype(np.float64)  # 6 x 4 inner corners, row-major
+    one_row = Observation(np.arange(6), np.zeros((6, 2)))
+    row_and_one_beside = Observation(np.array([0, 1, 2, 3, 4, 5, 8]), np.zeros((7, 2)))
+    two_rows_of_three = Observation(np.array([0, 1, 2, 6, 7, 8]), np.zeros((6, 2)))
+    kept = usable_views({0: one_row, 1: row_and_one_beside, 2: two_rows_of_three}, corners, board.square_length, 6)
+    assert list(kept) == [2]
+
+    # one camera, eight tilted views of the whole board and one of a single row: the row neither counts nor
+    # spoils the lens (OpenCV's planar calibration returns its initial guess when such a view is among its input)
+    camera = Camera(K=[[376.0, 0, 199.5], [0, 376.0, 149.5], [0, 0, 1]], R=np.eye(3), t=np.zeros(3),
+                    dist=np.array([-0.03, 0.002, 0, 0, 0]), width=400, height=300)
+    rng = np.random.default_rng(0)
+    views = {}
+    centre = corners.mean(axis=0)
+    for view in range(9):
+        rotation = Rotation.from_euler("xyz", rng.uniform(-35, 35, 3), degrees=True).as_matrix()
+        world = (corners - centre) @ rotation.T + [rng.uniform(-0.1, 0.1), rng.uniform(-0.1, 0.1), rng.uniform(0.9, 1.3)]
+        ids = np.arange(6) if view == 8 else np.arange(len(corners))
+        views[view] = Observation(ids, camera.project(world[ids]) + rng.normal(0, 0.05, (len(ids), 2)))
+    result = calibrate_rig({"cam": views}, {"cam": (400, 300)}, board, CalibrationSettings())
+    assert result.report["cam"]["views"] == 8
+    assert result.cameras["cam"].K[0, 0] == pytest.approx(376.0, rel=0.005)

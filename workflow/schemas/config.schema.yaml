@@ -80,11 +80,11 @@ properties:
         description: "charuco: calibrate from the session's board views; import: read its cameras.json or intri.yml + extri.yml"
       distortion:
         enum: [none, k1, k1k2, k1k2p1p2, k1k2p1p2k3]
-        default: k1k2p1p2
-        description: OpenCV distortion coefficients estimated per camera
+        default: k1k2
+        description: "OpenCV distortion coefficients estimated per camera (tangential p1 p2 trade off against the principal point and the rotation unless many views cover the whole image)"
       min_corners: {type: integer, minimum: 4, default: 24, description: board corners a camera needs over all its views}
       min_views: {type: integer, minimum: 1, default: 2, description: board views a camera needs}
-      min_view_corners: {type: integer, minimum: 4, default: 6, description: corners for a view to count}
+      min_view_corners: {type: integer, minimum: 4, default: 6, description: "corners for a view to count, not all on one line"}
       max_rms: {type: number, exclusiveMinimum: 0, default: 1.0, description: "largest accepted RMS reprojection error per camera, pixels"}
       anchor:
         enum: [camera, board]

@@ -36,12 +36,13 @@ class CalibrationError(ValueError):
 @dataclass(frozen=True)
 class CalibrationSettings:
     """distortion: a key of DISTORTION_MODELS; min_corners: corners a camera needs over all its views;
-    min_views: views of the board a camera needs; min_view_corners: corners for a view to count; max_rms: largest
+    min_views: views of the board a camera needs; min_view_corners: corners for a view to count (they must not lie on
+    one line, see `usable_views`); max_rms: largest
     RMS reprojection error (pixels) accepted per camera; anchor: 'camera' (the world is `reference_camera`'s frame,
     the first camera when None) or 'board' (the world is the board's frame at view `board_view`); robust_scale:
     pixels beyond which the bundle adjustment's Huber loss turns linear; max_iterations: its iteration limit."""
 
-    distortion: str = "k1k2p1p2"
+    distortion: str = "k1k2"
     min_corners: int = 24
     min_views: int = 2
     min_view_corners: int = 6
@@ -98,7 +99,7 @@ def calibrate_rig(observations: dict[str, dict[int, Observation]], sizes: dict[s
     connect to the others, or end above settings.max_rms."""
     cv_board = charuco_board(board)
     object_points = cv_board.getChessboardCorners().astype(np.float64)
-    usable = {name: {view: obs for view, obs in observations.get(name, {}).items() if len(obs.ids) >= settings.min_view_corners}
+    usable = {name: usable_views(observations.get(name, {}), object_points, board.square_length, settings.min_view_corners)
               for name in sizes}
     problems = []
     for name, views in usable.items():
@@ -138,6 +139,23 @@ def calibrate_rig(observations: dict[str, dict[int, Observation]], sizes: dict[s
     if problems:
         raise CalibrationError("ChArUco calibration", problems)
     return CalibrationResult(cameras, board_poses, report)
+
+
+def usable_views(views: dict[int, Observation], object_points: np.ndarray, square: float, min_corners: int) -> dict[int, Observation]:
+    """The views of `views` with at least `min_corners` corners of which at least two lie more than a quarter square
+    off their best-fitting line. Corners on one row (or one row and a single corner beside it) leave the view's
+    homography undetermined: OpenCV's planar calibration then returns its initial guess unchanged, and the board
+    pose of such a view is free to turn about that line."""
+    usable = {}
+    for view, obs in views.items():
+        if len(obs.ids) < min_corners:
+            continue
+        points = object_points[obs.ids, :2] / square
+        centred = points - points.mean(axis=0)
+        across = np.linalg.svd(centred, full_matrices=False)[2][1]  # the direction across the best-fitting line
+        if np.sum(np.abs(centred @ across) > 0.25) >= 2:
+            usable[view] = obs
+    return usable
 
 
 def camera_intrinsics(views: dict[int, Observation], object_points: np.ndarray, size: tuple[int, int], nonzero: int):

@@ -15,7 +15,7 @@ import numpy as np
 
 from smplxlite.calib.charuco import (
     DISTORTION_MODELS, CalibrationError, CalibrationSettings, calibrate_rig, camera_intrinsics, charuco_board,
-    detect_corners,
+    detect_corners, usable_views,
 )
 from smplxlite.io.atomic import write_text_atomic
 from smplxlite.io.cameras import Camera, read_cameras_json, read_easymocap, write_cameras_json, write_easymocap
@@ -43,7 +43,7 @@ def calibrate_session(root: str | os.PathLike, settings: CalibrationSettings) ->
     for name, views in images.items():
         spec = rig.cameras[name]
         first = {view: obs for view, path in views.items() if (obs := detect_corners(_grey(path, spec), board)) is not None}
-        usable = {view: obs for view, obs in first.items() if len(obs.ids) >= settings.min_view_corners}
+        usable = usable_views(first, object_points, rig.board.square_length, settings.min_view_corners)
         if len(usable) >= settings.min_views:  # second pass with this camera's lens model
             K, dist, _ = camera_intrinsics(usable, object_points, (spec.width, spec.height), nonzero)
             first = {view: obs for view, path in views.items()
