@@ -136,3 +136,25 @@ def test_a_partial_scan_fits_what_it_covers_and_leaves_the_rest_near_the_start(s
 def test_settings_are_checked():
     with pytest.raises(LiteDError, match="stages"):
         LiteDSettings(stages="all")
+
+
+def test_cotangent_weights_keep_a_linear_displacement_in_the_repair():
+    """The repair interpolates displacements harmonically: with cotangent weights a displacement that varies
+    linearly over a flat irregular patch comes out exact inside it (thin faces stay unturned), with uniform
+    weights it does not."""
+    from scipy.spatial import Delaunay
+
+    from smplxlite.fit.surface import adjacency, cotangent_adjacency, harmonic
+
+    rng = np.random.default_rng(0)
+    flat = np.concatenate([rng.uniform(0, 1, (300, 2)), [[0, 0], [1, 0], [1, 1], [0, 1]]])
+    triangulation = Delaunay(flat)
+    vertices = np.column_stack([flat, np.zeros(len(flat))])
+    faces = triangulation.simplices.astype(np.int64)
+    linear = vertices @ np.array([[0.2, -0.3, 0.0], [0.5, 0.1, 0.0], [0.0, 0.0, 0.0]]).T
+    free = np.ones(len(vertices), dtype=bool)
+    free[np.unique(triangulation.convex_hull)] = False
+    exact = harmonic(linear, cotangent_adjacency(vertices, faces), free)
+    uniform = harmonic(linear, adjacency(faces, len(vertices)), free)
+    assert np.abs(exact - linear).max() < 1e-9
+    assert np.abs(uniform - linear).max() > 1e-3

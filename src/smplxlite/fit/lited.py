@@ -30,7 +30,7 @@ import scipy.sparse as sparse
 from scipy.sparse.csgraph import dijkstra
 from scipy.sparse.linalg import splu
 
-from smplxlite.fit.surface import adjacency, face_neighbours, grow, half_edges, harmonic, uniform_laplacian, vertex_normals
+from smplxlite.fit.surface import adjacency, cotangent_adjacency, face_neighbours, grow, half_edges, harmonic, uniform_laplacian, vertex_normals
 
 log = logging.getLogger(__name__)
 
@@ -310,6 +310,7 @@ def _untangle(start: np.ndarray, end: np.ndarray, faces: np.ndarray, rounds: int
     wider each round. The start mesh is
     smooth there, so the repaired patch follows its neighbours' motion without folding."""
     neighbours = adjacency(faces, len(start))
+    weights = cotangent_adjacency(start, faces)
     for round_index in range(rounds):
         flipped = _flipped_faces(start, end, faces)
         if not flipped.any():
@@ -317,7 +318,7 @@ def _untangle(start: np.ndarray, end: np.ndarray, faces: np.ndarray, rounds: int
         free = np.zeros(len(start), dtype=bool)
         free[faces[flipped].ravel()] = True
         free = grow(free, neighbours, round_index + 1)  # a wider patch each round, for folds one ring does not undo
-        end = start + harmonic(end - start, neighbours, free)
+        end = start + harmonic(end - start, weights, free)
     return end
 
 

@@ -22,6 +22,25 @@ def adjacency(faces: np.ndarray, count: int) -> sparse.csr_matrix:
     return matrix
 
 
+def cotangent_adjacency(vertices: np.ndarray, faces: np.ndarray, floor: float = 1e-6) -> sparse.csr_matrix:
+    """(N, N) symmetric cotangent weights of the mesh vertices (N, 3), faces (F, 3): half the cotangents of the two
+    angles facing each edge, their sum clamped at `floor` (obtuse angles give negative cotangents, which break the
+    maximum principle of harmonic interpolation). With them, unlike uniform weights, harmonic interpolation
+    reproduces a displacement that varies linearly over a flat irregular patch, so it leaves thin faces unturned."""
+    rows, cols, weights = [], [], []
+    for corner in range(3):
+        i, j, k = faces[:, corner], faces[:, (corner + 1) % 3], faces[:, (corner + 2) % 3]
+        a, b = vertices[i] - vertices[k], vertices[j] - vertices[k]  # the angle at k faces edge (i, j)
+        cotangent = (a * b).sum(1) / np.maximum(np.linalg.norm(np.cross(a, b), axis=1), 1e-20)
+        rows += [i, j]
+        cols += [j, i]
+        weights += [0.5 * cotangent] * 2
+    matrix = sparse.coo_matrix((np.concatenate(weights), (np.concatenate(rows), np.concatenate(cols))),
+                               shape=(len(vertices),) * 2).tocsr()
+    matrix.data = np.maximum(matrix.data, floor)
+    return matrix
+
+
 def grow(mask: np.ndarray, neighbours: sparse.csr_matrix, rings: int) -> np.ndarray:
     """(N,) bool: `mask` and the vertices within `rings` edges of it, along the adjacency `neighbours`."""
     mask = mask.copy()
