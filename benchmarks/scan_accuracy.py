@@ -2,8 +2,10 @@
 depth and scans, with per-frame timings (segmentation, stereo per pair, fusion, Poisson open3d vs pymeshlab on the
 same points).
 
-Usage: python benchmarks/scan_accuracy.py [--root resources/captures/demo] [--calibration results/calibration/demo_calibration/cameras.json]
-Run after `make demo`. Prints TSV tables; the stages use the calibrated cameras when given, else the ground truth's.
+Usage: python benchmarks/scan_accuracy.py [--root resources/captures/demo] [--calibration results/calibration/demo_calibration/cameras.json] [--results results]
+Run after `make demo`. Prints TSV tables. The stages run here with the ground truth's cameras, so that their depth
+and scans compare with the truth directly; the scans the pipeline wrote (with the calibrated cameras, under
+--results) are compared too, moved into the truth's frame by the rigid alignment of the calibrated camera centres.
 """
 
 from __future__ import annotations
@@ -26,12 +28,18 @@ from smplxlite.segment import SegmentationSettings, iou, ir_mask, rgb_mask
 from smplxlite.stereo import StereoSettings, pair_depth, rectify_pair
 
 
-def calibration_errors(estimated: dict, truth: dict) -> tuple[float, float, float]:
-    """(max centre error mm, max rotation error degrees, max RMS) after the best rigid alignment of the centres."""
+def world_alignment(estimated: dict, truth: dict) -> tuple[np.ndarray, np.ndarray]:
+    """(rotation (3, 3), translation (3,)) of the rigid transform that best maps the estimated camera centres onto
+    the true ones."""
     names = list(truth)
-    a = np.array([estimated[n].centre for n in names])
-    b = np.array([truth[n].centre for n in names])
-    rotation, translation = rigid_alignment(a, b)
+    return rigid_alignment(np.array([estimated[n].centre for n in names]), np.array([truth[n].centre for n in names]))
+
+
+def calibration_errors(estimated: dict, truth: dict) -> tuple[float, float, float]:
+    """(max centre error mm, max rotation error degrees, median centre error mm) after the best rigid alignment of
+    the centres."""
+    names = list(truth)
+    rotation, translation = world_alignment(estimated, truth)
     centres, angles = [], []
     for n in names:
         centres.append(np.linalg.norm(rotation @ estimated[n].centre + translation - truth[n].centre) * 1000)
@@ -52,6 +60,7 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--root", default="resources/captures/demo")
     parser.add_argument("--calibration", default="results/calibration/demo_calibration/cameras.json")
+    parser.add_argument("--results", default="results")
     parser.add_argument("--threads", type=int, default=2)
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
@@ -59,9 +68,11 @@ def main():
     captures = sorted(path.parent for path in root.glob("*/*/rig.yaml"))
     truth_cameras = read_cameras_json(captures[0] / "gt" / "cameras.json")
     calibration = Path(args.calibration)
+    alignment = None
     if calibration.is_file():
         cameras = read_cameras_json(calibration)
         worst_centre, worst_angle, median_centre = calibration_errors(cameras, truth_cameras)
+        alignment = world_alignment(cameras, truth_cameras)
         import json
 
         report = json.loads((calibration.parent / "report.json").read_text())
@@ -73,7 +84,8 @@ def main():
     cameras = truth_cameras
     settings = SegmentationSettings()
     print("capture\tframe\trgb_iou\tir_iou\tsegment_s\tdepth_valid\tdepth_valid_both_seen\tdepth_median_mm\twls_valid_both_seen\twls_median_mm\tstereo_s_per_pair\tfusion_s\t"
-          "open3d_s\tpymeshlab_s\tchamfer_mm\tchamfer_visible_mm\tfscore_5mm\tfscore_5mm_visible\tpymeshlab_chamfer_visible_mm\tholes\tholes_over_max\tlargest_hole_mm")
+          "open3d_s\tpymeshlab_s\tchamfer_mm\tchamfer_visible_mm\tfscore_5mm\tfscore_5mm_visible\tpymeshlab_chamfer_visible_mm\tholes\tholes_over_max\tlargest_hole_mm\t"
+          "pipeline_chamfer_mm\tpipeline_chamfer_visible_mm\tpipeline_fscore_5mm_visible")
     for capture_root in captures:
         capture = read_capture(capture_root)
         for frame in capture.frames:
@@ -132,12 +144,30 @@ def main():
                     seen |= _seen_from(scene, camera.centre, points)
             whole, visible = chamfer(mesh, truth), chamfer(mesh, truth, truth_points=points[seen])
             other = chamfer(alternative, truth, truth_points=points[seen])
+            pipeline = _pipeline_scan(Path(args.results), capture_root, frame, alignment)
+            if pipeline is None:
+                written = "\t".join(["nan"] * 3)
+            else:
+                whole_written, seen_written = chamfer(pipeline, truth), chamfer(pipeline, truth, truth_points=points[seen])
+                written = f"{whole_written['chamfer_mm']:.2f}\t{seen_written['chamfer_mm']:.2f}\t{seen_written['fscore_5mm']:.3f}"
             print(f"{capture_root.parent.name}/{capture_root.name}\t{frame}\t{np.mean(ious['rgb']):.4f}\t{np.mean(ious['ir']):.4f}\t"
                   f"{segment_seconds:.2f}\t{np.mean(valid_fraction):.3f}\t{np.mean(valid_both):.3f}\t{np.median(np.concatenate(errors)) * 1000:.2f}\t"
                   f"{np.mean(wls_valid_both):.3f}\t{np.median(np.concatenate(wls_errors)) * 1000:.2f}\t"
                   f"{stereo_seconds:.2f}\t{fusion_seconds:.2f}\t{open3d_seconds:.2f}\t{pymeshlab_seconds:.2f}\t"
                   f"{whole['chamfer_mm']:.2f}\t{visible['chamfer_mm']:.2f}\t{whole['fscore_5mm']:.3f}\t{visible['fscore_5mm']:.3f}\t"
-                  f"{other['chamfer_mm']:.2f}\t{len(radii)}\t{int(np.sum(radii > ReconSettings().max_hole))}\t{radii.max(initial=0) * 1000:.0f}")
+                  f"{other['chamfer_mm']:.2f}\t{len(radii)}\t{int(np.sum(radii > ReconSettings().max_hole))}\t{radii.max(initial=0) * 1000:.0f}\t{written}")
+
+
+def _pipeline_scan(results: Path, capture_root: Path, frame: int, alignment):
+    """The pipeline's scan of `frame` (results/<subject>/<action>/scans/<chunk>/<frame>.ply) moved into the truth's
+    frame by `alignment`, or None when it or the alignment is missing."""
+    found = sorted((results / capture_root.parent.name / capture_root.name / "scans").glob(f"*/{frame:06d}.ply"))
+    if alignment is None or not found:
+        return None
+    mesh = read_mesh(found[0])
+    rotation, translation = alignment
+    mesh.vertices = mesh.vertices @ rotation.T + translation
+    return mesh
 
 
 if __name__ == "__main__":

@@ -1,5 +1,5 @@
 # The CI-sized synthetic capture: one subject, two actions of three frames, the tiny rig (4 RGB cameras and 2 IR
-# stereo pairs at 320 x 240). `snakemake --configfile config/tiny/config.yaml` runs the whole pipeline in seconds.
+# stereo pairs at 400 x 300). `snakemake --configfile config/tiny/config.yaml` runs the whole pipeline in seconds.
 captures: config/tiny/captures.tsv
 frames_per_job: 3
 synthetic:
