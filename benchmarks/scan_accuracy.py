@@ -35,11 +35,11 @@ def world_alignment(estimated: dict, truth: dict) -> tuple[np.ndarray, np.ndarra
     return rigid_alignment(np.array([estimated[n].centre for n in names]), np.array([truth[n].centre for n in names]))
 
 
-def calibration_errors(estimated: dict, truth: dict) -> tuple[float, float, float]:
-    """(max centre error mm, max rotation error degrees, median centre error mm) after the best rigid alignment of
-    the centres."""
+def calibration_errors(estimated: dict, truth: dict, alignment: tuple[np.ndarray, np.ndarray]) -> tuple[float, float, float]:
+    """(max centre error mm, max rotation error degrees, median centre error mm) after `alignment`, the best rigid
+    alignment of the centres (world_alignment)."""
     names = list(truth)
-    rotation, translation = world_alignment(estimated, truth)
+    rotation, translation = alignment
     centres, angles = [], []
     for n in names:
         centres.append(np.linalg.norm(rotation @ estimated[n].centre + translation - truth[n].centre) * 1000)
@@ -71,8 +71,8 @@ def main():
     alignment = None
     if calibration.is_file():
         cameras = read_cameras_json(calibration)
-        worst_centre, worst_angle, median_centre = calibration_errors(cameras, truth_cameras)
         alignment = world_alignment(cameras, truth_cameras)
+        worst_centre, worst_angle, median_centre = calibration_errors(cameras, truth_cameras, alignment)
         import json
 
         report = json.loads((calibration.parent / "report.json").read_text())
@@ -106,8 +106,8 @@ def main():
             for left, right in capture.rig.stereo_pairs:
                 start = time.perf_counter()
                 rectification = rectify_pair(cameras[left], cameras[right])
-                depth, _ = pair_depth(read_image(capture.view_path("ir", left, frame)), read_image(capture.view_path("ir", right, frame)),
-                                      masks[left], rectification, StereoSettings())
+                left_image, right_image = (read_image(capture.view_path("ir", name, frame)) for name in (left, right))
+                depth, _ = pair_depth(left_image, right_image, masks[left], rectification, StereoSettings())
                 stereo_seconds += (time.perf_counter() - start) / len(capture.rig.stereo_pairs)
                 views.append((depth, rectification.camera))
                 origins, directions = camera_rays(rectification.camera)
@@ -121,8 +121,7 @@ def main():
                 both[hits.hit] = _seen_from(scene, cameras[right].centre, points)
                 both = both.reshape(depth.shape)
                 valid_both.append((valid & both).sum() / max(both.sum(), 1))
-                filtered, _ = pair_depth(read_image(capture.view_path("ir", left, frame)), read_image(capture.view_path("ir", right, frame)),
-                                         masks[left], rectification, StereoSettings(filter="wls"))
+                filtered, _ = pair_depth(left_image, right_image, masks[left], rectification, StereoSettings(filter="wls"))
                 kept = (filtered > 0) & (true_depth > 0)
                 wls_valid_both.append((kept & both).sum() / max(both.sum(), 1))
                 wls_errors.append(np.abs(filtered[kept] - true_depth[kept]))

@@ -45,7 +45,9 @@ def calibrate_session(root: str | os.PathLike, settings: CalibrationSettings) ->
         first = {view: obs for view, path in views.items() if (obs := detect_corners(_grey(path, spec), board)) is not None}
         usable = usable_views(first, object_points, rig.board.square_length, settings.min_view_corners)
         if len(usable) >= settings.min_views:  # second pass with this camera's lens model
-            K, dist, _ = camera_intrinsics(usable, object_points, (spec.width, spec.height), nonzero)
+            # at least k1 k2 p1 p2 here, whatever the model calibrated: this lens only guides OpenCV's corner
+            # refinement, and from k1 k2 alone it misplaced corners (0.25 against 0.10 px) in a tiny-rig camera
+            K, dist, _ = camera_intrinsics(usable, object_points, (spec.width, spec.height), max(nonzero, DISTORTION_MODELS["k1k2p1p2"]))
             first = {view: obs for view, path in views.items()
                      if (obs := detect_corners(_grey(path, spec), board, K, dist)) is not None}
         observations[name] = first

@@ -306,7 +306,8 @@ def _vertex_shifts(vertices: np.ndarray, faces: np.ndarray, scan: "_Scan", setti
 def _untangle(start: np.ndarray, end: np.ndarray, faces: np.ndarray, rounds: int) -> np.ndarray:
     """Repair local inversions: where faces flipped from start to end (see surface_changes), the displacement
     end - start of their vertices and one ring around is replaced by its harmonic interpolation from the vertices
-    around (constrained Laplacian smoothing of the displacement), for up to `rounds` rounds, the patch one ring
+    around (constrained Laplacian smoothing of the displacement, cotangent weights of the start mesh), for up to
+    `rounds` rounds, the patch one ring
     wider each round. The start mesh is
     smooth there, so the repaired patch follows its neighbours' motion without folding."""
     neighbours = adjacency(faces, len(start))

@@ -1,5 +1,5 @@
 """Mesh topology and smoothing shared by the Lite transfer and the Lite-D fit: half-edges, vertex adjacency, ring
-growth, face neighbours, and constrained (harmonic) Laplacian smoothing."""
+growth, face neighbours, cotangent weights, and constrained (harmonic) Laplacian smoothing."""
 
 from __future__ import annotations
 
@@ -60,7 +60,8 @@ def face_neighbours(faces: np.ndarray) -> np.ndarray:
 
 def harmonic(values: np.ndarray, neighbours: sparse.csr_matrix, free: np.ndarray) -> np.ndarray:
     """Constrained Laplacian smoothing: values (N, 3) with each free vertex's replaced by the mean of its
-    neighbours' (uniform Laplacian zero there, one sparse solve), the others fixed."""
+    neighbours' weighted by `neighbours` (N, N) (the Laplacian of those weights zero there, one sparse solve), the
+    others fixed. A 0/1 `adjacency` gives the uniform Laplacian, `cotangent_adjacency` the cotangent one."""
     if not free.any():
         return values
     laplacian = sparse.diags(np.asarray(neighbours.sum(1)).ravel()) - neighbours
