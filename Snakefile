@@ -1,5 +1,6 @@
 # SMPLX-Lite pipeline: multi-view capture -> scans, keypoints, body fits, SMPLX-Lite-D fits, avatars.
-# Entry point: `make demo` (or `snakemake --profile profiles/local`). Stages and contracts: DESIGN.md.
+# Entry point: `make demo` (or `snakemake --profile profiles/local`). Stages, layers and file contracts:
+# docs/architecture.md. Each stage is one rule file, named like its rule, script, module, config key and doc.
 from snakemake.utils import min_version
 
 min_version("9.0")
@@ -9,14 +10,18 @@ configfile: "config/config.yaml"
 
 
 include: "workflow/rules/common.smk"
-include: "workflow/rules/body_models.smk"
-include: "workflow/rules/synthetic.smk"
-include: "workflow/rules/calibration.smk"
-include: "workflow/rules/capture.smk"
-include: "workflow/rules/scans.smk"
-include: "workflow/rules/keypoints.smk"
-include: "workflow/rules/fits.smk"
-include: "workflow/rules/lited.smk"
+include: "workflow/rules/body_model.smk"  # the body model file (docs/body_models.md)
+include: "workflow/rules/synthetic.smk"  # 0 synthetic capture
+include: "workflow/rules/calibration.smk"  # 1 calibration
+include: "workflow/rules/capture_check.smk"  # input check of every capture
+include: "workflow/rules/segmentation.smk"  # 2 segmentation
+include: "workflow/rules/stereo.smk"  # 3 IR stereo depth
+include: "workflow/rules/scan.smk"  # 4 scan
+include: "workflow/rules/keypoints2d.smk"  # 6 2D keypoints
+include: "workflow/rules/triangulation.smk"  # 7 3D keypoints
+include: "workflow/rules/body_fit.smk"  # 8 body fit
+include: "workflow/rules/lite.smk"  # 9 Lite model transfer
+include: "workflow/rules/lited.smk"  # 10 Lite-D fit
 
 
 rule all:

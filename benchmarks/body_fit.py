@@ -13,24 +13,22 @@
 from __future__ import annotations
 
 import argparse
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 import torch
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-from test_triangulation import observe, ring  # noqa: E402
-
-from smplxlite.body.keypoints import BODY, FACE, LEFT_HAND, RIGHT_HAND  # noqa: E402
-from smplxlite.body.lbs import LBS  # noqa: E402
-from smplxlite.body.model import load_body_model  # noqa: E402
-from smplxlite.fit.body_fit import FitSettings, fit_sequence  # noqa: E402
-from smplxlite.io.cameras import read_cameras_json  # noqa: E402
-from smplxlite.keypoints.formats import read_keypoints3d, read_smpl  # noqa: E402
-from smplxlite.keypoints.triangulation import TriangulationSettings, read_views, triangulate  # noqa: E402
-from smplxlite.metrics import rigid_alignment  # noqa: E402
+from smplxlite.body.keypoints import BODY, FACE, LEFT_HAND, RIGHT_HAND
+from smplxlite.body.lbs import LBS
+from smplxlite.body.model import load_body_model
+from smplxlite.body_fit.fit import BodyFitSettings, fit_sequence
+from smplxlite.io.cameras import read_cameras_json
+from smplxlite.io.keypoints import read_keypoints3d, read_smpl
+from smplxlite.metrics import rigid_alignment
+from smplxlite.testing import camera_ring as ring
+from smplxlite.testing import observe_points as observe
+from smplxlite.triangulation import TriangulationSettings, read_views, triangulate
 
 COLUMNS = ("scenario", "capture", "cameras", "frames", "seconds_per_frame", "joint_mm", "vertex_mm", "body_mm",
            "hands_mm", "face_mm", "jitter_fit", "jitter_triangulated")
@@ -61,7 +59,7 @@ def main() -> None:
             chosen = [cameras[name] for name in names]
             triangulated = triangulate(views, chosen, TriangulationSettings()).points
             started = time.perf_counter()
-            fit = fit_sequence(model, triangulated, FitSettings(), views, chosen)
+            fit = fit_sequence(model, triangulated, BodyFitSettings(), views, chosen)
             seconds = time.perf_counter() - started
             _row("demo", f"{capture.parent.name}/{capture.name}:{label}", len(names), lbs, fit, truth, keypoints_truth,
                  triangulated, seconds, to_truth)
@@ -85,7 +83,7 @@ def _sequence(model, lbs, frames: int) -> None:
     views, _ = observe(cameras, keypoints, noise=1.5, outliers=0.02, dropout=0.03, seed=3)
     triangulated = triangulate(views, cameras, TriangulationSettings()).points
     started = time.perf_counter()
-    fit = fit_sequence(model, triangulated, FitSettings(), views, cameras)
+    fit = fit_sequence(model, triangulated, BodyFitSettings(), views, cameras)
     seconds = time.perf_counter() - started
     _row("sequence", f"walking {frames} frames", len(cameras), lbs, fit, output, keypoints, triangulated, seconds, np.eye(4))
 

@@ -7,16 +7,12 @@ Usage: python benchmarks/lbs_speed.py [--threads N] [--repeats R]
 from __future__ import annotations
 
 import argparse
-import sys
 import time
-from pathlib import Path
 
 import torch
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from tests.conftest import chain_body_model  # noqa: E402
-
-from smplxlite.body import LBS  # noqa: E402
+from smplxlite.body import LBS
+from smplxlite.testing import chain_body_model
 
 
 def seconds_per_call(function, repeats):

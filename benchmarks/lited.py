@@ -20,25 +20,22 @@ Columns: chamfer to the scan (mm) and F-score at 5 mm, seconds, flipped faces an
 from __future__ import annotations
 
 import argparse
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 import torch
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
-
-from smplxlite.body.keypoints import KEYPOINT_NAMES  # noqa: E402
-from smplxlite.body.lbs import LBS  # noqa: E402
-from smplxlite.body.model import load_body_model  # noqa: E402
-from smplxlite.fit.body_fit import FitSettings, fit_sequence  # noqa: E402
-from smplxlite.fit.lite import DEFAULT_REGIONS  # noqa: E402
-from smplxlite.fit.lited import LiteDSettings, embedded_graph, fit_lited, part_masks, surface_changes  # noqa: E402
-from smplxlite.io.cameras import read_cameras_json  # noqa: E402
-from smplxlite.io.meshes import Mesh, read_mesh  # noqa: E402
-from smplxlite.keypoints.triangulation import read_views, triangulate  # noqa: E402
-from smplxlite.metrics import chamfer  # noqa: E402
+from smplxlite.body.keypoints import KEYPOINT_NAMES
+from smplxlite.body.lbs import LBS
+from smplxlite.body.lite import DEFAULT_REGIONS
+from smplxlite.body.model import load_body_model
+from smplxlite.body_fit.fit import BodyFitSettings, fit_sequence
+from smplxlite.io.cameras import read_cameras_json
+from smplxlite.io.meshes import Mesh, read_mesh
+from smplxlite.lited import LitedSettings, embedded_graph, fit_lited, part_masks, surface_changes
+from smplxlite.metrics import chamfer
+from smplxlite.triangulation import read_views, triangulate
 
 AREAS = {"eyes": (("eyeballs", "eye_sockets"), 0.015), "lips": (("mouth_cavity",), 0.012),
          "nostrils": (("nostrils",), 0.008), "toes": (("toe_seams",), 0.012)}
@@ -68,7 +65,7 @@ def main() -> None:
         cameras = read_cameras_json(capture / "gt" / "cameras.json")
         names, views = read_views([capture / "annots"], sorted(int(p.stem) for p in (capture / "annots" / "rgb00").glob("*.json")))
         chosen = [cameras[name] for name in names]
-        ideal_fit = fit_sequence(source, triangulate(views, chosen).points, FitSettings(), views, chosen)
+        ideal_fit = fit_sequence(source, triangulate(views, chosen).points, BodyFitSettings(), views, chosen)
         scans = {"ideal": (Mesh(truth.vertices, truth.faces[~inner[truth.faces].any(1)]), _parameters(ideal_fit, 0))}
         pipeline_scan = Path(arguments.results) / subject / action / "scans" / "000000" / "000000.ply"
         pipeline_fit = Path(arguments.results) / subject / action / "body_fit" / "fit.npz"
@@ -96,7 +93,7 @@ def _compare(label, scan, parameters, source, lite, areas, arguments) -> None:
                  if model_name == "lite" else [("source_shifts_only", "shifts", 0)])
         for method, stages, repair in plans:
             started = time.perf_counter()
-            result = fit_lited(start, faces, graph, scan.vertices, scan.faces, LiteDSettings(stages=stages, untangle_rounds=repair))
+            result = fit_lited(start, faces, graph, scan.vertices, scan.faces, LitedSettings(stages=stages, untangle_rounds=repair))
             runs[method] = (model, start, result.vertices, time.perf_counter() - started, result.seconds, masks)
         if model_name == "lite" and arguments.nricp:
             import trimesh
@@ -146,8 +143,9 @@ def _area_masks(source, model) -> dict[str, np.ndarray]:
 def _pictures(folder: Path, label: str, method: str, mesh: Mesh, model) -> None:
     """Shaded close-ups (face, right hand) of a fitted mesh: flat shading by face normal, so that flipped or
     folded faces show as dark specks."""
+    from smplxlite.geometry import camera_rays, intrinsics, look_at
     from smplxlite.io.images import write_image
-    from smplxlite.render.rays import RayScene, camera_rays, intrinsics, look_at
+    from smplxlite.render.raycast import RayScene
 
     joints = np.asarray(model.J_regressor) @ mesh.vertices  # approximate: the posed mesh's regressed joints
     keypoints = np.asarray(model.keypoint_regressor) @ np.concatenate([mesh.vertices, joints])

@@ -17,14 +17,16 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from smplxlite.geometry import camera_rays
 from smplxlite.io.cameras import read_cameras_json
 from smplxlite.io.capture import read_capture
 from smplxlite.io.images import read_image
 from smplxlite.io.meshes import read_mesh
+from smplxlite.mesh import holes
 from smplxlite.metrics import chamfer, rigid_alignment, sample_surface
-from smplxlite.recon import ReconSettings, fuse, holes, reconstruct
-from smplxlite.render import RayScene, camera_rays
-from smplxlite.segment import SegmentationSettings, iou, ir_mask, rgb_mask
+from smplxlite.render import RayScene
+from smplxlite.scan import ScanSettings, fuse, reconstruct
+from smplxlite.segmentation import SegmentationSettings, iou, ir_mask, rgb_mask
 from smplxlite.stereo import StereoSettings, pair_depth, rectify_pair
 
 
@@ -127,14 +129,14 @@ def main():
                 wls_errors.append(np.abs(filtered[kept] - true_depth[kept]))
                 errors.append(np.abs(depth[valid] - true_depth[valid]))
             start = time.perf_counter()
-            cloud = fuse(views, ReconSettings())
+            cloud = fuse(views, ScanSettings())
             fusion_seconds = time.perf_counter() - start
             start = time.perf_counter()
-            mesh = reconstruct(cloud, ReconSettings())
+            mesh = reconstruct(cloud, ScanSettings())
             open3d_seconds = time.perf_counter() - start
-            radii = holes(mesh)
+            radii = holes(mesh.vertices, mesh.faces)
             start = time.perf_counter()
-            alternative = reconstruct(cloud, ReconSettings(method="pymeshlab"))
+            alternative = reconstruct(cloud, ScanSettings(method="pymeshlab"))
             pymeshlab_seconds = time.perf_counter() - start
             points = sample_surface(truth, 100_000, np.random.default_rng(0))
             seen = np.zeros(len(points), dtype=bool)
@@ -154,7 +156,7 @@ def main():
                   f"{np.mean(wls_valid_both):.3f}\t{np.median(np.concatenate(wls_errors)) * 1000:.2f}\t"
                   f"{stereo_seconds:.2f}\t{fusion_seconds:.2f}\t{open3d_seconds:.2f}\t{pymeshlab_seconds:.2f}\t"
                   f"{whole['chamfer_mm']:.2f}\t{visible['chamfer_mm']:.2f}\t{whole['fscore_5mm']:.3f}\t{visible['fscore_5mm']:.3f}\t"
-                  f"{other['chamfer_mm']:.2f}\t{len(radii)}\t{int(np.sum(radii > ReconSettings().max_hole))}\t{radii.max(initial=0) * 1000:.0f}\t{written}")
+                  f"{other['chamfer_mm']:.2f}\t{len(radii)}\t{int(np.sum(radii > ScanSettings().max_hole))}\t{radii.max(initial=0) * 1000:.0f}\t{written}")
 
 
 def _pipeline_scan(results: Path, capture_root: Path, frame: int, alignment):

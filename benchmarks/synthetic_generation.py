@@ -20,7 +20,8 @@ import numpy as np
 import open3d as o3d
 import torch
 
-from smplxlite.render import RayScene, camera_rays, intrinsics, look_at
+from smplxlite.geometry import camera_rays, intrinsics, look_at
+from smplxlite.render import RayScene
 from smplxlite.synthetic import SyntheticSettings, generate_calibration, generate_capture
 
 MODEL = Path("resources/body_models/anny/model.npz")

@@ -20,13 +20,12 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-from test_triangulation import observe, ring  # noqa: E402  the test's known-answer rig
-
-from smplxlite.body.keypoints import BODY, FACE, LEFT_HAND, RIGHT_HAND  # noqa: E402
-from smplxlite.io.cameras import read_cameras_json  # noqa: E402
-from smplxlite.keypoints.formats import read_keypoints3d  # noqa: E402
-from smplxlite.keypoints.triangulation import TriangulationSettings, read_views, triangulate, triangulate_dlt  # noqa: E402
+from smplxlite.body.keypoints import BODY, FACE, LEFT_HAND, RIGHT_HAND
+from smplxlite.io.cameras import read_cameras_json
+from smplxlite.io.keypoints import read_keypoints3d
+from smplxlite.testing import camera_ring as ring  # the tests' known-answer rig
+from smplxlite.testing import observe_points as observe
+from smplxlite.triangulation import TriangulationSettings, read_views, triangulate, triangulate_dlt
 
 
 def main() -> None:

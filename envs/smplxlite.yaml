@@ -19,5 +19,6 @@ dependencies:
       - anny==0.6.2
       - pymeshlab==2025.7.post1
       - onnxruntime==1.31.1
+      - tqdm==4.70.1
       # the project's own library, from the repository that holds this file
       - -e ../

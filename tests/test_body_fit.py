@@ -12,15 +12,13 @@ import torch
 from smplxlite.body.keypoints import BODY, FACE, LEFT_HAND, RIGHT_HAND
 from smplxlite.body.lbs import LBS
 from smplxlite.body.model import load_body_model
-from smplxlite.fit.body_fit import FitError, FitSettings, fit_action, fit_sequence
-from smplxlite.fit.keypoint_model import joint_groups, keypoint_body_model
-from smplxlite.fit.losses import Projection
+from smplxlite.body_fit.fit import BodyFitError, BodyFitSettings, fit_action, fit_sequence
+from smplxlite.body_fit.keypoint_model import joint_groups, keypoint_body_model
+from smplxlite.body_fit.losses import Projection
+from smplxlite.geometry import intrinsics, look_at
 from smplxlite.io.cameras import read_cameras_json
-from smplxlite.keypoints.formats import read_keypoints3d, read_smpl
-from smplxlite.keypoints.triangulation import TriangulationSettings, triangulate_chunk
-from smplxlite.render.rays import intrinsics, look_at
-
-from tests.conftest import TINY_FIT_FRAMES as FRAMES  # noqa: E402  the frames of the tiny_fit fixture
+from smplxlite.io.keypoints import read_keypoints3d, read_smpl
+from tests.conftest import TINY_FIT_FRAMES as FRAMES  # the frames of the tiny_fit fixture
 
 
 def test_reduced_model_gives_the_full_models_keypoints_and_joints(chain_model):
@@ -126,7 +124,7 @@ def test_a_frame_without_keypoints_is_fitted_from_its_neighbours(anny_model_file
     output = lbs(pose=pose, translation=torch.tensor([[0.0, 0.0, 0.0], [0.01, 0.0, 0.0], [0.02, 0.0, 0.0]]))
     keypoints = np.concatenate([lbs.keypoints(output).numpy(), np.ones((3, 118, 1))], axis=-1)
     keypoints[1] = 0.0  # nobody found in the middle frame
-    fit = fit_sequence(model, keypoints, FitSettings(iterations=(20, 20, 30, 10, 10)))
+    fit = fit_sequence(model, keypoints, BodyFitSettings(iterations=(20, 20, 30, 10, 10)))
     assert np.all(np.isfinite(fit.pose)) and np.all(np.isfinite(fit.keypoints))
     middle = lbs.keypoints(output)[1, BODY].numpy()
     assert np.linalg.norm(fit.keypoints[1, BODY] - middle, axis=-1).mean() < 0.05
@@ -134,16 +132,16 @@ def test_a_frame_without_keypoints_is_fitted_from_its_neighbours(anny_model_file
 
 def test_bad_inputs_are_named(anny_model_file):
     model = load_body_model(anny_model_file)
-    with pytest.raises(FitError, match="frames, 118, 4"):
+    with pytest.raises(BodyFitError, match="frames, 118, 4"):
         fit_sequence(model, np.zeros((3, 117, 4)))
-    with pytest.raises(FitError, match="no 3D keypoint"):
+    with pytest.raises(BodyFitError, match="no 3D keypoint"):
         fit_sequence(model, np.zeros((3, 118, 4)))
-    with pytest.raises(FitError, match="come together"):
+    with pytest.raises(BodyFitError, match="come together"):
         fit_sequence(model, np.ones((3, 118, 4)), keypoints2d=np.zeros((3, 2, 118, 3)))
-    with pytest.raises(FitError, match="one per stage"):
-        FitSettings(iterations=(1, 2))
+    with pytest.raises(BodyFitError, match="one per stage"):
+        BodyFitSettings(iterations=(1, 2))
     nan = np.full((2, 118, 4), np.nan)
-    with pytest.raises(FitError, match="no 3D keypoint"):
+    with pytest.raises(BodyFitError, match="no 3D keypoint"):
         fit_sequence(model, nan)
 
 
@@ -155,7 +153,7 @@ def test_a_camera_missing_from_the_calibration_is_named(tiny_fit, anny_model_fil
     dropped = sorted(name for name in cameras if cameras[name].role == "rgb")[0]
     write_cameras_json(tmp_path / "cameras.json", {name: camera for name, camera in cameras.items() if name != dropped})
     with pytest.raises(ValueError, match=f"no calibration for camera.*{dropped}"):
-        fit_action([keypoints3d_dir], [root / "annots"], tmp_path / "cameras.json", anny_model_file, FRAMES, FitSettings(), tmp_path / "out")
+        fit_action([keypoints3d_dir], [root / "annots"], tmp_path / "cameras.json", anny_model_file, FRAMES, BodyFitSettings(), tmp_path / "out")
     assert not (tmp_path / "out").exists()
 
 

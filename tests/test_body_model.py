@@ -12,7 +12,7 @@ from smplxlite.body import BodyModelError, load_body_model, save_body_model
 from smplxlite.body.keypoints import FACE, KEYPOINT_NAMES, LEFT_HAND, NUM_KEYPOINTS, mirror_index
 from smplxlite.body.regions import fibonacci_directions, hidden_vertices, read_region_file
 from smplxlite.body.smplx import JOINT_NAMES, PARENTS, convert_smplx
-from tests.conftest import random_smplx_arrays
+from smplxlite.testing import random_smplx_arrays
 
 
 @pytest.fixture(scope="module")
@@ -128,8 +128,9 @@ def test_anny_settings_from_config_fill_and_check_phenotype_ranges():
 
 
 def test_visibility_is_small_in_a_fold_and_half_on_a_convex_surface():
-    from smplxlite.body.regions import visibility
     import open3d as o3d
+
+    from smplxlite.body.regions import visibility
 
     sphere = o3d.geometry.TriangleMesh.create_sphere(radius=0.1, resolution=20)
     seen = visibility(np.asarray(sphere.vertices), np.asarray(sphere.triangles), directions=200)

@@ -16,8 +16,13 @@ import shutil
 import numpy as np
 import pytest
 
-from smplxlite.calib import CalibrationError, CalibrationSettings, calibrate_session, import_calibration, require_cameras
-from smplxlite.io.cameras import read_cameras_json, write_cameras_json, write_easymocap
+from smplxlite.calibration import (
+    CalibrationError,
+    CalibrationSettings,
+    calibrate_session,
+    import_calibration,
+)
+from smplxlite.io.cameras import CameraFileError, read_cameras_json, select_cameras, write_cameras_json, write_easymocap
 from smplxlite.io.capture import read_rig
 from smplxlite.metrics import rigid_alignment
 
@@ -87,8 +92,8 @@ def test_given_calibrations_are_imported_and_must_cover_every_camera(tiny_calibr
         cameras, report = import_calibration(tmp_path / folder)
         assert report["method"] == "import" and set(cameras) == set(truth)
         assert np.allclose(cameras["ir00a"].centre, truth["ir00a"].centre, atol=1e-9)
-    with pytest.raises(CalibrationError, match="camera 'rgb09' is not in the calibration"):
-        require_cameras(cameras, [*truth, "rgb09"], "capture s01/greeting")
+    with pytest.raises(CameraFileError, match="capture s01/greeting: no calibration for camera.s. rgb09"):
+        select_cameras(cameras, [*truth, "rgb09"], "capture s01/greeting")
     (tmp_path / "empty").mkdir()
     with pytest.raises(CalibrationError, match="no cameras.json and no intri.yml"):
         import_calibration(tmp_path / "empty")
@@ -111,8 +116,8 @@ def test_board_anchor_puts_the_chosen_board_view_at_the_origin(tiny_calibration)
 def test_corners_on_one_line_do_not_count():
     from scipy.spatial.transform import Rotation
 
-    from smplxlite.calib.charuco import Observation, calibrate_rig, charuco_board, usable_views
-    from smplxlite.io.cameras import Camera
+    from smplxlite.calibration.charuco import Observation, calibrate_rig, charuco_board, usable_views
+    from smplxlite.geometry import Camera
     from smplxlite.io.capture import Board
 
     board = Board(squares_x=7, squares_y=5, square_length=0.1, marker_length=0.0625, dictionary="DICT_4X4_50")

@@ -8,9 +8,21 @@ import cv2
 import numpy as np
 import pytest
 
+from smplxlite.geometry import Camera
 from smplxlite.io import (
-    Camera, CameraFileError, ImageFileError, Mesh, MeshFileError, atomic_path, read_cameras_json, read_easymocap,
-    read_image, read_mesh, write_cameras_json, write_easymocap, write_image, write_mesh,
+    CameraFileError,
+    ImageFileError,
+    Mesh,
+    MeshFileError,
+    atomic_path,
+    read_cameras_json,
+    read_easymocap,
+    read_image,
+    read_mesh,
+    write_cameras_json,
+    write_easymocap,
+    write_image,
+    write_mesh,
 )
 
 
@@ -177,8 +189,7 @@ def test_obj_polygons_are_triangulated_and_bad_lines_named(tmp_path):
 
 
 def test_project_many_matches_opencv_for_every_camera():
-    from smplxlite.io.cameras import project_many
-    from smplxlite.render.rays import intrinsics, look_at
+    from smplxlite.geometry import intrinsics, look_at, project_many
 
     K = intrinsics(640, 480, 70.0)
     cameras = [look_at([2.0, 1.5, 2.0], [0, 1, 0], K, 640, 480, dist=[-0.2, 0.05, 0.001, -0.002, 0.01]),

@@ -9,7 +9,7 @@ from scipy.spatial.transform import Rotation
 
 from smplxlite.body import LBS, axis_angle_to_matrix, load_body_model, save_body_model
 from smplxlite.body.smplx import convert_smplx
-from tests.conftest import chain_body_model
+from smplxlite.testing import chain_body_model
 
 # Both implementations evaluate the same float64 formula; 1e-6 m is the bound, far above float64 rounding.
 EQUAL_METRES = 1e-6

@@ -7,8 +7,8 @@ import json
 import numpy as np
 import pytest
 
+from smplxlite.body.lite import LiteSettings, lite_checks, lite_model
 from smplxlite.body.model import REGION_NAMES, BodyModel, load_body_model
-from smplxlite.fit.lite import LiteSettings, lite_checks, lite_model
 
 
 @pytest.fixture(scope="module")

@@ -11,8 +11,16 @@ import torch
 
 from smplxlite.body.lbs import LBS
 from smplxlite.body.model import load_body_model
-from smplxlite.fit.lited import LiteDError, LiteDSettings, embedded_graph, fit_lited, lited_chunk, part_masks, surface_changes
 from smplxlite.io.meshes import Mesh, read_mesh
+from smplxlite.lited import (
+    LitedError,
+    LitedSettings,
+    embedded_graph,
+    fit_lited,
+    lited_chunk,
+    part_masks,
+    surface_changes,
+)
 from smplxlite.metrics import chamfer
 from tests.conftest import TINY_FIT_FRAMES
 
@@ -22,7 +30,7 @@ def start(tiny_fit, anny_model_file, anny_lite_file):
     """The Lite model posed with the tiny capture's body fit, frame 0, its rest mesh, and the outside of the clothed
     truth as an ideal scan: the truth's mesh has anny's topology, mouth cavity and eyeballs included, which no
     scanner sees, so the faces of the regions the Lite transfer removes are left out."""
-    from smplxlite.fit.lite import DEFAULT_REGIONS
+    from smplxlite.body.lite import DEFAULT_REGIONS
 
     root, _, body_fit, fit = tiny_fit
     source = load_body_model(anny_model_file)
@@ -68,7 +76,7 @@ def test_embedded_graph_follows_app_c(start, graph):
 def test_two_stages_fit_an_ideal_scan_within_the_goal(start, graph):
     lite, posed, _, truth = start
     faces = lite.f.astype(np.int64)
-    result = fit_lited(posed, faces, graph, truth.vertices, truth.faces, LiteDSettings())
+    result = fit_lited(posed, faces, graph, truth.vertices, truth.faces, LitedSettings())
     before = chamfer(Mesh(posed, faces), truth)["chamfer_mm"]
     after = chamfer(Mesh(result.vertices, faces), truth)["chamfer_mm"]
     # the issue's goal: chamfer Lite-D to scan at most 1.5 mm (here the scan is the clothed truth itself)
@@ -83,7 +91,7 @@ def test_the_stage_writes_meshes_offsets_and_a_summary(tiny_fit, anny_lite_file,
     scans = tmp_path / "scans"
     scans.mkdir()
     shutil.copy(root / "gt" / "meshes" / "000000.ply", scans / "000000.ply")  # frame 1: no scan, nobody in view
-    table = lited_chunk(scans, body_fit, anny_lite_file, TINY_FIT_FRAMES[:2], LiteDSettings(correspondence_updates=3), tmp_path / "out")
+    table = lited_chunk(scans, body_fit, anny_lite_file, TINY_FIT_FRAMES[:2], LitedSettings(correspondence_updates=3), tmp_path / "out")
     assert list(table.fitted) == [True, False]
     assert (tmp_path / "out" / "000000.ply").is_file() and not (tmp_path / "out" / "000001.ply").exists()
     lite = load_body_model(anny_lite_file)
@@ -108,8 +116,8 @@ def test_a_scan_of_another_frame_stops_with_the_frame_named(tiny_fit, anny_lite_
     from smplxlite.io.meshes import write_mesh
 
     write_mesh(scans / "000000.ply", Mesh(truth.vertices + [0.6, 0.0, 0.3], truth.faces))  # somebody else, elsewhere
-    with pytest.raises(LiteDError, match="frame 0 .*far from the fit"):
-        lited_chunk(scans, body_fit, anny_lite_file, [0], LiteDSettings(), tmp_path / "out")
+    with pytest.raises(LitedError, match="frame 0 .*far from the fit"):
+        lited_chunk(scans, body_fit, anny_lite_file, [0], LitedSettings(), tmp_path / "out")
 
 
 def test_a_partial_scan_fits_what_it_covers_and_leaves_the_rest_near_the_start(start, graph):
@@ -118,7 +126,7 @@ def test_a_partial_scan_fits_what_it_covers_and_leaves_the_rest_near_the_start(s
     height = truth.vertices[:, 1]
     keep = height[truth.faces].min(1) > np.percentile(height, 40)  # the legs not scanned
     partial = Mesh(truth.vertices, truth.faces[keep])
-    result = fit_lited(posed, faces, graph, partial.vertices, partial.faces, LiteDSettings())
+    result = fit_lited(posed, faces, graph, partial.vertices, partial.faces, LitedSettings())
     upper = posed[:, 1] > np.percentile(height, 55)
     lower = posed[:, 1] < np.percentile(height, 25)
     from smplxlite.metrics import point_to_surface
@@ -129,13 +137,13 @@ def test_a_partial_scan_fits_what_it_covers_and_leaves_the_rest_near_the_start(s
     # fraction flags such frames): no collapse onto the scan's edge, which pulled them by 0.57 m before closest
     # points in the scan's border band were refused
     assert np.percentile(moved, 95) < 0.2
-    full = fit_lited(posed, faces, graph, truth.vertices, truth.faces, LiteDSettings())
+    full = fit_lited(posed, faces, graph, truth.vertices, truth.faces, LitedSettings())
     assert result.matched < full.matched
 
 
 def test_settings_are_checked():
-    with pytest.raises(LiteDError, match="stages"):
-        LiteDSettings(stages="all")
+    with pytest.raises(LitedError, match="stages"):
+        LitedSettings(stages="all")
 
 
 def test_cotangent_weights_keep_a_linear_displacement_in_the_repair():
@@ -144,7 +152,7 @@ def test_cotangent_weights_keep_a_linear_displacement_in_the_repair():
     weights it does not."""
     from scipy.spatial import Delaunay
 
-    from smplxlite.fit.surface import adjacency, cotangent_adjacency, harmonic
+    from smplxlite.mesh import adjacency, cotangent_adjacency, harmonic
 
     rng = np.random.default_rng(0)
     flat = np.concatenate([rng.uniform(0, 1, (300, 2)), [[0, 0], [1, 0], [1, 1], [0, 1]]])

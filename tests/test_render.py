@@ -8,9 +8,17 @@ import open3d as o3d
 import pytest
 import torch
 
+from smplxlite.geometry import camera_rays, intrinsics, look_at
 from smplxlite.render import (
-    IRSensor, Lighting, Projector, RayScene, TexturedMesh, camera_rays, dot_pattern, intrinsics, look_at, render,
-    render_ir, sample_texture,
+    IRSensor,
+    Lighting,
+    Projector,
+    RayScene,
+    TexturedMesh,
+    dot_pattern,
+    render,
+    render_ir,
+    sample_texture,
 )
 
 

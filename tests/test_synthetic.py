@@ -12,13 +12,13 @@ import torch
 
 from smplxlite.body import LBS, load_body_model
 from smplxlite.body.keypoints import KEYPOINT_NAMES, NUM_KEYPOINTS
-from smplxlite.io.cameras import Camera, read_cameras_json
+from smplxlite.geometry import Camera
+from smplxlite.io.cameras import read_cameras_json
 from smplxlite.io.capture import read_capture, validate_capture
 from smplxlite.io.images import read_image
 from smplxlite.io.meshes import read_mesh
 from smplxlite.synthetic import ACTIONS, SyntheticSettings, generate_capture
-from smplxlite.synthetic.calibration import board_faces_camera, charuco_board
-from smplxlite.synthetic.calibration import BoardPose
+from smplxlite.synthetic.calibration import BoardPose, board_faces_camera, charuco_board
 from smplxlite.synthetic.detector import DetectorNoise, detect, read_annots
 from smplxlite.synthetic.motion import action_motion
 from smplxlite.synthetic.subjects import BOTTOM, SHOES, TOP, dress, subject
@@ -226,7 +226,7 @@ def test_actions_do_what_their_names_say(posed):
 
 def test_garments_cover_the_body_outward(anny_model_file):
     body = load_body_model(anny_model_file)
-    from smplxlite.render import vertex_normals
+    from smplxlite.mesh import vertex_normals
 
     vertices = body.v_template
     normals = vertex_normals(torch.as_tensor(vertices), torch.as_tensor(body.f)).numpy()

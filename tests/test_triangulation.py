@@ -5,44 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from smplxlite.keypoints.triangulation import (
-    TriangulationError, TriangulationSettings, reproject, triangulate, triangulate_dlt,
-)
-from smplxlite.render.rays import intrinsics, look_at
-
-WIDTH, HEIGHT = 400, 300
-
-
-def ring(count: int, seed: int = 0, distortion=(0.02, -0.01, 0.0, 0.0, 0.0)):
-    """`count` cameras on a 2.5 m circle around a standing person, looking at the hips, with mild distortion."""
-    rng = np.random.default_rng(seed)
-    K = intrinsics(WIDTH, HEIGHT, 60.0)
-    return [
-        look_at([2.5 * np.sin(a), 1.2 + 0.2 * rng.normal(), 2.5 * np.cos(a)], [0.0, 1.0, 0.0], K, WIDTH, HEIGHT, dist=distortion)
-        for a in np.linspace(0, 2 * np.pi, count, endpoint=False)
-    ]
-
-
-def observe(cameras, truth, noise=1.0, outliers=0.0, dropout=0.0, seed=1):
-    """Detections (F, C, J, 3) of points truth (F, J, 3) where they land in the image: pixel noise (px), a fraction
-    of gross outliers anywhere in the image and of drop-outs; returns the detections and the (F, C, J) mask of views that are true inliers."""
-    rng = np.random.default_rng(seed)
-    frames, joints = truth.shape[:2]
-    detections = np.zeros((frames, len(cameras), joints, 3))
-    good = np.ones((frames, len(cameras), joints), dtype=bool)
-    for index, camera in enumerate(cameras):
-        pixels = camera.project(truth.reshape(-1, 3)).reshape(frames, joints, 2)
-        detections[:, index, :, :2] = pixels + rng.normal(0, noise, pixels.shape)
-        detections[:, index, :, 2] = rng.uniform(0.5, 1.0, (frames, joints))
-        outside = (pixels < 0).any(-1) | (pixels[..., 0] >= WIDTH) | (pixels[..., 1] >= HEIGHT)
-        detections[:, index][outside] = 0.0
-        good[:, index] &= ~outside
-        wrong = rng.random((frames, joints)) < outliers
-        detections[:, index][wrong, :2] = rng.uniform([0, 0], [WIDTH, HEIGHT], (wrong.sum(), 2))
-        good[:, index] &= ~wrong
-    dropped = rng.random(good.shape) < dropout
-    detections[dropped] = 0.0
-    return detections, good & ~dropped
+from smplxlite.testing import RING_HEIGHT, RING_WIDTH
+from smplxlite.testing import camera_ring as ring
+from smplxlite.testing import observe_points as observe
+from smplxlite.triangulation import TriangulationError, TriangulationSettings, reproject, triangulate, triangulate_dlt
 
 
 @pytest.fixture(scope="module")
@@ -157,7 +123,7 @@ def test_at_least_as_accurate_as_pycolmap_lo_ransac(scene):
     options.residual_type = pycolmap.TriangulationResidualType.REPROJECTION_ERROR
     options.ransac.max_error = TriangulationSettings().threshold
     options.ransac.random_seed = 0
-    colmap_cameras = [pycolmap.Camera(model="OPENCV", width=WIDTH, height=HEIGHT,
+    colmap_cameras = [pycolmap.Camera(model="OPENCV", width=RING_WIDTH, height=RING_HEIGHT,
                                       params=[c.K[0, 0], c.K[1, 1], c.K[0, 2], c.K[1, 2], *c.dist[:4]]) for c in cameras]
     poses = [pycolmap.Rigid3d(pycolmap.Rotation3d(c.R), c.t) for c in cameras]
     theirs = []

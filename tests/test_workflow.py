@@ -66,7 +66,7 @@ def test_snakefmt_is_clean():
 
 def test_dry_run_of_the_default_config(workdir):
     result = snakemake(workdir, "-n")
-    for rule in ("convert_anny_body_model", "synthetic_capture", "synthetic_calibration", "check_capture"):
+    for rule in ("body_model_anny", "synthetic_capture", "synthetic_calibration", "capture_check"):
         assert rule in result.stdout, rule
 
 
@@ -80,7 +80,7 @@ def test_paper_preset_dry_run_builds_the_full_job_graph(workdir):
     result = snakemake(workdir, "-n", "--configfile=config/paper/config.yaml")
     counts = dict(re.findall(r"^(\w+)\s+(\d+)$", result.stdout, flags=re.MULTILINE))
     assert counts["synthetic_capture"] == "75" and counts["synthetic_calibration"] == "1"
-    assert counts["check_capture"] == str(75 * 200 // 20)
+    assert counts["capture_check"] == str(75 * 200 // 20)
 
 
 @pytest.mark.slow
@@ -89,11 +89,11 @@ def test_tiny_config_runs_from_captures_to_lited_fits_then_reruns_nothing(workdi
     for action in ("greeting", "walking"):
         report = json.loads((workdir / "results" / "s01" / action / "capture_check" / "000000.json").read_text())
         assert report["frames"] == [0, 1, 2]
-        scans = workdir / "results" / "s01" / action / "scans" / "000000"
+        scans = workdir / "results" / "s01" / action / "scan" / "000000"
         assert sorted(path.name for path in scans.glob("*.ply")) == ["000000.ply", "000001.ply", "000002.ply"]
-        assert (workdir / "results" / "s01" / action / "depth" / "000000" / "rectified.json").is_file()
+        assert (workdir / "results" / "s01" / action / "stereo" / "000000" / "rectified.json").is_file()
         assert (workdir / "resources" / "captures" / "tiny" / "s01" / action / "contact_sheet.png").is_file()
-        keypoints3d = workdir / "results" / "s01" / action / "keypoints3d" / "000000"
+        keypoints3d = workdir / "results" / "s01" / action / "triangulation" / "000000"
         assert sorted(path.name for path in keypoints3d.glob("*.json")) == ["000000.json", "000001.json", "000002.json"]
         fit = workdir / "results" / "s01" / action / "body_fit"
         assert sorted(path.name for path in (fit / "smpl").glob("*.json")) == ["000000.json", "000001.json", "000002.json"]
@@ -135,7 +135,7 @@ def test_incomplete_capture_stops_the_check_with_the_file_named(workdir):
     config = write_config(workdir, captures=str(sheet))
     result = snakemake(workdir, f"--configfile={config}", "results/s1/jump/capture_check/000001.json", check=False)
     assert result.returncode != 0
-    log = (workdir / "logs" / "s1" / "jump" / "check_capture" / "000001.log").read_text()
+    log = (workdir / "logs" / "s1" / "jump" / "capture_check" / "000001.log").read_text()
     assert "rgb_01/000001.png: camera 'rgb_01' frame 1 is missing" in log
     assert not (workdir / "results" / "s1" / "jump" / "capture_check" / "000001.json").exists()
 
@@ -192,7 +192,7 @@ def test_anny_conversion_rule_writes_model_and_report_then_reruns_nothing(workdi
     model = load_body_model(workdir / target)
     report = json.loads((workdir / "resources" / "body_models" / "anny" / "conversion.json").read_text())
     assert model.num_vertices == report["vertices"] == 13718 and model.num_shape == 16
-    assert "joint regressor on 20 held-out phenotypes" in (workdir / "logs" / "body_models" / "convert_anny.log").read_text()
+    assert "joint regressor on 20 held-out phenotypes" in (workdir / "logs" / "body_model" / "anny.log").read_text()
     rerun = snakemake(workdir, f"--configfile={config}", target)
     assert "Nothing to be done" in rerun.stdout + rerun.stderr
 

@@ -1,4 +1,4 @@
-"""Metrics (DESIGN §6), one implementation each. Distances in millimetres."""
+"""Metrics (docs/architecture.md), one implementation each. Distances in millimetres."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""IR stereo depth (DESIGN §1, stage 3): rectify each pair, match with SGBM over the disparities of the configured
+"""IR stereo depth (stage 3, docs/architecture.md): rectify each pair, match with SGBM over the disparities of the configured
 depth range (left and right disparities, sub-pixel, left-right check; optionally the WLS filter from opencv-contrib),
 or with a learned matcher given as ONNX; depth and confidence in the rectified left camera, masked to the foreground.
 
@@ -9,12 +9,12 @@ disparity (1, 1, H, W) in pixels, as CREStereo-style exports do.
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass
 
 import cv2
 import numpy as np
 
-from smplxlite.io.cameras import Camera
+from smplxlite.geometry import Rectification, rectify_pair
+from smplxlite.settings import schema_settings
 
 log = logging.getLogger(__name__)
 MAX_DISPARITIES = 512  # SGBM's cost grows with the search range; wider ranges mean a depth_range far beyond the volume
@@ -24,7 +24,7 @@ class StereoError(ValueError):
     """A stereo pair cannot be rectified or matched; the message names the pair."""
 
 
-@dataclass(frozen=True)
+@schema_settings("stereo")
 class StereoSettings:
     """depth_range: metres searched and kept (near, far), the capture volume's depths from the IR cameras;
     num_disparities: SGBM search range in pixels (a multiple of 16) from the far depth's disparity, None to cover the
@@ -37,56 +37,23 @@ class StereoSettings:
     max_lr_difference: pixels by which left and right disparities may disagree; model: ONNX matcher replacing SGBM
     (None: SGBM)."""
 
-    num_disparities: int | None = None
-    block_size: int = 5
-    pre_filter_cap: int = 63
-    uniqueness: int = 10
-    speckle_window: int = 50
-    speckle_range: int = 2
-    filter: str = "lr"
-    wls_lambda: float = 4000.0
-    wls_sigma: float = 1.2
-    min_confidence: float = 0.3
-    max_lr_difference: float = 1.0
-    depth_range: tuple[float, float] = (1.0, 5.0)
-    model: str | None = None
+    num_disparities: int | None
+    block_size: int
+    pre_filter_cap: int
+    uniqueness: int
+    speckle_window: int
+    speckle_range: int
+    filter: str
+    wls_lambda: float
+    wls_sigma: float
+    min_confidence: float
+    max_lr_difference: float
+    depth_range: tuple[float, float]
+    model: str | None
 
     def __post_init__(self):
         if self.filter not in ("lr", "wls"):
             raise StereoError(f"stereo.filter must be 'lr' or 'wls', got '{self.filter}'")
-
-
-@dataclass
-class Rectification:
-    """A rectified pair: rectified left camera (pinhole, no distortion, world-to-camera pose), baseline (metres),
-    and the remap tables of both images."""
-
-    camera: Camera
-    baseline: float
-    maps: tuple
-
-
-def rectify_pair(left: Camera, right: Camera, name: str = "pair") -> Rectification:
-    """Rectification of two calibrated cameras whose baseline runs along the left camera's x axis."""
-    rotation = right.R @ left.R.T
-    translation = right.t - rotation @ left.t
-    baseline = float(np.linalg.norm(translation))
-    if baseline < 1e-3:
-        raise StereoError(f"stereo pair {name}: the cameras are {baseline * 1000:.2f} mm apart; not a stereo pair")
-    if abs(translation[0]) < 0.7 * baseline:
-        raise StereoError(f"stereo pair {name}: the baseline does not run along the left camera's x axis "
-                          f"(t = {np.round(translation, 4).tolist()}); not rectifiable side by side")
-    angle = np.degrees(np.arccos(np.clip((np.trace(rotation) - 1) / 2, -1, 1)))
-    if angle > 30:
-        raise StereoError(f"stereo pair {name}: the cameras' axes differ by {angle:.1f} degrees; not rectifiable")
-    if (left.width, left.height) != (right.width, right.height):
-        raise StereoError(f"stereo pair {name}: image sizes differ ({left.width}x{left.height} vs {right.width}x{right.height})")
-    size = (left.width, left.height)
-    r1, r2, p1, p2, *_ = cv2.stereoRectify(left.K, left.dist, right.K, right.dist, size, rotation, translation.reshape(3, 1),
-                                           flags=cv2.CALIB_ZERO_DISPARITY, alpha=0)
-    maps = tuple(cv2.initUndistortRectifyMap(c.K, c.dist, r, p, size, cv2.CV_32FC1) for c, r, p in ((left, r1, p1), (right, r2, p2)))
-    rectified = Camera(K=p1[:3, :3], R=r1 @ left.R, t=r1 @ left.t, dist=np.zeros(5), width=left.width, height=left.height, role="ir")
-    return Rectification(rectified, float(-p2[0, 3] / p2[0, 0]), maps)
 
 
 def pair_depth(left: np.ndarray, right: np.ndarray, left_mask: np.ndarray | None, rectification: Rectification,
@@ -183,16 +150,15 @@ def depth_chunk(capture_root, masks_dir, cameras_json, frames: list[int], settin
     (cameras.json format, named after the left camera)."""
     from pathlib import Path
 
-    from smplxlite.calib import require_cameras
-    from smplxlite.io.cameras import read_cameras_json, write_cameras_json
+    from smplxlite.io.cameras import read_cameras_json, select_cameras, write_cameras_json
     from smplxlite.io.capture import read_capture
     from smplxlite.io.images import read_image, write_image
-    from smplxlite.workflow import Progress
+    from smplxlite.logs import Progress
 
     capture = read_capture(capture_root)
     cameras = read_cameras_json(cameras_json)
     pairs = capture.rig.stereo_pairs
-    require_cameras(cameras, [name for pair in pairs for name in pair], f"{cameras_json} for {capture_root}")
+    select_cameras(cameras, [name for pair in pairs for name in pair], f"{cameras_json} for {capture_root}")
     out_dir = Path(out_dir)
     rectified = {}
     progress = Progress("stereo pairs x frames", len(pairs) * len(frames), log)

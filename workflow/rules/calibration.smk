@@ -1,7 +1,7 @@
-# Stage 1 (DESIGN §1): calibration of the rig, once per calibration session.
+# Stage 1 (docs/calibration.md): calibration of the rig, once per calibration session.
 
 
-rule calibrate:
+rule calibration:
     input:
         session=calibration_session,
     output:
@@ -20,4 +20,4 @@ rule calibrate:
     params:
         settings=lookup(within=config, dpath="calibration"),
     script:
-        "../scripts/calibrate.py"
+        "../scripts/calibration.py"

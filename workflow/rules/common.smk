@@ -5,9 +5,11 @@ from pathlib import Path
 import pandas as pd
 from snakemake.utils import validate
 
+from smplxlite.settings import CONFIG_SCHEMA
 from smplxlite.workflow import frame_chunks
 
-validate(config, schema="../schemas/config.schema.yaml")
+# the config schema lives in the library: it is also where every stage's settings take their defaults
+validate(config, schema=str(CONFIG_SCHEMA))
 
 captures = pd.read_csv(config["captures"], sep="\t", dtype=str, comment="#").fillna("")
 validate(captures, schema="../schemas/captures.schema.yaml")
@@ -180,7 +182,7 @@ def all_targets():
             "results/{subject}/{action}/capture_check/{chunk}.json", captures_on_disk()
         ),
         *per_chunk(
-            "results/{subject}/{action}/scans/{chunk}", captures_with_calibration()
+            "results/{subject}/{action}/scan/{chunk}", captures_with_calibration()
         ),
         *[
             f"results/{subject}/{action}/body_fit"

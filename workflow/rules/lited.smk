@@ -1,9 +1,9 @@
-# Stage 10 (DESIGN §1): Lite-D fits, the Lite model fitted to each scan, per (subject, action, chunk).
+# Stage 10 (docs/lited.md): Lite-D fits, the Lite model fitted to each scan, per (subject, action, chunk).
 
 
 rule lited:
     input:
-        scans="results/{subject}/{action}/scans/{chunk}",
+        scan="results/{subject}/{action}/scan/{chunk}",
         body_fit="results/{subject}/{action}/body_fit",
         lite_model=lite_model_file(),
     output:

@@ -1,4 +1,5 @@
-# The embedded synthetic capture (DESIGN §5): generated captures with ground truth, and their calibration session.
+# Stage 0 (docs/synthetic.md): the embedded synthetic capture, generated captures with ground truth and their
+# calibration session.
 
 
 rule synthetic_capture:

@@ -12,7 +12,7 @@ properties:
   capture:
     type: string
     minLength: 1
-    description: capture folder (DESIGN §4 layout), relative to the working directory or absolute
+    description: capture folder (its layout is in docs/architecture.md), relative to the working directory or absolute
   calibration:
     type: string
     minLength: 1

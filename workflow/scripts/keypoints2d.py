@@ -1,6 +1,6 @@
-from smplxlite.keypoints import KeypointSettings, detect_chunk
-from smplxlite.workflow import log_to
+from smplxlite.keypoints2d import Keypoints2dSettings, detect_chunk
+from smplxlite.logs import log_to
 
 with log_to(snakemake.log[0]):
-    settings = KeypointSettings.from_config(snakemake.params.settings)
-    detect_chunk(snakemake.input.capture, None, snakemake.params.frames, settings, snakemake.output.keypoints)
+    settings = Keypoints2dSettings.from_config(snakemake.params.settings)
+    detect_chunk(snakemake.input.capture, None, snakemake.params.frames, settings, snakemake.output.keypoints2d)

@@ -1,5 +1,6 @@
-from smplxlite.recon import ReconSettings, scan_chunk
-from smplxlite.workflow import log_to
+from smplxlite.logs import log_to
+from smplxlite.scan import ScanSettings, scan_chunk
 
 with log_to(snakemake.log[0]):
-    scan_chunk(snakemake.input.depth, snakemake.params.frames, ReconSettings(**snakemake.params.settings), snakemake.output.scans)
+    settings = ScanSettings.from_config(snakemake.params.settings)
+    scan_chunk(snakemake.input.stereo, snakemake.params.frames, settings, snakemake.output.scan)

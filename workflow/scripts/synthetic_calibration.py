@@ -1,5 +1,5 @@
 from smplxlite.synthetic import SyntheticSettings, generate_calibration
-from smplxlite.workflow import log_to
+from smplxlite.logs import log_to
 
 with log_to(snakemake.log[0]):
     settings = SyntheticSettings.from_config(snakemake.params.settings, seed=snakemake.params.seed)

@@ -1,4 +1,4 @@
-"""Body models: the model file (DESIGN §4), SMPL-X linear blend skinning in torch, converters (SMPL-X, anny)."""
+"""Body models: the model file (docs/architecture.md), SMPL-X linear blend skinning in torch, converters (SMPL-X, anny)."""
 
 from smplxlite.body.lbs import LBS, LBSOutput, axis_angle_to_matrix, matrix_to_axis_angle
 from smplxlite.body.model import REGION_NAMES, BodyModel, BodyModelError, load_body_model, save_body_model

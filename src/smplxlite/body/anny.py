@@ -1,4 +1,4 @@
-"""Converter from the open `anny` body model (Apache-2.0, MakeHuman based) to the body model file of DESIGN §4.
+"""Converter from the open `anny` body model (Apache-2.0, MakeHuman based) to the body model file of docs/architecture.md.
 
 anny's rest mesh is a linear function of blendshape coefficients, which are themselves a piecewise-linear function of
 six phenotypes in [0, 1] (gender, age, muscle, weight, height, proportions). The converted model keeps what SMPL-X's
@@ -20,7 +20,7 @@ import json
 import logging
 import os
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -28,6 +28,7 @@ from smplxlite.body.anny_landmarks import anny_keypoint_regressor, anny_regions
 from smplxlite.body.keypoints import KEYPOINT_NAMES
 from smplxlite.body.model import BodyModel, save_body_model
 from smplxlite.io.atomic import write_text_atomic
+from smplxlite.settings import config_values, schema_defaults, schema_settings
 
 log = logging.getLogger(__name__)
 
@@ -36,13 +37,10 @@ ANNY_TO_BODY = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
 PHENOTYPES = ("gender", "age", "muscle", "weight", "height", "proportions")
 # anny's age 0 is a newborn, 0.1875 a child, 0.5 a young adult and 1 an old adult: the default range keeps adults,
 # whom a capture studio records and whom one linear shape space can describe to a few millimetres.
-DEFAULT_PHENOTYPE_RANGE = {
-    "gender": (0.0, 1.0), "age": (0.4, 0.9), "muscle": (0.2, 0.8), "weight": (0.2, 0.8), "height": (0.2, 0.8),
-    "proportions": (0.2, 0.8),
-}
+DEFAULT_PHENOTYPE_RANGE = {name: tuple(bounds) for name, bounds in schema_defaults("body_model/anny")["phenotype_range"].items()}
 
 
-@dataclass(frozen=True)
+@schema_settings("body_model/anny")
 class AnnyConversionSettings:
     """How the anny model is converted (config section body_model.anny; every key is in config/README.md).
 
@@ -55,23 +53,24 @@ class AnnyConversionSettings:
     directions of the region labelling; seed: random seed of every sample.
     """
 
-    phenotype_range: dict[str, tuple[float, float]] = field(default_factory=lambda: dict(DEFAULT_PHENOTYPE_RANGE))
-    shape_phenotypes: int = 200
-    residual_shape_components: int = 10
-    regressor_phenotypes: int = 100
-    held_out_phenotypes: int = 20
-    regressor_support: int = 1200
-    regressor_locality: float = 0.05
-    regressor_ridge: float = 1e-9
-    max_expressions: int = 52
-    visibility_directions: int = 256
-    seed: int = 0
+    phenotype_range: dict[str, tuple[float, float]]
+    shape_phenotypes: int
+    residual_shape_components: int
+    regressor_phenotypes: int
+    held_out_phenotypes: int
+    regressor_support: int
+    regressor_locality: float
+    regressor_ridge: float
+    max_expressions: int
+    visibility_directions: int
+    seed: int
 
     @classmethod
     def from_config(cls, section: dict, seed: int = 0) -> "AnnyConversionSettings":
-        values = dict(section)
-        ranges = dict(DEFAULT_PHENOTYPE_RANGE)
-        ranges.update({name: tuple(bounds) for name, bounds in values.pop("phenotype_range", {}).items()})
+        """Settings from the validated config section `body_model.anny`; phenotypes that `phenotype_range` leaves
+        out keep their default range."""
+        values = config_values(section)
+        ranges = {**DEFAULT_PHENOTYPE_RANGE, **values.pop("phenotype_range", {})}
         return cls(phenotype_range=ranges, seed=seed, **values)
 
     def __post_init__(self):

@@ -1,4 +1,4 @@
-"""The keypoint order every stage uses (DESIGN §4): OpenPose body25, left hand 21, right hand 21, face 51
+"""The keypoint order every stage uses (docs/architecture.md): OpenPose body25, left hand 21, right hand 21, face 51
 (OpenPose's 70 face points less the 17 contour points and the 2 pupils), 118 in all, as EasyMocap's bodyhandface.
 
 A body model maps its posed vertices and joints to these keypoints with `keypoint_regressor` (M, N + K); rows are

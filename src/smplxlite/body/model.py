@@ -1,4 +1,4 @@
-"""The body model file of DESIGN §4: one `.npz` format for SMPL-X, the open default and every Lite model.
+"""The body model file of docs/architecture.md: one `.npz` format for SMPL-X, the open default and every Lite model.
 
 Keys and shapes (N vertices, F faces, K joints, B shape and E expression components, T texture vertices,
 P pose features, M keypoints):

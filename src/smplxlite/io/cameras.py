@@ -1,20 +1,16 @@
-"""Camera models and their files: the project's cameras.json and EasyMocap's intri.yml / extri.yml.
-
-Conventions (DESIGN §3): metres, OpenCV camera axes (x right, y down, z forward), extrinsics map world to camera,
-`x_cam = R @ x_world + t`, so the camera centre in the world is `-R.T @ t`. Distortion in OpenCV order
-(k1, k2, p1, p2[, k3[, k4, k5, k6]]).
-"""
+"""Camera files: the project's cameras.json and EasyMocap's intri.yml / extri.yml, read into and written from
+`smplxlite.geometry.Camera` (its conventions: docs/architecture.md)."""
 
 from __future__ import annotations
 
 import json
 import os
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import cv2
 import numpy as np
 
+from smplxlite.geometry import Camera
 from smplxlite.io.atomic import atomic_path, write_text_atomic
 
 ROLES = ("rgb", "ir")
@@ -24,89 +20,8 @@ class CameraFileError(ValueError):
     """A camera file is missing, unreadable or inconsistent; the message names the file and the camera."""
 
 
-@dataclass
-class Camera:
-    """One calibrated pinhole camera with OpenCV distortion.
-
-    K: (3, 3) intrinsics in pixels; dist: (D,) OpenCV distortion coefficients; R: (3, 3) world-to-camera rotation;
-    t: (3,) world-to-camera translation in metres; width, height: image size in pixels; role: 'rgb' or 'ir'.
-    """
-
-    K: np.ndarray
-    R: np.ndarray = field(default_factory=lambda: np.eye(3))
-    t: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    dist: np.ndarray = field(default_factory=lambda: np.zeros(5))
-    width: int = 0
-    height: int = 0
-    role: str = "rgb"
-
-    def __post_init__(self) -> None:
-        self.K = np.asarray(self.K, dtype=np.float64).reshape(3, 3)
-        self.R = np.asarray(self.R, dtype=np.float64).reshape(3, 3)
-        self.t = np.asarray(self.t, dtype=np.float64).reshape(3)
-        self.dist = np.asarray(self.dist, dtype=np.float64).reshape(-1)
-        self.width, self.height = int(self.width), int(self.height)
-
-    @property
-    def centre(self) -> np.ndarray:
-        """(3,) camera centre in world coordinates, metres."""
-        return -self.R.T @ self.t
-
-    @property
-    def projection(self) -> np.ndarray:
-        """(3, 4) projection matrix K [R | t] (ignores distortion)."""
-        return self.K @ np.hstack([self.R, self.t[:, None]])
-
-    def world_to_camera(self, points: np.ndarray) -> np.ndarray:
-        """points: (N, 3) world points in metres; returns (N, 3) points in camera coordinates."""
-        return np.asarray(points, dtype=np.float64) @ self.R.T + self.t
-
-    def project(self, points: np.ndarray) -> np.ndarray:
-        """points: (N, 3) world points in metres; returns (N, 2) distorted pixel coordinates (OpenCV model)."""
-        rvec, _ = cv2.Rodrigues(self.R)
-        pixels, _ = cv2.projectPoints(np.asarray(points, dtype=np.float64).reshape(-1, 1, 3), rvec, self.t, self.K, self.dist)
-        return pixels.reshape(-1, 2)
-
-
-def distort(x, y, coefficients):
-    """OpenCV's lens model on normalised image coordinates x, y (numpy arrays or torch tensors, any shape):
-    coefficients (k1, k2, p1, p2, k3, k4, k5, k6), each broadcastable against x (missing ones as zeros). Returns
-    the distorted (x, y). Arithmetic only, so the same code serves numpy and torch (autograd included)."""
-    k1, k2, p1, p2, k3, k4, k5, k6 = coefficients
-    r2 = x * x + y * y
-    radial = (1 + r2 * (k1 + r2 * (k2 + r2 * k3))) / (1 + r2 * (k4 + r2 * (k5 + r2 * k6)))
-    return (x * radial + 2 * p1 * x * y + p2 * (r2 + 2 * x * x),
-            y * radial + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y)
-
-
-def project_many(cameras: list[Camera], points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """points: (M, 3) world metres; returns distorted pixels (C, M, 2) and depths (C, M) in each of the C cameras
-    (up to 8 distortion coefficients: k1, k2, p1, p2, k3, k4, k5, k6), vectorised over cameras."""
-    rotation = np.stack([camera.R for camera in cameras])
-    translation = np.stack([camera.t for camera in cameras])
-    camera_points = np.einsum("cij,mj->cmi", rotation, np.asarray(points, dtype=np.float64)) + translation[:, None]
-    depth = camera_points[..., 2]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        x, y = camera_points[..., 0] / depth, camera_points[..., 1] / depth
-    coefficients = distortion_table(cameras)[:, :, None]
-    x, y = distort(x, y, coefficients)
-    K = np.stack([camera.K for camera in cameras])[:, :, :, None]
-    pixels = np.stack([K[:, 0, 0] * x + K[:, 0, 1] * y + K[:, 0, 2], K[:, 1, 1] * y + K[:, 1, 2]], axis=-1)
-    return pixels, depth
-
-
-def distortion_table(cameras: list[Camera]) -> np.ndarray:
-    """(8, C) distortion coefficients k1, k2, p1, p2, k3, k4, k5, k6 per camera, zeros where not given."""
-    table = np.zeros((8, len(cameras)))
-    for index, camera in enumerate(cameras):
-        if len(camera.dist) > 8:
-            raise CameraFileError(f"camera {index}: {len(camera.dist)} distortion coefficients; up to 8 are supported here")
-        table[:len(camera.dist), index] = camera.dist
-    return table
-
-
 def read_cameras_json(path: str | os.PathLike) -> dict[str, Camera]:
-    """Read cameras.json (DESIGN §4): {name: {K, dist, R, t, width, height, role}}; returns cameras by name."""
+    """Read cameras.json (docs/architecture.md): {name: {K, dist, R, t, width, height, role}}; returns cameras by name."""
     path = Path(path)
     try:
         data = json.loads(path.read_text())
@@ -125,6 +40,15 @@ def read_cameras_json(path: str | os.PathLike) -> dict[str, Camera]:
             raise CameraFileError(f"{path}: camera '{name}': {error}") from error
         _check_camera(cameras[name], f"{path}: camera '{name}'")
     return cameras
+
+
+def select_cameras(cameras: dict[str, Camera], names, where: str) -> list[Camera]:
+    """The cameras `names` of a calibration, in that order; raises CameraFileError naming every camera of `names`
+    that the calibration (`where`: its file, and for what it is read) does not cover."""
+    missing = [name for name in names if name not in cameras]
+    if missing:
+        raise CameraFileError(f"{where}: no calibration for camera(s) {', '.join(missing)}")
+    return [cameras[name] for name in names]
 
 
 def write_cameras_json(path: str | os.PathLike, cameras: dict[str, Camera]) -> None:

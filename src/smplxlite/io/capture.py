@@ -1,4 +1,4 @@
-"""The capture layout of DESIGN §4: reading rig.yaml, locating views and checking that a capture is complete.
+"""The capture layout of docs/architecture.md: reading rig.yaml, locating views and checking that a capture is complete.
 
     <capture>/rig.yaml
     <capture>/rgb/<cam>/<frame:06d>.png|jpg

@@ -116,7 +116,7 @@ def _read_exr(path: Path) -> np.ndarray:
 
 
 def _write_exr(path: Path, image: np.ndarray) -> None:
-    # OpenImageIO 3.2 crashes on 2-D arrays: always pass H x W x C (DESIGN §3).
+    # OpenImageIO 3.2 crashes on 2-D arrays: always pass H x W x C (docs/architecture.md).
     height, width, channels = image.shape
     writer = oiio.ImageOutput.create(str(path))
     if writer is None:

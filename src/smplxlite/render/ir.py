@@ -8,8 +8,9 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from smplxlite.io.cameras import Camera
-from smplxlite.render.rays import RayScene, camera_rays
+from smplxlite.geometry import Camera, camera_rays
+from smplxlite.render.raycast import RayScene
+from smplxlite.settings import schema_settings
 
 
 @dataclass
@@ -23,15 +24,15 @@ class Projector:
     power: float = 6.0
 
 
-@dataclass
+@schema_settings("synthetic/ir_sensor")
 class IRSensor:
     """ambient: IR irradiance everywhere (room light) in intensity units; read_noise: standard deviation of the
     additive noise; shot_noise: standard deviation of the signal-dependent noise at intensity 1; bits: quantisation."""
 
-    ambient: float = 0.12
-    read_noise: float = 0.01
-    shot_noise: float = 0.02
-    bits: int = 8
+    ambient: float
+    read_noise: float
+    shot_noise: float
+    bits: int
 
 
 def dot_pattern(rng: np.random.Generator, width: int, height: int, density: float = 0.12, blur: float = 0.6) -> np.ndarray:

@@ -13,9 +13,10 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from smplxlite.io.cameras import Camera
-from smplxlite.render.rays import Hits, RayScene, camera_rays
-from smplxlite.render.shading import lambert, ray_triangle_barycentrics, sample_texture, vertex_normals
+from smplxlite.geometry import Camera, camera_rays
+from smplxlite.mesh import vertex_normals
+from smplxlite.render.raycast import Hits, RayScene
+from smplxlite.render.shading import lambert, ray_triangle_barycentrics, sample_texture
 
 
 @dataclass

@@ -1,5 +1,5 @@
 """Differentiable pieces of the renderer, in torch: ray-triangle barycentrics, vertex normals, bilinear texture
-lookup and Lambert shading. Visibility (which triangle a pixel sees) comes from Embree and is not differentiated;
+lookup and Lambert shading (vertex normals: `smplxlite.mesh`). Visibility (which triangle a pixel sees) comes from Embree and is not differentiated;
 everything computed from the hit triangle's vertices and the texture is."""
 
 from __future__ import annotations
@@ -24,14 +24,6 @@ def ray_triangle_barycentrics(origins: torch.Tensor, directions: torch.Tensor, v
     v = (directions * q).sum(-1) * inverse
     distance = (edge2 * q).sum(-1) * inverse
     return torch.stack([1.0 - u - v, u, v], dim=-1), distance
-
-
-def vertex_normals(vertices: torch.Tensor, faces: torch.Tensor) -> torch.Tensor:
-    """(N, 3) unit vertex normals, area-weighted means of the face normals (faces (F, 3) counter-clockwise)."""
-    corners = vertices[faces]
-    face_normals = torch.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0], dim=-1)
-    normals = torch.zeros_like(vertices).index_add_(0, faces.reshape(-1), face_normals.repeat_interleave(3, dim=0))
-    return normals / normals.norm(dim=-1, keepdim=True).clamp_min(1e-12)
 
 
 def sample_texture(texture: torch.Tensor, uv: torch.Tensor) -> torch.Tensor:

@@ -1,6 +1,6 @@
 """A simulated 2D keypoint detector: projects ground-truth keypoints into a view and corrupts them the way OpenPose
 does: pixel noise, drop-outs of occluded keypoints, left/right swaps of whole limbs and gross outliers, with
-confidences. Writes EasyMocap's annots layout (smplxlite.keypoints.formats) so that existing tools read the files."""
+confidences. Writes EasyMocap's annots layout (smplxlite.io.keypoints) so that existing tools read the files."""
 
 from __future__ import annotations
 
@@ -9,26 +9,27 @@ from dataclasses import dataclass
 import numpy as np
 
 from smplxlite.body.keypoints import mirror_index
-from smplxlite.io.cameras import Camera
-from smplxlite.keypoints.formats import read_annots
-from smplxlite.keypoints.formats import write_annots as write_annots_file
+from smplxlite.geometry import Camera
+from smplxlite.io.keypoints import read_annots
+from smplxlite.io.keypoints import write_annots as write_annots_file
 from smplxlite.render import RayScene
+from smplxlite.settings import schema_settings
 
 __all__ = ["Detections", "DetectorNoise", "detect", "keypoint_visibility", "read_annots", "write_annots"]
 
 
-@dataclass(frozen=True)
+@schema_settings("synthetic/detector")
 class DetectorNoise:
     """pixel_noise: standard deviation (pixels) of the error of a good detection; dropout: fraction of visible
     keypoints missed; occluded_detected: fraction of occluded keypoints still reported (at low confidence); swap:
     fraction of views in which left and right are exchanged; outlier: fraction of keypoints replaced by a point
     anywhere in the person's box."""
 
-    pixel_noise: float = 1.5
-    dropout: float = 0.03
-    occluded_detected: float = 0.1
-    swap: float = 0.02
-    outlier: float = 0.02
+    pixel_noise: float
+    dropout: float
+    occluded_detected: float
+    swap: float
+    outlier: float
 
 
 @dataclass
@@ -77,7 +78,7 @@ def detect(points: np.ndarray, visible: np.ndarray, camera: Camera, noise: Detec
 
 
 def write_annots(path, detections: Detections, camera: Camera, image_name: str) -> None:
-    """Write `detections` of a view of `camera` as EasyMocap annots (smplxlite.keypoints.formats.write_annots)."""
+    """Write `detections` of a view of `camera` as EasyMocap annots (smplxlite.io.keypoints.write_annots)."""
     write_annots_file(path, detections.keypoints, camera.width, camera.height, image_name)
 
 

@@ -1,5 +1,5 @@
-"""The synthetic capture generator (DESIGN §5): one capture folder per (subject, action), one per calibration
-session, in the layout of DESIGN §4, with ground truth under gt/ that no stage reads.
+"""The synthetic capture generator (docs/architecture.md): one capture folder per (subject, action), one per calibration
+session, in the layout of docs/architecture.md, with ground truth under gt/ that no stage reads.
 
 Capture folder: rig.yaml; rgb/<cam>/<frame>.png; ir/<cam>/<frame>.png; background/{rgb,ir}/<cam>.png;
 annots/<cam>/<frame>.json (simulated detector, RGB cameras); contact_sheet.png; gt/cameras.json,
@@ -14,7 +14,7 @@ import json
 import logging
 import os
 import shutil
-from dataclasses import dataclass, field, fields
+from dataclasses import field, fields
 from pathlib import Path
 
 import cv2
@@ -22,12 +22,15 @@ import numpy as np
 import torch
 
 from smplxlite.body import LBS, BodyModel, load_body_model, matrix_to_axis_angle
-from smplxlite.fit.surface import vertex_normals
+from smplxlite.geometry import Camera, camera_rays
 from smplxlite.io.atomic import write_text_atomic
-from smplxlite.io.cameras import Camera, write_cameras_json
+from smplxlite.io.cameras import write_cameras_json
 from smplxlite.io.images import write_image
 from smplxlite.io.meshes import Mesh, write_mesh
-from smplxlite.render import IRSensor, Lighting, RayScene, TexturedMesh, camera_rays, render, render_ir
+from smplxlite.logs import Progress
+from smplxlite.mesh import vertex_normals
+from smplxlite.render import IRSensor, Lighting, RayScene, TexturedMesh, render, render_ir
+from smplxlite.settings import config_values, schema_defaults, schema_settings
 from smplxlite.synthetic.calibration import board_in_view, board_poses, board_surface, board_world_vertices
 from smplxlite.synthetic.detector import DetectorNoise, detect, keypoint_visibility, write_annots
 from smplxlite.synthetic.environment import studio
@@ -36,7 +39,6 @@ from smplxlite.synthetic.presets import Preset, preset
 from smplxlite.synthetic.rig import SyntheticRig, build_rig
 from smplxlite.synthetic.subjects import LABEL_NAMES, dress, subject, wrinkles
 from smplxlite.synthetic.textures import subject_texture
-from smplxlite.workflow import Progress, config_values
 
 log = logging.getLogger(__name__)
 PERSON_IR_ALBEDO = 0.65
@@ -49,30 +51,33 @@ _SHEET_VIEWS = {"rgb": 4, "ir": 2}  # views per role on the contact sheet
 _KEYPOINT_TOLERANCE = {"surface": 0.02, "joint_depth": 2.5}
 
 
-@dataclass(frozen=True)
+@schema_settings("synthetic", required=("preset",))
 class SyntheticSettings:
-    """Config section `synthetic`: preset name and overrides, detector noise, IR sensor, RGB noise, lighting, seed."""
+    """Config section `synthetic`: the preset (its name and overrides), detector noise, IR sensor, RGB noise,
+    lighting, seed. The section's `root` is the workflow's (where captures go), not the generator's."""
 
     preset: Preset
     detector: DetectorNoise = field(default_factory=DetectorNoise)
     ir_sensor: IRSensor = field(default_factory=IRSensor)
-    rgb_noise: float = 0.01
-    ambient: float = 0.45
-    seed: int = 0
+    rgb_noise: float
+    ambient: float
+    seed: int
 
     @classmethod
     def from_config(cls, section: dict, seed: int = 0) -> "SyntheticSettings":
-        overrides = config_values(section.get("overrides", {}))
+        """Settings from the validated config section `synthetic` and the top-level seed."""
+        section = {**schema_defaults("synthetic"), **section}
+        overrides = config_values(section["overrides"])
         known = {f.name for f in fields(Preset)}
         unknown = set(overrides) - known
         if unknown:
             raise ValueError(f"synthetic.overrides: unknown preset fields {', '.join(sorted(unknown))}")
         return cls(
-            preset=preset(section.get("preset", "demo"), **overrides),
-            detector=DetectorNoise(**section.get("detector", {})),
-            ir_sensor=IRSensor(**section.get("ir_sensor", {})),
-            rgb_noise=section.get("rgb_noise", 0.01),
-            ambient=section.get("ambient", 0.45),
+            preset=preset(section["preset"], **overrides),
+            detector=DetectorNoise.from_config(section["detector"]),
+            ir_sensor=IRSensor.from_config(section["ir_sensor"]),
+            rgb_noise=section["rgb_noise"],
+            ambient=section["ambient"],
             seed=seed,
         )
 

@@ -1,4 +1,4 @@
-"""Presets of the synthetic capture (DESIGN §5): rig, clip length and image sizes for CI, the demo and paper scale.
+"""Presets of the synthetic capture (docs/architecture.md): rig, clip length and image sizes for CI, the demo and paper scale.
 
 `tiny` keeps CI fast, `demo` is what `make demo` renders in a few minutes on 2 cores, and `paper` has the paper's
 rig (24 standard and 8 telephoto RGB cameras, 24 IR stereo pairs with a projector each; 5 subjects x 15 actions x 200

@@ -1,5 +1,5 @@
 """Camera rigs of the synthetic capture: rings of RGB and telephoto cameras and of IR stereo pairs with projectors,
-all looking at the capture volume, with small random lens distortion; and their rig.yaml (DESIGN §4)."""
+all looking at the capture volume, with small random lens distortion; and their rig.yaml (docs/architecture.md)."""
 
 from __future__ import annotations
 
@@ -7,8 +7,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from smplxlite.io.cameras import Camera
-from smplxlite.render import Projector, dot_pattern, intrinsics, look_at
+from smplxlite.geometry import Camera, intrinsics, look_at
+from smplxlite.render import Projector, dot_pattern
 from smplxlite.synthetic.presets import Preset, Ring
 
 

@@ -1,5 +1,5 @@
 $schema: "https://json-schema.org/draft/2020-12/schema"
-title: rig.yaml of a capture or calibration session (DESIGN §4)
+title: rig.yaml of a capture or calibration session (docs/architecture.md)
 type: object
 required: [cameras, stereo_pairs, board]
 properties:

@@ -1,0 +1,26 @@
+# Stage 8 (docs/body_fit.md): the body model fitted to the 3D and 2D keypoints of a whole action.
+
+
+rule body_fit:
+    input:
+        triangulation=action_chunks("results/{subject}/{action}/triangulation/{chunk}"),
+        keypoints2d=action_chunks("results/{subject}/{action}/keypoints2d/{chunk}"),
+        cameras=calibration_file,
+        body_model=body_model_file(),
+    output:
+        body_fit=directory("results/{subject}/{action}/body_fit"),
+    log:
+        "logs/{subject}/{action}/body_fit.log",
+    benchmark:
+        "results/benchmarks/{subject}/{action}/body_fit.tsv"
+    conda:
+        "../../envs/smplxlite.yaml"
+    threads: 2
+    resources:
+        mem_mb=6000,
+    params:
+        frames=action_frames,
+        settings=lookup(within=config, dpath="body_fit"),
+        device=lookup(within=config, dpath="device"),
+    script:
+        "../scripts/body_fit.py"

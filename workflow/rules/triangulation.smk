@@ -1,0 +1,23 @@
+# Stage 7 (docs/triangulation.md): 3D keypoints by RANSAC triangulation, per (subject, action, chunk).
+
+
+rule triangulation:
+    input:
+        keypoints2d="results/{subject}/{action}/keypoints2d/{chunk}",
+        cameras=calibration_file,
+    output:
+        triangulation=directory("results/{subject}/{action}/triangulation/{chunk}"),
+    log:
+        "logs/{subject}/{action}/triangulation/{chunk}.log",
+    benchmark:
+        "results/benchmarks/{subject}/{action}/triangulation/{chunk}.tsv"
+    conda:
+        "../../envs/smplxlite.yaml"
+    resources:
+        mem_mb=2000,
+    params:
+        frames=chunk_frames,
+        settings=lookup(within=config, dpath="triangulation"),
+        seed=lookup(within=config, dpath="seed"),
+    script:
+        "../scripts/triangulation.py"
