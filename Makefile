@@ -20,11 +20,13 @@ test: sysdeps $(STAMP)
 lint: $(STAMP)
 	$(BIN)/snakemake --lint
 	$(BIN)/snakefmt --check Snakefile workflow/rules
-
+	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
 
 format: $(STAMP)
 	$(BIN)/snakefmt Snakefile workflow/rules
 	$(BIN)/ruff check --fix --select I .
+	$(BIN)/ruff format .
 
 venv: $(STAMP)
 

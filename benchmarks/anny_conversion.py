@@ -34,15 +34,19 @@ def main():
     print(f"convert_anny\t{time.perf_counter() - start:.2f}")
 
     print()
-    print("residual_components\tshape_mean_mm\tshape_p95_mm\tshape_max_mm\tjoint_median_mm\tjoint_max_mm\tposing_max_mm")
+    print(
+        "residual_components\tshape_mean_mm\tshape_p95_mm\tshape_max_mm\tjoint_median_mm\tjoint_max_mm\tposing_max_mm"
+    )
     for residual in (0, 5, 10, 20):
         report = default_report
         if residual != AnnyConversionSettings().residual_shape_components:
             _, report = convert_anny(AnnyConversionSettings(residual_shape_components=residual), model)
         space = report["shape_space"]["full"]
         joints = report["joint_regressor"]
-        print(f"{residual}\t{space['mean_mm']:.3f}\t{space['p95_mm']:.3f}\t{space['max_mm']:.3f}\t"
-              f"{joints['held_out_median_mm']:.4f}\t{joints['held_out_max_mm']:.3f}\t{report['posing_max_mm']:.4f}")
+        print(
+            f"{residual}\t{space['mean_mm']:.3f}\t{space['p95_mm']:.3f}\t{space['max_mm']:.3f}\t"
+            f"{joints['held_out_median_mm']:.4f}\t{joints['held_out_max_mm']:.3f}\t{report['posing_max_mm']:.4f}"
+        )
 
 
 if __name__ == "__main__":

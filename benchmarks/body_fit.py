@@ -30,8 +30,20 @@ from smplxlite.testing import camera_ring as ring
 from smplxlite.testing import observe_points as observe
 from smplxlite.triangulation import TriangulationSettings, read_views, triangulate
 
-COLUMNS = ("scenario", "capture", "cameras", "frames", "seconds_per_frame", "joint_mm", "vertex_mm", "body_mm",
-           "hands_mm", "face_mm", "jitter_fit", "jitter_triangulated")
+COLUMNS = (
+    "scenario",
+    "capture",
+    "cameras",
+    "frames",
+    "seconds_per_frame",
+    "joint_mm",
+    "vertex_mm",
+    "body_mm",
+    "hands_mm",
+    "face_mm",
+    "jitter_fit",
+    "jitter_triangulated",
+)
 
 
 def main() -> None:
@@ -49,7 +61,9 @@ def main() -> None:
         frames = sorted(int(path.stem) for path in (capture / "gt" / "body").glob("*.json"))
         names, views = read_views([capture / "annots"], frames)
         truth = _truth_from_files(lbs, capture, frames)
-        keypoints_truth = np.stack([read_keypoints3d(capture / "gt" / "keypoints3d" / f"{f:06d}.json")[:, :3] for f in frames])
+        keypoints_truth = np.stack(
+            [read_keypoints3d(capture / "gt" / "keypoints3d" / f"{f:06d}.json")[:, :3] for f in frames]
+        )
         true_cameras = read_cameras_json(capture / "gt" / "cameras.json")
         sources = {"true_cameras": (true_cameras, np.eye(4))}
         if Path(arguments.calibration).is_file():
@@ -61,8 +75,18 @@ def main() -> None:
             started = time.perf_counter()
             fit = fit_sequence(model, triangulated, BodyFitSettings(), views, chosen)
             seconds = time.perf_counter() - started
-            _row("demo", f"{capture.parent.name}/{capture.name}:{label}", len(names), lbs, fit, truth, keypoints_truth,
-                 triangulated, seconds, to_truth)
+            _row(
+                "demo",
+                f"{capture.parent.name}/{capture.name}:{label}",
+                len(names),
+                lbs,
+                fit,
+                truth,
+                keypoints_truth,
+                triangulated,
+                seconds,
+                to_truth,
+            )
     _sequence(model, lbs, arguments.frames)
 
 
@@ -73,11 +97,21 @@ def _sequence(model, lbs, frames: int) -> None:
     betas = subject("s02").betas(model.num_shape)
     rest = lbs(betas=torch.tensor(betas[None]))
     joints_rest = model.J_regressor @ rest.v_shaped[0].numpy()
-    motion = action_motion("walking", model.joint_names, joints_rest, model.meta.get("expression_components", []), frames,
-                           np.random.default_rng(0))
+    motion = action_motion(
+        "walking",
+        model.joint_names,
+        joints_rest,
+        model.meta.get("expression_components", []),
+        frames,
+        np.random.default_rng(0),
+    )
     lift = -float(rest.v_shaped[0, :, 1].min())  # feet on the floor, as the generator stands its subjects
-    output = lbs(betas=torch.tensor(np.repeat(betas[None], frames, 0)), expression=torch.tensor(motion.expression),
-                 pose=torch.tensor(motion.rotations), translation=torch.tensor(motion.translation + [0.0, lift, 0.0]))
+    output = lbs(
+        betas=torch.tensor(np.repeat(betas[None], frames, 0)),
+        expression=torch.tensor(motion.expression),
+        pose=torch.tensor(motion.rotations),
+        translation=torch.tensor(motion.translation + [0.0, lift, 0.0]),
+    )
     keypoints = lbs.keypoints(output).numpy()
     cameras = ring(10)
     views, _ = observe(cameras, keypoints, noise=1.5, outliers=0.02, dropout=0.03, seed=3)
@@ -85,14 +119,29 @@ def _sequence(model, lbs, frames: int) -> None:
     started = time.perf_counter()
     fit = fit_sequence(model, triangulated, BodyFitSettings(), views, cameras)
     seconds = time.perf_counter() - started
-    _row("sequence", f"walking {frames} frames", len(cameras), lbs, fit, output, keypoints, triangulated, seconds, np.eye(4))
+    _row(
+        "sequence",
+        f"walking {frames} frames",
+        len(cameras),
+        lbs,
+        fit,
+        output,
+        keypoints,
+        triangulated,
+        seconds,
+        np.eye(4),
+    )
 
 
 def _row(scenario, name, cameras, lbs, fit, truth, keypoints_truth, triangulated, seconds, to_truth) -> None:
     frames = len(fit.pose)
     tensor = lambda array: torch.tensor(np.asarray(array), dtype=torch.float64)  # noqa: E731
-    ours = lbs(betas=tensor(np.repeat(fit.betas[None], frames, 0)), expression=tensor(fit.expression),
-               pose=tensor(fit.pose), translation=tensor(fit.translation))
+    ours = lbs(
+        betas=tensor(np.repeat(fit.betas[None], frames, 0)),
+        expression=tensor(fit.expression),
+        pose=tensor(fit.pose),
+        translation=tensor(fit.translation),
+    )
     move = lambda points: points @ to_truth[:3, :3].T + to_truth[:3, 3]  # noqa: E731
     joint = np.linalg.norm(move(ours.joints.numpy()) - truth.joints.numpy(), axis=-1).mean() * 1000
     vertex = np.linalg.norm(move(ours.vertices.numpy()) - truth.vertices.numpy(), axis=-1).mean() * 1000
@@ -100,10 +149,23 @@ def _row(scenario, name, cameras, lbs, fit, truth, keypoints_truth, triangulated
     accel = lambda x: x[2:] - 2 * x[1:-1] + x[:-2]  # noqa: E731
     seen = (triangulated[..., 3] > 0).all(0)
     jitter_fit = np.linalg.norm(accel(move(fit.keypoints)) - accel(keypoints_truth), axis=-1)[:, seen].mean() * 1000
-    jitter_tri = np.linalg.norm(accel(move(triangulated[..., :3])) - accel(keypoints_truth), axis=-1)[:, seen].mean() * 1000
-    values = [scenario, name, cameras, frames, f"{seconds / frames:.3f}", f"{joint:.2f}", f"{vertex:.2f}",
-              f"{error[:, BODY].mean():.2f}", f"{error[:, np.r_[LEFT_HAND, RIGHT_HAND]].mean():.2f}",
-              f"{error[:, FACE].mean():.2f}", f"{jitter_fit:.2f}", f"{jitter_tri:.2f}"]
+    jitter_tri = (
+        np.linalg.norm(accel(move(triangulated[..., :3])) - accel(keypoints_truth), axis=-1)[:, seen].mean() * 1000
+    )
+    values = [
+        scenario,
+        name,
+        cameras,
+        frames,
+        f"{seconds / frames:.3f}",
+        f"{joint:.2f}",
+        f"{vertex:.2f}",
+        f"{error[:, BODY].mean():.2f}",
+        f"{error[:, np.r_[LEFT_HAND, RIGHT_HAND]].mean():.2f}",
+        f"{error[:, FACE].mean():.2f}",
+        f"{jitter_fit:.2f}",
+        f"{jitter_tri:.2f}",
+    ]
     print("\t".join(map(str, values)), flush=True)
 
 
@@ -125,8 +187,9 @@ def _truth_from_files(lbs, capture: Path, frames: list[int]):
 def _alignment(estimated: dict, truth: dict) -> np.ndarray:
     """(4, 4) rigid transform from the estimated world to the true one, least squares over camera centres."""
     names = sorted(set(estimated) & set(truth))
-    rotation, translation = rigid_alignment(np.stack([estimated[name].centre for name in names]),
-                                            np.stack([truth[name].centre for name in names]))
+    rotation, translation = rigid_alignment(
+        np.stack([estimated[name].centre for name in names]), np.stack([truth[name].centre for name in names])
+    )
     transform = np.eye(4)
     transform[:3, :3], transform[:3, 3] = rotation, translation
     return transform

@@ -36,7 +36,11 @@ def main():
         model = chain_body_model(num_joints=joints, vertices_per_bone=per_bone, pose_correctives=correctives)
         for dtype in (torch.float32,):
             lbs = LBS(model, dtype=dtype)
-            posedirs = lbs.posedirs if len(lbs.posedirs) else lbs.v_template.new_zeros(9 * (joints - 1), 3 * model.num_vertices)
+            posedirs = (
+                lbs.posedirs
+                if len(lbs.posedirs)
+                else lbs.v_template.new_zeros(9 * (joints - 1), 3 * model.num_vertices)
+            )
             shapedirs = torch.cat([lbs.shapedirs, lbs.exprdirs], dim=2)
             parents = torch.as_tensor(model.parents)
             for batch in (1, 16, 64):
@@ -46,13 +50,23 @@ def main():
                 with torch.no_grad():
                     ours = seconds_per_call(lambda: lbs(betas, expression, pose), args.repeats)
                     theirs = seconds_per_call(
-                        lambda: reference(torch.cat([betas, expression], 1), pose.reshape(batch, -1), lbs.v_template,
-                                          shapedirs, posedirs, lbs.J_regressor, parents, lbs.weights),
+                        lambda: reference(
+                            torch.cat([betas, expression], 1),
+                            pose.reshape(batch, -1),
+                            lbs.v_template,
+                            shapedirs,
+                            posedirs,
+                            lbs.J_regressor,
+                            parents,
+                            lbs.weights,
+                        ),
                         args.repeats,
                     )
                 for name, seconds in (("smplxlite", ours), ("smplx.lbs", theirs)):
                     rate = model.num_vertices * batch / seconds
-                    print(f"{name}\t{model.num_vertices}\t{joints}\t{batch}\t{str(dtype)[6:]}\t{seconds:.5f}\t{rate:.3e}")
+                    print(
+                        f"{name}\t{model.num_vertices}\t{joints}\t{batch}\t{str(dtype)[6:]}\t{seconds:.5f}\t{rate:.3e}"
+                    )
 
 
 if __name__ == "__main__":

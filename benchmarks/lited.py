@@ -37,8 +37,12 @@ from smplxlite.lited import LitedSettings, embedded_graph, fit_lited, part_masks
 from smplxlite.metrics import chamfer
 from smplxlite.triangulation import read_views, triangulate
 
-AREAS = {"eyes": (("eyeballs", "eye_sockets"), 0.015), "lips": (("mouth_cavity",), 0.012),
-         "nostrils": (("nostrils",), 0.008), "toes": (("toe_seams",), 0.012)}
+AREAS = {
+    "eyes": (("eyeballs", "eye_sockets"), 0.015),
+    "lips": (("mouth_cavity",), 0.012),
+    "nostrils": (("nostrils",), 0.008),
+    "toes": (("toe_seams",), 0.012),
+}
 
 
 def main() -> None:
@@ -63,7 +67,9 @@ def main() -> None:
             inner |= source.region_mask(name)
         truth = read_mesh(capture / "gt" / "meshes" / "000000.ply")
         cameras = read_cameras_json(capture / "gt" / "cameras.json")
-        names, views = read_views([capture / "annots"], sorted(int(p.stem) for p in (capture / "annots" / "rgb00").glob("*.json")))
+        names, views = read_views(
+            [capture / "annots"], sorted(int(p.stem) for p in (capture / "annots" / "rgb00").glob("*.json"))
+        )
         chosen = [cameras[name] for name in names]
         ideal_fit = fit_sequence(source, triangulate(views, chosen).points, BodyFitSettings(), views, chosen)
         scans = {"ideal": (Mesh(truth.vertices, truth.faces[~inner[truth.faces].any(1)]), _parameters(ideal_fit, 0))}
@@ -71,8 +77,13 @@ def main() -> None:
         pipeline_fit = Path(arguments.results) / subject / action / "body_fit" / "fit.npz"
         if pipeline_scan.is_file() and pipeline_fit.is_file():
             with np.load(pipeline_fit) as data:
-                scans["pipeline"] = (read_mesh(pipeline_scan), {key: data[key][0] if key != "betas" else data[key]
-                                                                for key in ("betas", "pose", "translation", "expression")})
+                scans["pipeline"] = (
+                    read_mesh(pipeline_scan),
+                    {
+                        key: data[key][0] if key != "betas" else data[key]
+                        for key in ("betas", "pose", "translation", "expression")
+                    },
+                )
         for label, (scan, parameters) in scans.items():
             _compare(f"{subject}/{action}:{label}", scan, parameters, source, lite, areas, arguments)
 
@@ -82,18 +93,27 @@ def _compare(label, scan, parameters, source, lite, areas, arguments) -> None:
     for model_name, model in (("lite", lite), ("source", source)):
         lbs = LBS(model, torch.float64)
         tensor = lambda array: torch.as_tensor(np.asarray(array)[None], dtype=torch.float64)  # noqa: E731
-        posed = lbs(betas=tensor(parameters["betas"]), expression=tensor(parameters["expression"]),
-                    pose=tensor(parameters["pose"]), translation=tensor(parameters["translation"]))
+        posed = lbs(
+            betas=tensor(parameters["betas"]),
+            expression=tensor(parameters["expression"]),
+            pose=tensor(parameters["pose"]),
+            translation=tensor(parameters["translation"]),
+        )
         start, rest = posed.vertices[0].numpy(), posed.v_shaped[0].numpy()
         faces = np.asarray(model.f, dtype=np.int64)
         masks = _area_masks(source, model)
         graph = embedded_graph(rest, faces)
         # the comparisons run without the repair of flipped faces, which would hide what they compare
-        plans = ([("lite_d", "both", 16), ("lite_d_no_repair", "both", 0), ("lite_shifts_only", "shifts", 0)]
-                 if model_name == "lite" else [("source_shifts_only", "shifts", 0)])
+        plans = (
+            [("lite_d", "both", 16), ("lite_d_no_repair", "both", 0), ("lite_shifts_only", "shifts", 0)]
+            if model_name == "lite"
+            else [("source_shifts_only", "shifts", 0)]
+        )
         for method, stages, repair in plans:
             started = time.perf_counter()
-            result = fit_lited(start, faces, graph, scan.vertices, scan.faces, LitedSettings(stages=stages, untangle_rounds=repair))
+            result = fit_lited(
+                start, faces, graph, scan.vertices, scan.faces, LitedSettings(stages=stages, untangle_rounds=repair)
+            )
             runs[method] = (model, start, result.vertices, time.perf_counter() - started, result.seconds, masks)
         if model_name == "lite" and arguments.nricp:
             import trimesh
@@ -107,8 +127,15 @@ def _compare(label, scan, parameters, source, lite, areas, arguments) -> None:
         faces = np.asarray(model.f, dtype=np.int64)
         distance = chamfer(Mesh(end, faces), scan)
         changes = surface_changes(start, end, faces, masks)
-        values = [label, method, f"{distance['chamfer_mm']:.3f}", f"{distance['fscore_5mm']:.3f}", f"{seconds:.1f}",
-                  f"{stage_seconds.get('stage1', float('nan')):.1f}", f"{stage_seconds.get('stage2', float('nan')):.1f}"]
+        values = [
+            label,
+            method,
+            f"{distance['chamfer_mm']:.3f}",
+            f"{distance['fscore_5mm']:.3f}",
+            f"{seconds:.1f}",
+            f"{stage_seconds.get('stage1', float('nan')):.1f}",
+            f"{stage_seconds.get('stage2', float('nan')):.1f}",
+        ]
         values += [f"{changes[f'{area}_flipped']}\t{changes[f'{area}_distortion']:.4f}" for area in areas]
         print("\t".join(values), flush=True)
         if arguments.pictures:
@@ -116,7 +143,12 @@ def _compare(label, scan, parameters, source, lite, areas, arguments) -> None:
 
 
 def _parameters(fit, frame: int) -> dict:
-    return {"betas": fit.betas, "pose": fit.pose[frame], "translation": fit.translation[frame], "expression": fit.expression[frame]}
+    return {
+        "betas": fit.betas,
+        "pose": fit.pose[frame],
+        "translation": fit.translation[frame],
+        "expression": fit.expression[frame],
+    }
 
 
 def _area_masks(source, model) -> dict[str, np.ndarray]:
@@ -149,7 +181,10 @@ def _pictures(folder: Path, label: str, method: str, mesh: Mesh, model) -> None:
 
     joints = np.asarray(model.J_regressor) @ mesh.vertices  # approximate: the posed mesh's regressed joints
     keypoints = np.asarray(model.keypoint_regressor) @ np.concatenate([mesh.vertices, joints])
-    targets = {"face": keypoints[KEYPOINT_NAMES.index("nose")], "hand": keypoints[KEYPOINT_NAMES.index("right_hand_middle_1")]}
+    targets = {
+        "face": keypoints[KEYPOINT_NAMES.index("nose")],
+        "hand": keypoints[KEYPOINT_NAMES.index("right_hand_middle_1")],
+    }
     scene = RayScene()
     scene.add(mesh.vertices, mesh.faces)
     centre = mesh.vertices.mean(0)
@@ -158,7 +193,9 @@ def _pictures(folder: Path, label: str, method: str, mesh: Mesh, model) -> None:
         outward[1] = 0.0
         outward = outward / max(np.linalg.norm(outward), 1e-9)
         distance = 0.35 if part == "face" else 0.3
-        up = (0.0, 1.0, 0.0) if targets["face"][1] > centre[1] else (0.0, -1.0, 0.0)  # y up (truth) or down (calibration)
+        up = (
+            (0.0, 1.0, 0.0) if targets["face"][1] > centre[1] else (0.0, -1.0, 0.0)
+        )  # y up (truth) or down (calibration)
         camera = look_at(target + distance * outward, target, intrinsics(320, 320, 40.0), 320, 320, up=up)
         origins, directions = camera_rays(camera)
         hits = scene.cast(origins, directions)

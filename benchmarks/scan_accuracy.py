@@ -2,7 +2,8 @@
 depth and scans, with per-frame timings (segmentation, stereo per pair, fusion, Poisson open3d vs pymeshlab on the
 same points).
 
-Usage: python benchmarks/scan_accuracy.py [--root resources/captures/demo] [--calibration results/calibration/demo_calibration/cameras.json] [--results results]
+Usage: python benchmarks/scan_accuracy.py [--root resources/captures/demo] [--calibration
+results/calibration/demo_calibration/cameras.json] [--results results]
 Run after `make demo`. Prints TSV tables. The stages run here with the ground truth's cameras, so that their depth
 and scans compare with the truth directly; the scans the pipeline wrote (with the calibrated cameras, under
 --results) are compared too, moved into the truth's frame by the rigid alignment of the calibrated camera centres.
@@ -37,7 +38,9 @@ def world_alignment(estimated: dict, truth: dict) -> tuple[np.ndarray, np.ndarra
     return rigid_alignment(np.array([estimated[n].centre for n in names]), np.array([truth[n].centre for n in names]))
 
 
-def calibration_errors(estimated: dict, truth: dict, alignment: tuple[np.ndarray, np.ndarray]) -> tuple[float, float, float]:
+def calibration_errors(
+    estimated: dict, truth: dict, alignment: tuple[np.ndarray, np.ndarray]
+) -> tuple[float, float, float]:
     """(max centre error mm, max rotation error degrees, median centre error mm) after `alignment`, the best rigid
     alignment of the centres (world_alignment)."""
     names = list(truth)
@@ -55,7 +58,10 @@ def _seen_from(scene: RayScene, centre: np.ndarray, points: np.ndarray, toleranc
     the ray by more than `tolerance` metres)."""
     directions = points - centre
     distance = np.linalg.norm(directions, axis=1)
-    return scene.cast(np.broadcast_to(centre, points.shape).copy(), directions / distance[:, None]).distance > distance - tolerance
+    return (
+        scene.cast(np.broadcast_to(centre, points.shape).copy(), directions / distance[:, None]).distance
+        > distance - tolerance
+    )
 
 
 def main():
@@ -79,15 +85,19 @@ def main():
 
         report = json.loads((calibration.parent / "report.json").read_text())
         print("calibration\tmax_rms_px\tmedian_centre_mm\tmax_centre_mm\tmax_rotation_deg")
-        print(f"{calibration}\t{max(c['rms_px'] for c in report['cameras'].values()):.3f}\t{median_centre:.2f}\t"
-              f"{worst_centre:.2f}\t{worst_angle:.3f}")
+        print(
+            f"{calibration}\t{max(c['rms_px'] for c in report['cameras'].values()):.3f}\t{median_centre:.2f}\t"
+            f"{worst_centre:.2f}\t{worst_angle:.3f}"
+        )
         print()
     # the stages below run in the ground truth's frame so that depth and scans compare directly
     cameras = truth_cameras
     settings = SegmentationSettings()
-    print("capture\tframe\trgb_iou\tir_iou\tsegment_s\tdepth_valid\tdepth_valid_both_seen\tdepth_median_mm\twls_valid_both_seen\twls_median_mm\tstereo_s_per_pair\tfusion_s\t"
-          "open3d_s\tpymeshlab_s\tchamfer_mm\tchamfer_visible_mm\tfscore_5mm\tfscore_5mm_visible\tpymeshlab_chamfer_visible_mm\tholes\tholes_over_max\tlargest_hole_mm\t"
-          "pipeline_chamfer_mm\tpipeline_chamfer_visible_mm\tpipeline_fscore_5mm_visible")
+    print(
+        "capture\tframe\trgb_iou\tir_iou\tsegment_s\tdepth_valid\tdepth_valid_both_seen\tdepth_median_mm\twls_valid_both_seen\twls_median_mm\tstereo_s_per_pair\tfusion_s\t"
+        "open3d_s\tpymeshlab_s\tchamfer_mm\tchamfer_visible_mm\tfscore_5mm\tfscore_5mm_visible\tpymeshlab_chamfer_visible_mm\tholes\tholes_over_max\tlargest_hole_mm\t"
+        "pipeline_chamfer_mm\tpipeline_chamfer_visible_mm\tpipeline_fscore_5mm_visible"
+    )
     for capture_root in captures:
         capture = read_capture(capture_root)
         for frame in capture.frames:
@@ -99,9 +109,15 @@ def main():
             masks = {}
             for role, segment in (("rgb", rgb_mask), ("ir", ir_mask)):
                 for name in capture.rig.cameras_with_role(role):
-                    mask = segment(read_image(capture.view_path(role, name, frame)), read_image(capture.background_path(role, name)), settings)
+                    mask = segment(
+                        read_image(capture.view_path(role, name, frame)),
+                        read_image(capture.background_path(role, name)),
+                        settings,
+                    )
                     masks[name] = mask
-                    ious[role].append(iou(mask, read_image(capture_root / "gt" / "masks" / name / f"{frame:06d}.png")[..., 0] > 0.5))
+                    ious[role].append(
+                        iou(mask, read_image(capture_root / "gt" / "masks" / name / f"{frame:06d}.png")[..., 0] > 0.5)
+                    )
             segment_seconds = time.perf_counter() - start
             stereo_seconds = 0.0
             views, valid_fraction, valid_both, errors, wls_valid_both, wls_errors = [], [], [], [], [], []
@@ -114,7 +130,9 @@ def main():
                 views.append((depth, rectification.camera))
                 origins, directions = camera_rays(rectification.camera)
                 hits = scene.cast(origins, directions)
-                true_depth = np.where(hits.hit, hits.distance * (directions @ rectification.camera.R[2]), 0.0).reshape(depth.shape)
+                true_depth = np.where(hits.hit, hits.distance * (directions @ rectification.camera.R[2]), 0.0).reshape(
+                    depth.shape
+                )
                 valid = (depth > 0) & (true_depth > 0)
                 valid_fraction.append(valid.sum() / max((true_depth > 0).sum(), 1))
                 # the foreground that the right camera sees too: where matching can find depth at all
@@ -123,7 +141,9 @@ def main():
                 both[hits.hit] = _seen_from(scene, cameras[right].centre, points)
                 both = both.reshape(depth.shape)
                 valid_both.append((valid & both).sum() / max(both.sum(), 1))
-                filtered, _ = pair_depth(left_image, right_image, masks[left], rectification, StereoSettings(filter="wls"))
+                filtered, _ = pair_depth(
+                    left_image, right_image, masks[left], rectification, StereoSettings(filter="wls")
+                )
                 kept = (filtered > 0) & (true_depth > 0)
                 wls_valid_both.append((kept & both).sum() / max(both.sum(), 1))
                 wls_errors.append(np.abs(filtered[kept] - true_depth[kept]))
@@ -149,14 +169,27 @@ def main():
             if pipeline is None:
                 written = "\t".join(["nan"] * 3)
             else:
-                whole_written, seen_written = chamfer(pipeline, truth), chamfer(pipeline, truth, truth_points=points[seen])
-                written = f"{whole_written['chamfer_mm']:.2f}\t{seen_written['chamfer_mm']:.2f}\t{seen_written['fscore_5mm']:.3f}"
-            print(f"{capture_root.parent.name}/{capture_root.name}\t{frame}\t{np.mean(ious['rgb']):.4f}\t{np.mean(ious['ir']):.4f}\t"
-                  f"{segment_seconds:.2f}\t{np.mean(valid_fraction):.3f}\t{np.mean(valid_both):.3f}\t{np.median(np.concatenate(errors)) * 1000:.2f}\t"
-                  f"{np.mean(wls_valid_both):.3f}\t{np.median(np.concatenate(wls_errors)) * 1000:.2f}\t"
-                  f"{stereo_seconds:.2f}\t{fusion_seconds:.2f}\t{open3d_seconds:.2f}\t{pymeshlab_seconds:.2f}\t"
-                  f"{whole['chamfer_mm']:.2f}\t{visible['chamfer_mm']:.2f}\t{whole['fscore_5mm']:.3f}\t{visible['fscore_5mm']:.3f}\t"
-                  f"{other['chamfer_mm']:.2f}\t{len(radii)}\t{int(np.sum(radii > ScanSettings().max_hole))}\t{radii.max(initial=0) * 1000:.0f}\t{written}")
+                whole_written, seen_written = (
+                    chamfer(pipeline, truth),
+                    chamfer(pipeline, truth, truth_points=points[seen]),
+                )
+                written = "\t".join(
+                    [
+                        f"{whole_written['chamfer_mm']:.2f}",
+                        f"{seen_written['chamfer_mm']:.2f}",
+                        f"{seen_written['fscore_5mm']:.3f}",
+                    ]
+                )
+            print(
+                f"{capture_root.parent.name}/{capture_root.name}\t{frame}\t{np.mean(ious['rgb']):.4f}\t"
+                f"{np.mean(ious['ir']):.4f}\t{segment_seconds:.2f}\t{np.mean(valid_fraction):.3f}\t"
+                f"{np.mean(valid_both):.3f}\t{np.median(np.concatenate(errors)) * 1000:.2f}\t"
+                f"{np.mean(wls_valid_both):.3f}\t{np.median(np.concatenate(wls_errors)) * 1000:.2f}\t"
+                f"{stereo_seconds:.2f}\t{fusion_seconds:.2f}\t{open3d_seconds:.2f}\t{pymeshlab_seconds:.2f}\t"
+                f"{whole['chamfer_mm']:.2f}\t{visible['chamfer_mm']:.2f}\t{whole['fscore_5mm']:.3f}\t"
+                f"{visible['fscore_5mm']:.3f}\t{other['chamfer_mm']:.2f}\t{len(radii)}\t"
+                f"{int(np.sum(radii > ScanSettings().max_hole))}\t{radii.max(initial=0) * 1000:.0f}\t{written}"
+            )
 
 
 def _pipeline_scan(results: Path, capture_root: Path, frame: int, alignment):

@@ -56,14 +56,21 @@ def generation_times(presets: list[str]) -> None:
             print(f"{name}\tcapture\t{len(frames)}\t{cameras}\t{time.perf_counter() - start:.1f}")
             start = time.perf_counter()
             generate_calibration(settings, Path(folder) / "calibration")
-            print(f"{name}\tcalibration\t{settings.preset.calibration_views}\t{cameras}\t{time.perf_counter() - start:.1f}")
+            print(
+                f"{name}\tcalibration\t{settings.preset.calibration_views}\t{cameras}\t"
+                f"{time.perf_counter() - start:.1f}"
+            )
 
 
 def paper_dry_run() -> None:
     print("config\tjobs\tseconds")
     start = time.perf_counter()
-    result = subprocess.run([sys.executable, "-m", "snakemake", "-n", "--cores", "1", "--configfile", "config/paper/config.yaml"],
-                            capture_output=True, text=True, check=True)
+    result = subprocess.run(
+        [sys.executable, "-m", "snakemake", "-n", "--cores", "1", "--configfile", "config/paper/config.yaml"],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
     seconds = time.perf_counter() - start
     total = re.search(r"^total\s+(\d+)$", result.stdout, flags=re.MULTILINE).group(1)
     print(f"config/paper/config.yaml\t{total}\t{seconds:.1f}")

@@ -33,7 +33,9 @@ def main() -> None:
     parser.add_argument("--frames", type=int, default=50, help="frames of the ring16 scenario")
     parser.add_argument("--demo", default="resources/captures/demo", help="root of the demo captures")
     arguments = parser.parse_args()
-    print("scenario\tmethod\tframes\tviews\tms_per_frame\tframes_per_s\tspeed_vs_pycolmap\tmean_mm\tbody_mm\thands_mm\tface_mm\tmissing")
+    print(
+        "scenario\tmethod\tframes\tviews\tms_per_frame\tframes_per_s\tspeed_vs_pycolmap\tmean_mm\tbody_mm\thands_mm\tface_mm\tmissing"
+    )
     rng = np.random.default_rng(2)
     cameras = ring(16)
     truth = rng.uniform([-0.4, 0.1, -0.3], [0.4, 1.8, 0.3], (arguments.frames, 118, 3))
@@ -49,7 +51,12 @@ def main() -> None:
         frames = sorted(int(path.stem) for path in (capture / "gt" / "keypoints3d").glob("*.json"))
         names, views = read_views([capture / "annots"], frames)
         gt_cameras = read_cameras_json(capture / "gt" / "cameras.json")
-        stacks.append((views, np.stack([read_keypoints3d(capture / "gt" / "keypoints3d" / f"{f:06d}.json")[:, :3] for f in frames])))
+        stacks.append(
+            (
+                views,
+                np.stack([read_keypoints3d(capture / "gt" / "keypoints3d" / f"{f:06d}.json")[:, :3] for f in frames]),
+            )
+        )
     # the demo's 8 frames, repeated to 80 so that per-frame times are not dominated by fixed costs
     views = np.tile(np.concatenate([v for v, _ in stacks]), (10, 1, 1, 1))
     truth = np.tile(np.concatenate([t for _, t in stacks]), (10, 1, 1))
@@ -76,16 +83,22 @@ def compare(scenario, detections, good, truth, cameras, settings) -> None:
     started = time.perf_counter()
     results["dlt_all_views"] = (triangulate_dlt(detections, cameras), time.perf_counter() - started, frames)
     started = time.perf_counter()
-    results["dlt_true_inliers"] = (triangulate_dlt(detections, cameras, views=good), time.perf_counter() - started, frames)
+    results["dlt_true_inliers"] = (
+        triangulate_dlt(detections, cameras, views=good),
+        time.perf_counter() - started,
+        frames,
+    )
     reference = results["pycolmap"][1]
     for method, (points, seconds, used) in results.items():
         points, truth_used = points[:used], truth[:used]
         found = points[..., 3] > 0
         error = np.linalg.norm(points[..., :3] - truth_used, axis=-1) * 1000
         part = lambda keys: error[:, keys][found[:, keys]].mean()  # noqa: E731
-        print(f"{scenario}\t{method}\t{used}\t{views}\t{1000 * seconds / frames:.3f}\t{frames / seconds:.1f}\t"
-              f"{reference / seconds:.2f}\t{error[found].mean():.2f}\t{part(BODY):.2f}\t"
-              f"{part(np.r_[LEFT_HAND, RIGHT_HAND]):.2f}\t{part(FACE):.2f}\t{int((~found).sum())}")
+        print(
+            f"{scenario}\t{method}\t{used}\t{views}\t{1000 * seconds / frames:.3f}\t{frames / seconds:.1f}\t"
+            f"{reference / seconds:.2f}\t{error[found].mean():.2f}\t{part(BODY):.2f}\t"
+            f"{part(np.r_[LEFT_HAND, RIGHT_HAND]):.2f}\t{part(FACE):.2f}\t{int((~found).sum())}"
+        )
 
 
 SLOW_FRAMES = 10
@@ -102,9 +115,15 @@ def _pycolmap(detections, cameras, settings) -> np.ndarray:
     options.residual_type = pycolmap.TriangulationResidualType.REPROJECTION_ERROR
     options.ransac.max_error = settings.threshold
     options.ransac.random_seed = 0
-    colmap_cameras = [pycolmap.Camera(model="OPENCV", width=c.width, height=c.height,
-                                      params=[c.K[0, 0], c.K[1, 1], c.K[0, 2], c.K[1, 2], *np.r_[c.dist, np.zeros(4)][:4]])
-                      for c in cameras]
+    colmap_cameras = [
+        pycolmap.Camera(
+            model="OPENCV",
+            width=c.width,
+            height=c.height,
+            params=[c.K[0, 0], c.K[1, 1], c.K[0, 2], c.K[1, 2], *np.r_[c.dist, np.zeros(4)][:4]],
+        )
+        for c in cameras
+    ]
     poses = [pycolmap.Rigid3d(pycolmap.Rotation3d(c.R), c.t) for c in cameras]
     frames, _, joints, _ = detections.shape
     points = np.zeros((frames, joints, 4))
@@ -113,8 +132,9 @@ def _pycolmap(detections, cameras, settings) -> np.ndarray:
             seen = np.flatnonzero(detections[frame, :, joint, 2] >= settings.min_confidence)
             if len(seen) < 2:
                 continue
-            estimate = pycolmap.estimate_triangulation(detections[frame, seen, joint, :2], [poses[i] for i in seen],
-                                                       [colmap_cameras[i] for i in seen], options)
+            estimate = pycolmap.estimate_triangulation(
+                detections[frame, seen, joint, :2], [poses[i] for i in seen], [colmap_cameras[i] for i in seen], options
+            )
             if estimate is not None:
                 points[frame, joint] = [*estimate["xyz"], 1.0]
     return points
@@ -130,7 +150,9 @@ def _exhaustive(detections, cameras, settings) -> np.ndarray:
     detections = detections.copy()
     for index, camera in enumerate(cameras):
         pixels = detections[:, index, :, :2].reshape(-1, 1, 2)
-        detections[:, index, :, :2] = cv2.undistortPoints(pixels, camera.K, camera.dist, P=camera.K).reshape(frames, joints, 2)
+        detections[:, index, :, :2] = cv2.undistortPoints(pixels, camera.K, camera.dist, P=camera.K).reshape(
+            frames, joints, 2
+        )
     points = np.zeros((frames, joints, 4))
     projections = np.stack([camera.projection for camera in cameras])
     for frame in range(frames):
@@ -170,7 +192,9 @@ def _true_inliers(detections, truth, cameras, radius) -> np.ndarray:
     good = np.zeros(detections.shape[:3], dtype=bool)
     for index, camera in enumerate(cameras):
         pixels = camera.project(truth.reshape(-1, 3)).reshape(*truth.shape[:2], 2)
-        good[:, index] = (np.linalg.norm(detections[:, index, :, :2] - pixels, axis=-1) < radius) & (detections[:, index, :, 2] > 0)
+        good[:, index] = (np.linalg.norm(detections[:, index, :, :2] - pixels, axis=-1) < radius) & (
+            detections[:, index, :, 2] > 0
+        )
     return good
 
 

@@ -45,12 +45,23 @@ def tiny_fit(anny_model_file, tmp_path_factory):
     from smplxlite.triangulation import TriangulationSettings, triangulate_chunk
 
     root = tmp_path_factory.mktemp("fit") / "s01" / "greeting"
-    generate_capture(SyntheticSettings.from_config({"preset": "tiny"}, seed=4), anny_model_file, "s01", "greeting", TINY_FIT_FRAMES, root)
+    generate_capture(
+        SyntheticSettings.from_config({"preset": "tiny"}, seed=4),
+        anny_model_file,
+        "s01",
+        "greeting",
+        TINY_FIT_FRAMES,
+        root,
+    )
     cameras_path = root / "gt" / "cameras.json"
     keypoints3d_dir = root.parent / "keypoints3d"
-    triangulate_chunk(root / "annots", cameras_path, TINY_FIT_FRAMES, TriangulationSettings(min_inliers=2), keypoints3d_dir)
+    triangulate_chunk(
+        root / "annots", cameras_path, TINY_FIT_FRAMES, TriangulationSettings(min_inliers=2), keypoints3d_dir
+    )
     out = root.parent / "body_fit"
-    fit = fit_action([keypoints3d_dir], [root / "annots"], cameras_path, anny_model_file, TINY_FIT_FRAMES, BodyFitSettings(), out)
+    fit = fit_action(
+        [keypoints3d_dir], [root / "annots"], cameras_path, anny_model_file, TINY_FIT_FRAMES, BodyFitSettings(), out
+    )
     return root, keypoints3d_dir, out, fit
 
 

@@ -44,7 +44,9 @@ def test_joint_regressor_reproduces_bone_heads_on_fresh_phenotypes(anny_model, c
     vertices, heads = AnnyRest(anny_model)(phenotypes, facial)
     error_mm = np.linalg.norm(np.einsum("kn,snc->skc", body.J_regressor, vertices) - heads, axis=2) * 1000
     assert np.median(error_mm) <= 0.5 and error_mm.max() <= 5.0
-    assert report["joint_regressor"]["held_out_median_mm"] <= 0.5 and report["joint_regressor"]["held_out_max_mm"] <= 5.0
+    assert (
+        report["joint_regressor"]["held_out_median_mm"] <= 0.5 and report["joint_regressor"]["held_out_max_mm"] <= 5.0
+    )
     assert np.allclose(body.J_regressor.sum(axis=1), 1.0, atol=1e-6)  # translating the body translates its joints
 
 
@@ -147,7 +149,9 @@ def test_face_keypoints_follow_expressions(converted):
     gap = lambda f: f["inner_lip_2"][1] - f["inner_lip_6"][1]  # noqa: E731
     assert gap(open_mouth) > gap(rest) + 0.01
     lid = lambda f, side: f[f"{side}_eye_1"][1] - f[f"{side}_eye_5"][1]  # noqa: E731
-    assert lid(blink, "left") < 0.5 * lid(rest, "left") and lid(blink, "right") == pytest.approx(lid(rest, "right"), abs=1e-4)
+    assert lid(blink, "left") < 0.5 * lid(rest, "left") and lid(blink, "right") == pytest.approx(
+        lid(rest, "right"), abs=1e-4
+    )
 
 
 def test_regions_label_cavities_and_folds(converted):

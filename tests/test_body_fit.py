@@ -24,8 +24,12 @@ from tests.conftest import TINY_FIT_FRAMES as FRAMES  # the frames of the tiny_f
 def test_reduced_model_gives_the_full_models_keypoints_and_joints(chain_model):
     full, reduced = LBS(chain_model, torch.float64), LBS(keypoint_body_model(chain_model), torch.float64)
     rng = np.random.default_rng(0)
-    arguments = dict(betas=torch.tensor(rng.normal(size=(2, 5))), expression=torch.tensor(rng.normal(size=(2, 3))),
-                     pose=torch.tensor(rng.normal(scale=0.4, size=(2, 4, 3))), translation=torch.tensor(rng.normal(size=(2, 3))))
+    arguments = dict(
+        betas=torch.tensor(rng.normal(size=(2, 5))),
+        expression=torch.tensor(rng.normal(size=(2, 3))),
+        pose=torch.tensor(rng.normal(scale=0.4, size=(2, 4, 3))),
+        translation=torch.tensor(rng.normal(size=(2, 3))),
+    )
     a, b = full(**arguments), reduced(**arguments)
     torch.testing.assert_close(full.keypoints(a), reduced.keypoints(b), rtol=0, atol=1e-12)
     torch.testing.assert_close(a.joints, b.joints, rtol=0, atol=1e-12)
@@ -33,14 +37,18 @@ def test_reduced_model_gives_the_full_models_keypoints_and_joints(chain_model):
 
 def test_projection_matches_opencv():
     K = intrinsics(640, 480, 70.0)
-    cameras = [look_at([2.0, 1.5, 2.0], [0, 1, 0], K, 640, 480, dist=[-0.2, 0.05, 0.001, -0.002, 0.01]),
-               look_at([-2.0, 1.0, 1.0], [0, 1, 0], K, 640, 480, dist=[0.1, -0.02, 0, 0, 0, 0.01, 0.002, 0.0])]
+    cameras = [
+        look_at([2.0, 1.5, 2.0], [0, 1, 0], K, 640, 480, dist=[-0.2, 0.05, 0.001, -0.002, 0.01]),
+        look_at([-2.0, 1.0, 1.0], [0, 1, 0], K, 640, 480, dist=[0.1, -0.02, 0, 0, 0, 0.01, 0.002, 0.0]),
+    ]
     points = np.random.default_rng(1).uniform([-0.5, 0.3, -0.5], [0.5, 1.8, 0.5], (2, 30, 3))
     pixels, depth = Projection(cameras, dtype=torch.float64)(torch.tensor(points))
     for index, camera in enumerate(cameras):
         expected = camera.project(points.reshape(-1, 3)).reshape(2, 30, 2)
         np.testing.assert_allclose(pixels[:, index].numpy(), expected, atol=1e-6)
-        np.testing.assert_allclose(depth[:, index].numpy(), camera.world_to_camera(points.reshape(-1, 3))[:, 2].reshape(2, 30), atol=1e-9)
+        np.testing.assert_allclose(
+            depth[:, index].numpy(), camera.world_to_camera(points.reshape(-1, 3))[:, 2].reshape(2, 30), atol=1e-9
+        )
 
 
 def test_joint_groups_of_the_open_model(anny_model_file):
@@ -58,7 +66,12 @@ def _truth(root, model):
     lbs = LBS(model, torch.float64)
     truth = [json.loads((root / "gt" / "body" / f"{frame:06d}.json").read_text())[0] for frame in FRAMES]
     tensor = lambda key: torch.tensor(np.array([t[key] for t in truth]), dtype=torch.float64)  # noqa: E731
-    output = lbs(betas=tensor("shapes")[:, 0], expression=tensor("expression")[:, 0], pose=tensor("pose"), translation=tensor("translation"))
+    output = lbs(
+        betas=tensor("shapes")[:, 0],
+        expression=tensor("expression")[:, 0],
+        pose=tensor("pose"),
+        translation=tensor("translation"),
+    )
     return lbs, output
 
 
@@ -68,8 +81,12 @@ def test_fit_meets_the_joint_and_vertex_goals_on_the_tiny_capture(tiny_fit, anny
     lbs, truth = _truth(root, model)
     frames = len(FRAMES)
     tensor = lambda array: torch.tensor(array, dtype=torch.float64)  # noqa: E731
-    ours = lbs(betas=tensor(np.repeat(fit.betas[None], frames, 0)), expression=tensor(fit.expression), pose=tensor(fit.pose),
-               translation=tensor(fit.translation))
+    ours = lbs(
+        betas=tensor(np.repeat(fit.betas[None], frames, 0)),
+        expression=tensor(fit.expression),
+        pose=tensor(fit.pose),
+        translation=tensor(fit.translation),
+    )
     joint_error = (ours.joints - truth.joints).norm(dim=-1).mean() * 1000
     vertex_error = (ours.vertices - truth.vertices).norm(dim=-1).mean() * 1000
     # goals of the fitting issue: joints within 20 mm and body vertices within 25 mm of the true body
@@ -98,11 +115,17 @@ def test_fit_files_follow_easymocaps_layout(tiny_fit, anny_model_file):
         assert parameters.poses.shape == (3 * model.num_joints,) and np.all(parameters.poses[:3] == 0)
         # EasyMocap's convention: vertices = R(Rh) body(poses, shapes) + Th, the body without its global rotation
         pose = torch.tensor(parameters.poses.reshape(-1, 3))[None]
-        body = lbs(betas=torch.tensor(parameters.shapes)[None], expression=torch.tensor(parameters.expression)[None], pose=pose)
+        body = lbs(
+            betas=torch.tensor(parameters.shapes)[None], expression=torch.tensor(parameters.expression)[None], pose=pose
+        )
         rotation = _rotation(parameters.Rh)
         vertices = body.vertices[0].numpy() @ rotation.T + parameters.Th
-        direct = lbs(betas=torch.tensor(fit.betas)[None], expression=torch.tensor(fit.expression[index])[None],
-                     pose=torch.tensor(fit.pose[index])[None], translation=torch.tensor(fit.translation[index])[None])
+        direct = lbs(
+            betas=torch.tensor(fit.betas)[None],
+            expression=torch.tensor(fit.expression[index])[None],
+            pose=torch.tensor(fit.pose[index])[None],
+            translation=torch.tensor(fit.translation[index])[None],
+        )
         np.testing.assert_allclose(vertices, direct.vertices[0].numpy(), atol=1e-5)
     with np.load(out / "fit.npz") as data:
         assert list(data["frames"]) == FRAMES and data["pose"].shape == (len(FRAMES), model.num_joints, 3)
@@ -153,7 +176,15 @@ def test_a_camera_missing_from_the_calibration_is_named(tiny_fit, anny_model_fil
     dropped = sorted(name for name in cameras if cameras[name].role == "rgb")[0]
     write_cameras_json(tmp_path / "cameras.json", {name: camera for name, camera in cameras.items() if name != dropped})
     with pytest.raises(ValueError, match=f"no calibration for camera.*{dropped}"):
-        fit_action([keypoints3d_dir], [root / "annots"], tmp_path / "cameras.json", anny_model_file, FRAMES, BodyFitSettings(), tmp_path / "out")
+        fit_action(
+            [keypoints3d_dir],
+            [root / "annots"],
+            tmp_path / "cameras.json",
+            anny_model_file,
+            FRAMES,
+            BodyFitSettings(),
+            tmp_path / "out",
+        )
     assert not (tmp_path / "out").exists()
 
 

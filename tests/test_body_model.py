@@ -98,7 +98,7 @@ def test_hidden_vertices_are_those_enclosed():
     vertices = np.concatenate([outer_v, inner_v])
     faces = np.concatenate([outer_f, inner_f + len(outer_v)])
     hidden = hidden_vertices(vertices, faces, directions=64)
-    assert not hidden[: len(outer_v)].any() and hidden[len(outer_v):].all()
+    assert not hidden[: len(outer_v)].any() and hidden[len(outer_v) :].all()
 
 
 def test_fibonacci_directions_cover_the_sphere():
@@ -120,8 +120,13 @@ def test_keypoint_order_and_mirror():
 def test_anny_settings_from_config_fill_and_check_phenotype_ranges():
     from smplxlite.body.anny import DEFAULT_PHENOTYPE_RANGE, AnnyConversionSettings
 
-    settings = AnnyConversionSettings.from_config({"phenotype_range": {"age": [0.5, 0.6]}, "regressor_support": 300}, seed=7)
-    assert settings.phenotype_range["age"] == (0.5, 0.6) and settings.phenotype_range["height"] == DEFAULT_PHENOTYPE_RANGE["height"]
+    settings = AnnyConversionSettings.from_config(
+        {"phenotype_range": {"age": [0.5, 0.6]}, "regressor_support": 300}, seed=7
+    )
+    assert (
+        settings.phenotype_range["age"] == (0.5, 0.6)
+        and settings.phenotype_range["height"] == DEFAULT_PHENOTYPE_RANGE["height"]
+    )
     assert settings.seed == 7 and settings.regressor_support == 300
     with pytest.raises(ValueError, match="phenotype_range: 'age'"):
         AnnyConversionSettings.from_config({"phenotype_range": {"age": [0.8, 0.2]}})
@@ -139,7 +144,12 @@ def test_visibility_is_small_in_a_fold_and_half_on_a_convex_surface():
     # a small triangle midway in a 1 cm gap between two 40 cm plates: only rays within about 1.4 degrees of the
     # plates' plane reach it, a fraction of about sin(1.4 deg) = 0.025 of all directions
     plate = np.array([[-0.2, -0.2], [0.2, -0.2], [0.2, 0.2], [-0.2, 0.2]])
-    vertices = np.concatenate([np.c_[plate, np.zeros(4)], np.c_[plate, np.full(4, 0.01)],
-                               [[0, 0, 0.005], [0.001, 0, 0.005], [0, 0.001, 0.005]]])
+    vertices = np.concatenate(
+        [
+            np.c_[plate, np.zeros(4)],
+            np.c_[plate, np.full(4, 0.01)],
+            [[0, 0, 0.005], [0.001, 0, 0.005], [0, 0.001, 0.005]],
+        ]
+    )
     faces = np.array([[0, 1, 2], [0, 2, 3], [4, 6, 5], [4, 7, 6], [8, 9, 10]])
     assert np.all(visibility(vertices, faces, directions=400)[8:] < 0.05)

@@ -63,7 +63,10 @@ def test_charuco_calibration_matches_the_ground_truth_rig(calibrated, tiny_calib
     assert np.all(np.abs(focal - 1) < 0.005)
     # metric scale from the board: distances between camera centres within 1 %
     pairs = [(a, b) for a in truth for b in truth if a < b]
-    ratios = [np.linalg.norm(cameras[a].centre - cameras[b].centre) / np.linalg.norm(truth[a].centre - truth[b].centre) for a, b in pairs]
+    ratios = [
+        np.linalg.norm(cameras[a].centre - cameras[b].centre) / np.linalg.norm(truth[a].centre - truth[b].centre)
+        for a, b in pairs
+    ]
     assert np.mean(ratios) == pytest.approx(1.0, abs=0.01)
 
 
@@ -78,7 +81,9 @@ def test_a_camera_with_too_few_board_views_is_named(tiny_calibration, tmp_path):
 
 
 def test_a_calibration_above_the_rms_bound_stops_with_the_cameras_named(tiny_calibration):
-    with pytest.raises(CalibrationError, match=r"camera 'rgb00': RMS reprojection error .* exceeds calibration.max_rms"):
+    with pytest.raises(
+        CalibrationError, match=r"camera 'rgb00': RMS reprojection error .* exceeds calibration.max_rms"
+    ):
         calibrate_session(tiny_calibration, CalibrationSettings(max_rms=0.01))
 
 
@@ -100,7 +105,9 @@ def test_given_calibrations_are_imported_and_must_cover_every_camera(tiny_calibr
 
 
 def test_board_anchor_puts_the_chosen_board_view_at_the_origin(tiny_calibration):
-    cameras, _ = calibrate_session(tiny_calibration, CalibrationSettings(anchor="board", board_view=0, distortion="k1k2"))
+    cameras, _ = calibrate_session(
+        tiny_calibration, CalibrationSettings(anchor="board", board_view=0, distortion="k1k2")
+    )
     truth = read_cameras_json(tiny_calibration / "gt" / "cameras.json")
     poses = json.loads((tiny_calibration / "gt" / "board_poses.json").read_text())
     # camera centres in the board's frame (origin at the first chessboard corner) agree with the truth there
@@ -130,14 +137,24 @@ def test_corners_on_one_line_do_not_count():
 
     # one camera, eight tilted views of the whole board and one of a single row: the row neither counts nor
     # spoils the lens (OpenCV's planar calibration returns its initial guess when such a view is among its input)
-    camera = Camera(K=[[376.0, 0, 199.5], [0, 376.0, 149.5], [0, 0, 1]], R=np.eye(3), t=np.zeros(3),
-                    dist=np.array([-0.03, 0.002, 0, 0, 0]), width=400, height=300)
+    camera = Camera(
+        K=[[376.0, 0, 199.5], [0, 376.0, 149.5], [0, 0, 1]],
+        R=np.eye(3),
+        t=np.zeros(3),
+        dist=np.array([-0.03, 0.002, 0, 0, 0]),
+        width=400,
+        height=300,
+    )
     rng = np.random.default_rng(0)
     views = {}
     centre = corners.mean(axis=0)
     for view in range(9):
         rotation = Rotation.from_euler("xyz", rng.uniform(-35, 35, 3), degrees=True).as_matrix()
-        world = (corners - centre) @ rotation.T + [rng.uniform(-0.1, 0.1), rng.uniform(-0.1, 0.1), rng.uniform(0.9, 1.3)]
+        world = (corners - centre) @ rotation.T + [
+            rng.uniform(-0.1, 0.1),
+            rng.uniform(-0.1, 0.1),
+            rng.uniform(0.9, 1.3),
+        ]
         ids = np.arange(6) if view == 8 else np.arange(len(corners))
         views[view] = Observation(ids, camera.project(world[ids]) + rng.normal(0, 0.05, (len(ids), 2)))
     result = calibrate_rig({"cam": views}, {"cam": (400, 300)}, board, CalibrationSettings())

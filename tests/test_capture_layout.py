@@ -19,7 +19,13 @@ RIG = {
     ],
     "stereo_pairs": [["ir_00", "ir_01"]],
     "projectors": [{"name": "p0", "position": [0.0, 2.0, 0.0]}],
-    "board": {"squares_x": 5, "squares_y": 7, "square_length": 0.04, "marker_length": 0.03, "dictionary": "DICT_5X5_100"},
+    "board": {
+        "squares_x": 5,
+        "squares_y": 7,
+        "square_length": 0.04,
+        "marker_length": 0.03,
+        "dictionary": "DICT_5X5_100",
+    },
 }
 
 

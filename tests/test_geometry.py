@@ -11,8 +11,14 @@ from smplxlite.geometry import Camera, depth_to_points, intrinsics, look_at, pix
 
 def wide_lens(width=800, height=600):
     """A wide camera (90 degrees) with the strongest distortion the synthetic rigs draw (k1 up to 0.06) and more."""
-    return look_at([0.3, 1.5, 2.5], [0.0, 1.0, 0.0], intrinsics(width, height, 90.0), width, height,
-                   dist=np.array([0.08, -0.03, 4e-4, -3e-4, 0.005]))
+    return look_at(
+        [0.3, 1.5, 2.5],
+        [0.0, 1.0, 0.0],
+        intrinsics(width, height, 90.0),
+        width,
+        height,
+        dist=np.array([0.08, -0.03, 4e-4, -3e-4, 0.005]),
+    )
 
 
 def test_projection_is_opencvs():
@@ -53,7 +59,7 @@ def test_depth_to_points_inverts_projection_of_a_rectified_camera():
     depth[:5] = 0.0  # invalid pixels give no point
     points = depth_to_points(depth, camera)
     assert len(points) == 43 * 64
-    np.testing.assert_allclose(camera.project(points), pixel_grid(64, 48)[5 * 64:], atol=1e-9)
+    np.testing.assert_allclose(camera.project(points), pixel_grid(64, 48)[5 * 64 :], atol=1e-9)
     np.testing.assert_allclose(camera.world_to_camera(points)[:, 2], 2.5)
     with pytest.raises(ValueError, match="lens distortion"):
         depth_to_points(depth, wide_lens(64, 48))

@@ -32,8 +32,13 @@ def random_cameras(count=3, seed=0):
     for k in range(count):
         R, _ = cv2.Rodrigues(rng.normal(size=3))
         cameras[f"cam{k:02d}"] = Camera(
-            K=[[900 + k, 0, 320.5], [0, 905 + k, 240.25], [0, 0, 1]], R=R, t=rng.normal(size=3),
-            dist=rng.normal(scale=0.01, size=5), width=640, height=480, role="rgb" if k % 2 == 0 else "ir",
+            K=[[900 + k, 0, 320.5], [0, 905 + k, 240.25], [0, 0, 1]],
+            R=R,
+            t=rng.normal(size=3),
+            dist=rng.normal(scale=0.01, size=5),
+            width=640,
+            height=480,
+            role="rgb" if k % 2 == 0 else "ir",
         )
     return cameras
 
@@ -151,8 +156,22 @@ def test_atomic_path_leaves_nothing_after_a_failure(tmp_path):
 
 def cube_mesh():
     vertices = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], dtype=float)
-    faces = np.array([[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
-                      [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]])
+    faces = np.array(
+        [
+            [0, 1, 3],
+            [0, 3, 2],
+            [4, 6, 7],
+            [4, 7, 5],
+            [0, 4, 5],
+            [0, 5, 1],
+            [2, 3, 7],
+            [2, 7, 6],
+            [0, 2, 6],
+            [0, 6, 4],
+            [1, 5, 7],
+            [1, 7, 3],
+        ]
+    )
     return vertices, faces
 
 
@@ -192,9 +211,11 @@ def test_project_many_matches_opencv_for_every_camera():
     from smplxlite.geometry import intrinsics, look_at, project_many
 
     K = intrinsics(640, 480, 70.0)
-    cameras = [look_at([2.0, 1.5, 2.0], [0, 1, 0], K, 640, 480, dist=[-0.2, 0.05, 0.001, -0.002, 0.01]),
-               look_at([-2.0, 1.0, 1.0], [0, 1, 0], K, 640, 480, dist=[0.1, -0.02, 0, 0, 0, 0.01, 0.002, 0.0]),
-               look_at([0.0, 2.0, -2.5], [0, 1, 0], K, 640, 480)]
+    cameras = [
+        look_at([2.0, 1.5, 2.0], [0, 1, 0], K, 640, 480, dist=[-0.2, 0.05, 0.001, -0.002, 0.01]),
+        look_at([-2.0, 1.0, 1.0], [0, 1, 0], K, 640, 480, dist=[0.1, -0.02, 0, 0, 0, 0.01, 0.002, 0.0]),
+        look_at([0.0, 2.0, -2.5], [0, 1, 0], K, 640, 480),
+    ]
     points = np.random.default_rng(3).uniform([-0.5, 0.3, -0.5], [0.5, 1.8, 0.5], (40, 3))
     pixels, depth = project_many(cameras, points)
     for index, camera in enumerate(cameras):

@@ -32,7 +32,9 @@ from smplxlite.io.keypoints import (
 def random_keypoints(seed: int = 0, width: int = 640, height: int = 480) -> np.ndarray:
     """(118, 3) keypoints with about a fifth missing (confidence 0, x = y = 0)."""
     rng = np.random.default_rng(seed)
-    keypoints = np.c_[rng.uniform(0, width, NUM_KEYPOINTS), rng.uniform(0, height, NUM_KEYPOINTS), rng.uniform(0.05, 1, NUM_KEYPOINTS)]
+    keypoints = np.c_[
+        rng.uniform(0, width, NUM_KEYPOINTS), rng.uniform(0, height, NUM_KEYPOINTS), rng.uniform(0.05, 1, NUM_KEYPOINTS)
+    ]
     keypoints[rng.random(NUM_KEYPOINTS) < 0.2] = 0.0
     return keypoints
 
@@ -56,8 +58,10 @@ def test_openpose_round_trip_and_flat_layout(tmp_path):
     write_openpose(path, keypoints)
     np.testing.assert_allclose(read_openpose(path), keypoints, atol=5e-4)
     person = json.loads(path.read_text())["people"][0]
-    assert [len(person[key]) for key in ("pose_keypoints_2d", "hand_left_keypoints_2d", "hand_right_keypoints_2d",
-                                         "face_keypoints_2d")] == [75, 63, 63, 210]
+    assert [
+        len(person[key])
+        for key in ("pose_keypoints_2d", "hand_left_keypoints_2d", "hand_right_keypoints_2d", "face_keypoints_2d")
+    ] == [75, 63, 63, 210]
     np.testing.assert_allclose(np.reshape(person["hand_right_keypoints_2d"], (21, 3)), keypoints[RIGHT_HAND], atol=5e-4)
 
 
@@ -67,8 +71,13 @@ def test_keypoints3d_and_smpl_round_trips(tmp_path):
     points[5] = 0.0
     write_keypoints3d(tmp_path / "keypoints3d" / "000007.json", points)
     np.testing.assert_allclose(read_keypoints3d(tmp_path / "keypoints3d" / "000007.json"), points, atol=5e-7)
-    parameters = SmplParameters(Rh=rng.normal(size=3), Th=rng.normal(size=3), poses=rng.normal(size=63),
-                                shapes=rng.normal(size=10), expression=rng.normal(size=5))
+    parameters = SmplParameters(
+        Rh=rng.normal(size=3),
+        Th=rng.normal(size=3),
+        poses=rng.normal(size=63),
+        shapes=rng.normal(size=10),
+        expression=rng.normal(size=5),
+    )
     write_smpl(tmp_path / "smpl" / "000007.json", parameters)
     read = read_smpl(tmp_path / "smpl" / "000007.json")
     for key in ("Rh", "Th", "poses", "shapes", "expression"):
@@ -82,15 +91,28 @@ def test_the_generators_ground_truth_layout_is_read(tmp_path):
     rng = np.random.default_rng(3)
     keypoints = rng.normal(size=(NUM_KEYPOINTS, 3))
     (tmp_path / "keypoints3d.json").write_text(
-        json.dumps([{"id": 0, "keypoints3d": np.c_[keypoints, np.ones(len(keypoints))].round(6).tolist()}]) + "\n")
+        json.dumps([{"id": 0, "keypoints3d": np.c_[keypoints, np.ones(len(keypoints))].round(6).tolist()}]) + "\n"
+    )
     pose = rng.normal(size=(24, 3))
     poses = pose.copy()
     poses[0] = 0.0
-    (tmp_path / "body.json").write_text(json.dumps([{
-        "id": 0, "Rh": [pose[0].round(8).tolist()], "Th": [[0.1, 0.9, -0.2]], "poses": [poses.reshape(-1).round(8).tolist()],
-        "shapes": [rng.normal(size=16).round(8).tolist()], "expression": [rng.normal(size=8).round(6).tolist()],
-        "pose": pose.round(8).tolist(), "translation": [0.1, 0.9, -0.2],
-    }]) + "\n")
+    (tmp_path / "body.json").write_text(
+        json.dumps(
+            [
+                {
+                    "id": 0,
+                    "Rh": [pose[0].round(8).tolist()],
+                    "Th": [[0.1, 0.9, -0.2]],
+                    "poses": [poses.reshape(-1).round(8).tolist()],
+                    "shapes": [rng.normal(size=16).round(8).tolist()],
+                    "expression": [rng.normal(size=8).round(6).tolist()],
+                    "pose": pose.round(8).tolist(),
+                    "translation": [0.1, 0.9, -0.2],
+                }
+            ]
+        )
+        + "\n"
+    )
     points = read_keypoints3d(tmp_path / "keypoints3d.json")
     np.testing.assert_allclose(points, np.c_[keypoints, np.ones(NUM_KEYPOINTS)], atol=5e-7)
     body = read_smpl(tmp_path / "body.json")
@@ -105,7 +127,9 @@ def test_the_synthetic_capture_reads_back(anny_model_file, tmp_path):
     from smplxlite.synthetic import SyntheticSettings, generate_capture
 
     root = tmp_path / "s01" / "walking"
-    generate_capture(SyntheticSettings.from_config({"preset": "tiny"}, seed=4), anny_model_file, "s01", "walking", [0], root)
+    generate_capture(
+        SyntheticSettings.from_config({"preset": "tiny"}, seed=4), anny_model_file, "s01", "walking", [0], root
+    )
     cameras = read_cameras_json(root / "gt" / "cameras.json")
     points = read_keypoints3d(root / "gt" / "keypoints3d" / "000000.json")
     assert points.shape == (NUM_KEYPOINTS, 4) and np.all(points[:, 3] == 1)
@@ -185,27 +209,35 @@ def test_nan_and_infinite_values_become_missing_with_a_warning(tmp_path, caplog)
 
 def _annots_with(tmp_path, part: str, count: int):
     data = annots_json(random_keypoints(9), 640, 480, "x.png")
-    data["annots"][0][part] = data["annots"][0][part][:count] + [[1.0, 2.0, 0.5]] * max(0, count - len(data["annots"][0][part]))
+    data["annots"][0][part] = data["annots"][0][part][:count] + [[1.0, 2.0, 0.5]] * max(
+        0, count - len(data["annots"][0][part])
+    )
     path = tmp_path / "annots" / "cam03" / "000004.json"
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(data))
     return path
 
 
-@pytest.mark.parametrize("part, count, expected", [("keypoints", 24, 25), ("handl2d", 20, 21), ("handr2d", 22, 21),
-                                                   ("face2d", 68, 70)])
+@pytest.mark.parametrize(
+    "part, count, expected", [("keypoints", 24, 25), ("handl2d", 20, 21), ("handr2d", 22, 21), ("face2d", 68, 70)]
+)
 def test_a_wrong_keypoint_count_in_annots_names_the_file_and_part(tmp_path, part, count, expected):
     path = _annots_with(tmp_path, part, count)
-    with pytest.raises(KeypointsError, match=f"cam03/000004.json: '{part}' has {count} keypoints, expected {expected}") as error:
+    with pytest.raises(
+        KeypointsError, match=f"cam03/000004.json: '{part}' has {count} keypoints, expected {expected}"
+    ) as error:
         read_annots(path)
     assert str(path) in str(error.value)
 
 
-@pytest.mark.parametrize("part, values, message", [
-    ("pose_keypoints_2d", 54, "'pose_keypoints_2d' has 18 keypoints, expected 25"),  # OpenPose's COCO-18 model
-    ("hand_left_keypoints_2d", 62, r"'hand_left_keypoints_2d' has 62 values, expected 63 \(21 keypoints x 3\)"),
-    ("face_keypoints_2d", 200, r"'face_keypoints_2d' has 200 values, expected 210 \(70 keypoints x 3\)"),
-])
+@pytest.mark.parametrize(
+    "part, values, message",
+    [
+        ("pose_keypoints_2d", 54, "'pose_keypoints_2d' has 18 keypoints, expected 25"),  # OpenPose's COCO-18 model
+        ("hand_left_keypoints_2d", 62, r"'hand_left_keypoints_2d' has 62 values, expected 63 \(21 keypoints x 3\)"),
+        ("face_keypoints_2d", 200, r"'face_keypoints_2d' has 200 values, expected 210 \(70 keypoints x 3\)"),
+    ],
+)
 def test_a_wrong_keypoint_count_in_openpose_json_is_an_error(tmp_path, part, values, message):
     data = openpose_json(random_keypoints(10))
     data["people"][0][part] = [1.0] * values
@@ -240,7 +272,9 @@ def test_bad_3d_and_smpl_files_are_errors(tmp_path):
     with pytest.raises(KeypointsError, match="short.json: 'keypoints3d' has 117 keypoints, expected 118"):
         read_keypoints3d(tmp_path / "short.json")
     (tmp_path / "xyz.json").write_text(json.dumps([{"id": 0, "keypoints3d": points[:, :3].tolist()}]))
-    with pytest.raises(KeypointsError, match=r"xyz.json: 'keypoints3d' of person 0 has shape \(118, 3\), expected rows of 4 values"):
+    with pytest.raises(
+        KeypointsError, match=r"xyz.json: 'keypoints3d' of person 0 has shape \(118, 3\), expected rows of 4 values"
+    ):
         read_keypoints3d(tmp_path / "xyz.json")
     with pytest.raises(KeypointsError, match=r"short.json: no person with id 2 \(present: \[0\]\)"):
         read_keypoints3d(tmp_path / "short.json", person=2)

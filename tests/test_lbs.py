@@ -26,9 +26,14 @@ def reference_lbs(model, betas, expression, pose):
     t = lambda a: torch.as_tensor(np.asarray(a, dtype=np.float64))  # noqa: E731
     posedirs = model.posedirs if len(model.posedirs) else np.zeros((9 * (model.num_joints - 1), 3 * model.num_vertices))
     return lbs(
-        torch.cat([betas, expression], dim=1), pose.reshape(len(pose), -1), t(model.v_template),
-        t(np.concatenate([model.shapedirs, model.exprdirs], axis=2)), t(posedirs), t(model.J_regressor),
-        torch.as_tensor(model.parents), t(model.weights),
+        torch.cat([betas, expression], dim=1),
+        pose.reshape(len(pose), -1),
+        t(model.v_template),
+        t(np.concatenate([model.shapedirs, model.exprdirs], axis=2)),
+        t(posedirs),
+        t(model.J_regressor),
+        torch.as_tensor(model.parents),
+        t(model.weights),
     )
 
 

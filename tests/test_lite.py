@@ -13,7 +13,11 @@ from smplxlite.body.model import REGION_NAMES, BodyModel, load_body_model
 
 @pytest.fixture(scope="module")
 def transfer(anny_model_file, anny_lite_file):
-    return load_body_model(anny_model_file), load_body_model(anny_lite_file), json.loads(anny_lite_file.with_name("lite.json").read_text())
+    return (
+        load_body_model(anny_model_file),
+        load_body_model(anny_lite_file),
+        json.loads(anny_lite_file.with_name("lite.json").read_text()),
+    )
 
 
 def test_joints_follow_the_source_over_shapes_expressions_and_poses(transfer):
@@ -82,12 +86,23 @@ def sphere_with_a_hidden_core() -> BodyModel:
     n, k = len(vertices), 2
     rng = np.random.default_rng(0)
     return BodyModel(
-        v_template=vertices, f=faces, shapedirs=rng.normal(scale=0.01, size=(n, 3, 2)), exprdirs=np.zeros((n, 3, 1)),
-        posedirs=np.zeros((0, 3 * n)), J_regressor=np.full((k, n), 1.0 / n), parents=np.array([-1, 0]),
-        weights=np.tile([0.5, 0.5], (n, 1)), vt=rng.random((n, 2)), ft=faces.copy(),
-        keypoint_regressor=np.zeros((118, n + k)), joint_names=np.array(["root", "child"]),
-        keypoint_names=np.array([f"k{i}" for i in range(118)]), regions=np.zeros(n, dtype=np.int64),
-        region_names=np.array(REGION_NAMES), meta={"source": "test sphere"})
+        v_template=vertices,
+        f=faces,
+        shapedirs=rng.normal(scale=0.01, size=(n, 3, 2)),
+        exprdirs=np.zeros((n, 3, 1)),
+        posedirs=np.zeros((0, 3 * n)),
+        J_regressor=np.full((k, n), 1.0 / n),
+        parents=np.array([-1, 0]),
+        weights=np.tile([0.5, 0.5], (n, 1)),
+        vt=rng.random((n, 2)),
+        ft=faces.copy(),
+        keypoint_regressor=np.zeros((118, n + k)),
+        joint_names=np.array(["root", "child"]),
+        keypoint_names=np.array([f"k{i}" for i in range(118)]),
+        regions=np.zeros(n, dtype=np.int64),
+        region_names=np.array(REGION_NAMES),
+        meta={"source": "test sphere"},
+    )
 
 
 def test_a_model_without_region_labels_loses_its_hidden_vertices(caplog):

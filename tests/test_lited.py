@@ -40,8 +40,12 @@ def start(tiny_fit, anny_model_file, anny_lite_file):
     lite = load_body_model(anny_lite_file)
     lbs = LBS(lite, torch.float64)
     tensor = lambda array: torch.tensor(np.asarray(array)[None], dtype=torch.float64)  # noqa: E731
-    posed = lbs(betas=tensor(fit.betas), expression=tensor(fit.expression[0]), pose=tensor(fit.pose[0]),
-                translation=tensor(fit.translation[0]))
+    posed = lbs(
+        betas=tensor(fit.betas),
+        expression=tensor(fit.expression[0]),
+        pose=tensor(fit.pose[0]),
+        translation=tensor(fit.translation[0]),
+    )
     truth = read_mesh(root / "gt" / "meshes" / "000000.ply")
     outside = Mesh(truth.vertices, truth.faces[~inner[truth.faces].any(1)])
     return lite, posed.vertices[0].numpy(), posed.v_shaped[0].numpy(), outside
@@ -91,7 +95,9 @@ def test_the_stage_writes_meshes_offsets_and_a_summary(tiny_fit, anny_lite_file,
     scans = tmp_path / "scans"
     scans.mkdir()
     shutil.copy(root / "gt" / "meshes" / "000000.ply", scans / "000000.ply")  # frame 1: no scan, nobody in view
-    table = lited_chunk(scans, body_fit, anny_lite_file, TINY_FIT_FRAMES[:2], LitedSettings(correspondence_updates=3), tmp_path / "out")
+    table = lited_chunk(
+        scans, body_fit, anny_lite_file, TINY_FIT_FRAMES[:2], LitedSettings(correspondence_updates=3), tmp_path / "out"
+    )
     assert list(table.fitted) == [True, False]
     assert (tmp_path / "out" / "000000.ply").is_file() and not (tmp_path / "out" / "000001.ply").exists()
     lite = load_body_model(anny_lite_file)
@@ -102,8 +108,12 @@ def test_the_stage_writes_meshes_offsets_and_a_summary(tiny_fit, anny_lite_file,
         fitted = {key: data[key] for key in ("betas", "pose", "translation", "expression")}
     lbs = LBS(lite, torch.float64)
     tensor = lambda array: torch.tensor(np.asarray(array)[None], dtype=torch.float64)  # noqa: E731
-    output = lbs(betas=tensor(fitted["betas"]), expression=tensor(fitted["expression"][0]), pose=tensor(fitted["pose"][0]),
-                 translation=tensor(fitted["translation"][0]))
+    output = lbs(
+        betas=tensor(fitted["betas"]),
+        expression=tensor(fitted["expression"][0]),
+        pose=tensor(fitted["pose"][0]),
+        translation=tensor(fitted["translation"][0]),
+    )
     reposed = lbs.repose(output.v_shaped + torch.tensor(offsets, dtype=torch.float64)[None], output)[0].numpy()
     np.testing.assert_allclose(reposed, read_mesh(tmp_path / "out" / "000000.ply").vertices, atol=1e-4)  # float32 files
 

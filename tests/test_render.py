@@ -29,7 +29,9 @@ def sphere(radius=0.3, resolution=120, centre=(0.0, 0.0, 0.0)):
 
 def flat_texture_mesh(vertices, faces, value=0.5):
     uvs = np.full((1, 2), 0.5)
-    return TexturedMesh.from_arrays(vertices, faces, uvs, np.zeros_like(faces), np.full((2, 2, 3), value), dtype=torch.float64)
+    return TexturedMesh.from_arrays(
+        vertices, faces, uvs, np.zeros_like(faces), np.full((2, 2, 3), value), dtype=torch.float64
+    )
 
 
 def test_sphere_silhouette_area_and_depth_match_the_analytic_sphere():
@@ -42,7 +44,8 @@ def test_sphere_silhouette_area_and_depth_match_the_analytic_sphere():
     expected_area = np.pi * (focal * np.tan(np.arcsin(radius / distance))) ** 2
     assert view.mask.sum() == pytest.approx(expected_area, rel=0.01)
     # depth: z of the analytic ray-sphere intersection, within 1 mm. The mesh is a polyhedron inscribed in the sphere;
-    # along grazing rays in the outermost pixel ring its facets lie millimetres off the sphere, so that ring is left out.
+    # along grazing rays in the outermost pixel ring its facets lie millimetres off the sphere, so that ring is left
+    # out.
     origins, directions = camera_rays(camera)
     b = (origins * directions).sum(1)
     c = (origins * origins).sum(1) - radius**2
@@ -84,7 +87,9 @@ def test_a_textured_quad_facing_the_camera_shows_its_texture_upright():
 
 def test_gradients_wrt_vertices_and_texture_pass_gradcheck():
     camera = look_at((0.05, 0.02, 1.0), (0, 0, 0), intrinsics(12, 10, 40.0), 12, 10)
-    vertices = torch.tensor([[-0.4, -0.3, 0.0], [0.35, -0.25, 0.05], [0.05, 0.4, -0.05]], dtype=torch.float64, requires_grad=True)
+    vertices = torch.tensor(
+        [[-0.4, -0.3, 0.0], [0.35, -0.25, 0.05], [0.05, 0.4, -0.05]], dtype=torch.float64, requires_grad=True
+    )
     faces = torch.tensor([[0, 1, 2]])
     uvs = torch.tensor([[0.1, 0.1], [0.9, 0.2], [0.4, 0.85]], dtype=torch.float64)
     texture = torch.rand(5, 5, 3, dtype=torch.float64, generator=torch.Generator().manual_seed(0), requires_grad=True)
@@ -111,8 +116,16 @@ def test_projected_dots_give_stereo_matching_valid_disparity_on_the_foreground()
     projector = Projector(pattern_camera, dot_pattern(rng, 640, 480))
     albedo = np.array([0.7, 0.5])
     images = [render_ir(scene, albedo, camera, [projector], IRSensor(), rng) for camera in (left, right)]
-    matcher = cv2.StereoSGBM_create(minDisparity=0, numDisparities=64, blockSize=7, P1=8 * 49, P2=32 * 49,
-                                    uniquenessRatio=10, speckleWindowSize=50, speckleRange=2)
+    matcher = cv2.StereoSGBM_create(
+        minDisparity=0,
+        numDisparities=64,
+        blockSize=7,
+        P1=8 * 49,
+        P2=32 * 49,
+        uniquenessRatio=10,
+        speckleWindowSize=50,
+        speckleRange=2,
+    )
     disparity = matcher.compute(*(np.round(image * 255).astype(np.uint8) for image in images)).astype(np.float32) / 16
     view = render([flat_texture_mesh(*sphere(0.35))], left)
     foreground = view.mask

@@ -22,7 +22,9 @@ def tiny_capture(anny_model_file, tmp_path_factory):
     from smplxlite.synthetic import SyntheticSettings, generate_capture
 
     root = tmp_path_factory.mktemp("segment") / "s01" / "walking"
-    generate_capture(SyntheticSettings.from_config({"preset": "tiny"}, seed=2), anny_model_file, "s01", "walking", [0, 1, 2], root)
+    generate_capture(
+        SyntheticSettings.from_config({"preset": "tiny"}, seed=2), anny_model_file, "s01", "walking", [0, 1, 2], root
+    )
     return root
 
 
@@ -33,7 +35,12 @@ def mean_iou(root, role, segment):
         background = read_image(capture.background_path(role, camera))
         for frame in capture.frames:
             truth = read_image(root / "gt" / "masks" / camera / f"{frame:06d}.png")[..., 0] > 0.5
-            values.append(iou(segment(read_image(capture.view_path(role, camera, frame)), background, SegmentationSettings()), truth))
+            values.append(
+                iou(
+                    segment(read_image(capture.view_path(role, camera, frame)), background, SegmentationSettings()),
+                    truth,
+                )
+            )
     return float(np.mean(values))
 
 
@@ -54,13 +61,21 @@ def test_a_shadow_of_one_projector_of_two_stays_background():
     image[20:60, 20:60] = 0.05 + first[20:60, 20:60]  # the subject blocks the second projector here: dots go
     image[40:100, 90:130] = 0.05 + dots()[40:100, 90:130] + dots()[40:100, 90:130]  # the subject, its own dots
     noise = lambda: rng.normal(0, 0.01, image.shape)  # noqa: E731
-    mask = ir_mask((image + noise()).astype(np.float32), (background + noise()).astype(np.float32), SegmentationSettings())
+    mask = ir_mask(
+        (image + noise()).astype(np.float32), (background + noise()).astype(np.float32), SegmentationSettings()
+    )
     subject = np.zeros(image.shape, dtype=bool)
     subject[40:100, 90:130] = True
     assert not mask[25:55, 25:55].any()
     assert iou(mask, subject) > 0.9
-    assert ir_mask((image + noise()).astype(np.float32), (background + noise()).astype(np.float32),
-                   SegmentationSettings(ir_brightening=0.0))[25:55, 25:55].mean() > 0.5  # what the test above guards
+    assert (
+        ir_mask(
+            (image + noise()).astype(np.float32),
+            (background + noise()).astype(np.float32),
+            SegmentationSettings(ir_brightening=0.0),
+        )[25:55, 25:55].mean()
+        > 0.5
+    )  # what the test above guards
 
 
 def test_an_empty_frame_is_reported_not_failed(tiny_capture, tmp_path, caplog):
@@ -103,10 +118,21 @@ def test_a_matting_model_given_as_onnx_replaces_the_difference(tmp_path):
         helper.make_node("Mul", ["centred", "gain"], ["logit"]),
         helper.make_node("Sigmoid", ["logit"], ["alpha"]),
     ]
-    constants = [helper.make_tensor("axes", TensorProto.INT64, [1], [1]), helper.make_tensor("threshold", TensorProto.FLOAT, [], [0.1]),
-                 helper.make_tensor("gain", TensorProto.FLOAT, [], [200.0])]
-    inputs = [helper.make_tensor_value_info(name, TensorProto.FLOAT, [1, 3, None, None]) for name in ("image", "background")]
-    graph = helper.make_graph(nodes, "matting", inputs, [helper.make_tensor_value_info("alpha", TensorProto.FLOAT, [1, 1, None, None])], constants)
+    constants = [
+        helper.make_tensor("axes", TensorProto.INT64, [1], [1]),
+        helper.make_tensor("threshold", TensorProto.FLOAT, [], [0.1]),
+        helper.make_tensor("gain", TensorProto.FLOAT, [], [200.0]),
+    ]
+    inputs = [
+        helper.make_tensor_value_info(name, TensorProto.FLOAT, [1, 3, None, None]) for name in ("image", "background")
+    ]
+    graph = helper.make_graph(
+        nodes,
+        "matting",
+        inputs,
+        [helper.make_tensor_value_info("alpha", TensorProto.FLOAT, [1, 1, None, None])],
+        constants,
+    )
     model = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 18)], ir_version=9)
     path = tmp_path / "matting.onnx"
     onnx.save(model, path)

@@ -25,9 +25,23 @@ from smplxlite.synthetic.detector import DetectorNoise
 from smplxlite.triangulation import TriangulationSettings
 
 REPO = Path(__file__).resolve().parents[1]
-SETTINGS = [CalibrationSettings, SegmentationSettings, StereoSettings, ScanSettings, Keypoints2dSettings,
-            AnnotsSettings, OpenPoseSettings, OnnxWholeBodySettings, TriangulationSettings, BodyFitSettings,
-            LiteSettings, LitedSettings, AnnyConversionSettings, DetectorNoise, IRSensor]
+SETTINGS = [
+    CalibrationSettings,
+    SegmentationSettings,
+    StereoSettings,
+    ScanSettings,
+    Keypoints2dSettings,
+    AnnotsSettings,
+    OpenPoseSettings,
+    OnnxWholeBodySettings,
+    TriangulationSettings,
+    BodyFitSettings,
+    LiteSettings,
+    LitedSettings,
+    AnnyConversionSettings,
+    DetectorNoise,
+    IRSensor,
+]
 # fields that no key of their section holds: they come from the top level of the config
 TOP_LEVEL_FIELDS = {"seed", "device"}
 
@@ -50,7 +64,12 @@ def test_settings_fields_are_the_schema_sections_keys_with_its_defaults(cls):
     assert fields == set(section["properties"]), cls.config_section
     defaults = cls()
     for key, default in schema_defaults(cls.config_section).items():
-        if isinstance(default, dict) and not default and key in section["properties"] and "properties" in section["properties"][key]:
+        if (
+            isinstance(default, dict)
+            and not default
+            and key in section["properties"]
+            and "properties" in section["properties"][key]
+        ):
             assert _as_yaml(getattr(defaults, key)) == schema_defaults(f"{cls.config_section}/{key}"), key
         else:
             assert _as_yaml(getattr(defaults, key)) == default, f"{cls.config_section}.{key}"
@@ -59,7 +78,10 @@ def test_settings_fields_are_the_schema_sections_keys_with_its_defaults(cls):
 def test_synthetic_settings_take_the_schema_defaults():
     settings = SyntheticSettings.from_config({})
     assert settings.preset.name == schema_defaults("synthetic")["preset"]
-    assert (settings.rgb_noise, settings.ambient) == (schema_defaults("synthetic")["rgb_noise"], schema_defaults("synthetic")["ambient"])
+    assert (settings.rgb_noise, settings.ambient) == (
+        schema_defaults("synthetic")["rgb_noise"],
+        schema_defaults("synthetic")["ambient"],
+    )
 
 
 def test_from_config_refuses_an_unknown_key_naming_its_section():
@@ -71,7 +93,9 @@ def test_from_config_refuses_an_unknown_key_naming_its_section():
 
 def test_from_config_fills_what_a_section_leaves_out_and_freezes_lists():
     settings = Keypoints2dSettings.from_config({"backend": "onnx", "onnx": {"mean": [0.5, 0.5, 0.5]}})
-    assert settings.onnx.mean == (0.5, 0.5, 0.5) and settings.onnx.std == tuple(schema_defaults("keypoints2d/onnx")["std"])
+    assert settings.onnx.mean == (0.5, 0.5, 0.5) and settings.onnx.std == tuple(
+        schema_defaults("keypoints2d/onnx")["std"]
+    )
     assert settings.openpose == OpenPoseSettings()
     assert BodyFitSettings.from_config({}, device="cpu").iterations == tuple(schema_defaults("body_fit")["iterations"])
 
@@ -113,7 +137,9 @@ def test_config_readme_lists_every_key_of_the_schema_with_its_default():
         for key, cell in tables[section].items():
             single = re.fullmatch(r"`([^`]*)`", cell)
             if single and "default" in properties[key]:
-                assert yaml.safe_load(single.group(1)) == properties[key]["default"], f"{section}.{key}: README says {cell}"
+                assert yaml.safe_load(single.group(1)) == properties[key]["default"], (
+                    f"{section}.{key}: README says {cell}"
+                )
 
 
 def test_the_default_config_file_sets_only_keys_of_the_schema():

@@ -33,7 +33,9 @@ def capture(anny_model_file, tmp_path_factory):
     from smplxlite.synthetic import SyntheticSettings, generate_capture
 
     root = tmp_path_factory.mktemp("stereo") / "s01" / "posing"
-    generate_capture(SyntheticSettings.from_config({"preset": "tiny"}, seed=3), anny_model_file, "s01", "posing", [FRAME], root)
+    generate_capture(
+        SyntheticSettings.from_config({"preset": "tiny"}, seed=3), anny_model_file, "s01", "posing", [FRAME], root
+    )
     return root
 
 
@@ -48,11 +50,18 @@ def depths(capture):
     for left, right in loaded.rig.stereo_pairs:
         rectification = rectify_pair(cameras[left], cameras[right], f"{left}-{right}")
         mask = read_image(capture / "gt" / "masks" / left / f"{FRAME:06d}.png")[..., 0] > 0.5
-        depth, confidence = pair_depth(read_image(loaded.view_path("ir", left, FRAME)), read_image(loaded.view_path("ir", right, FRAME)),
-                                       mask, rectification, StereoSettings())
+        depth, confidence = pair_depth(
+            read_image(loaded.view_path("ir", left, FRAME)),
+            read_image(loaded.view_path("ir", right, FRAME)),
+            mask,
+            rectification,
+            StereoSettings(),
+        )
         origins, directions = camera_rays(rectification.camera)
         hits = scene.cast(origins, directions)
-        true_depth = np.where(hits.hit, hits.distance * (directions @ rectification.camera.R[2]), 0.0).reshape(depth.shape)
+        true_depth = np.where(hits.hit, hits.distance * (directions @ rectification.camera.R[2]), 0.0).reshape(
+            depth.shape
+        )
         views.append((depth, confidence, true_depth, rectification.camera))
     return views, truth, cameras, scene
 
@@ -73,8 +82,13 @@ def test_the_wls_filter_is_the_alternative(depths, capture):
     cameras = read_cameras_json(capture / "gt" / "cameras.json")
     for (left, right), (depth, _, truth, _) in zip(loaded.rig.stereo_pairs, views):
         mask = read_image(capture / "gt" / "masks" / left / f"{FRAME:06d}.png")[..., 0] > 0.5
-        filtered, _ = pair_depth(read_image(loaded.view_path("ir", left, FRAME)), read_image(loaded.view_path("ir", right, FRAME)),
-                                 mask, rectify_pair(cameras[left], cameras[right]), StereoSettings(filter="wls"))
+        filtered, _ = pair_depth(
+            read_image(loaded.view_path("ir", left, FRAME)),
+            read_image(loaded.view_path("ir", right, FRAME)),
+            mask,
+            rectify_pair(cameras[left], cameras[right]),
+            StereoSettings(filter="wls"),
+        )
         kept = (filtered > 0) & (truth > 0)
         assert np.median(np.abs(filtered[kept] - truth[kept])) < 0.015
         # the left-right confidence keeps the silhouette's rim, which the WLS confidence drops
@@ -141,15 +155,28 @@ def test_a_learned_matcher_given_as_onnx_replaces_sgbm(tmp_path):
     from onnx import TensorProto, helper
 
     # a stand-in matcher: disparity = 20 everywhere (left * 0 + 20), enough to check the plumbing and the units
-    nodes = [helper.make_node("Mul", ["left", "zero"], ["nothing"]), helper.make_node("Add", ["nothing", "twenty"], ["disparity"])]
-    constants = [helper.make_tensor("zero", TensorProto.FLOAT, [], [0.0]), helper.make_tensor("twenty", TensorProto.FLOAT, [], [20.0])]
+    nodes = [
+        helper.make_node("Mul", ["left", "zero"], ["nothing"]),
+        helper.make_node("Add", ["nothing", "twenty"], ["disparity"]),
+    ]
+    constants = [
+        helper.make_tensor("zero", TensorProto.FLOAT, [], [0.0]),
+        helper.make_tensor("twenty", TensorProto.FLOAT, [], [20.0]),
+    ]
     inputs = [helper.make_tensor_value_info(name, TensorProto.FLOAT, [1, 1, None, None]) for name in ("left", "right")]
-    graph = helper.make_graph(nodes, "matcher", inputs, [helper.make_tensor_value_info("disparity", TensorProto.FLOAT, [1, 1, None, None])], constants)
+    graph = helper.make_graph(
+        nodes,
+        "matcher",
+        inputs,
+        [helper.make_tensor_value_info("disparity", TensorProto.FLOAT, [1, 1, None, None])],
+        constants,
+    )
     path = tmp_path / "matcher.onnx"
     onnx.save(helper.make_model(graph, opset_imports=[helper.make_opsetid("", 18)], ir_version=9), path)
     K = np.array([[300.0, 0, 159.5], [0, 300, 119.5], [0, 0, 1]])
-    rectification = rectify_pair(Camera(K=K, width=320, height=240, role="ir"),
-                                 Camera(K=K, t=[-0.1, 0, 0], width=320, height=240, role="ir"))
+    rectification = rectify_pair(
+        Camera(K=K, width=320, height=240, role="ir"), Camera(K=K, t=[-0.1, 0, 0], width=320, height=240, role="ir")
+    )
     image = np.random.default_rng(0).random((240, 320)).astype(np.float32)
     depth, _ = pair_depth(image, image, None, rectification, StereoSettings(model=str(path)))
     focal = rectification.camera.K[0, 0]

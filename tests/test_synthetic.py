@@ -66,7 +66,9 @@ def test_masks_cover_the_projected_ground_truth_mesh(capture):
         # fingers are about a pixel wide here, so pixel-centre rays can pass beside them: allow one pixel
         mask = cv2.dilate(mask.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
         pixels = np.round(camera.project(mesh.vertices)).astype(int)
-        inside = (pixels[:, 0] >= 0) & (pixels[:, 0] < camera.width) & (pixels[:, 1] >= 0) & (pixels[:, 1] < camera.height)
+        inside = (
+            (pixels[:, 0] >= 0) & (pixels[:, 0] < camera.width) & (pixels[:, 1] >= 0) & (pixels[:, 1] < camera.height)
+        )
         assert inside.mean() > 0.9, name  # a raised hand may leave the frame, as in real captures
         # every vertex projects into the silhouette
         assert mask[pixels[inside, 1], pixels[inside, 0]].mean() > 0.99, name
@@ -76,7 +78,9 @@ def test_annots_are_the_ground_truth_keypoints_with_detector_noise(capture, sett
     cameras = read_cameras_json(capture / "gt" / "cameras.json")
     errors = []
     for frame in FRAMES:
-        points = np.array(json.loads((capture / "gt" / "keypoints3d" / f"{frame:06d}.json").read_text())[0]["keypoints3d"])[:, :3]
+        points = np.array(
+            json.loads((capture / "gt" / "keypoints3d" / f"{frame:06d}.json").read_text())[0]["keypoints3d"]
+        )[:, :3]
         for name, camera in cameras.items():
             if camera.role != "rgb":
                 continue
@@ -93,15 +97,22 @@ def test_body_parameters_reproduce_the_ground_truth_keypoints(capture, anny_mode
     body = load_body_model(anny_model_file)
     lbs = LBS(body, dtype=torch.float64)
     params = json.loads((capture / "gt" / "body" / "000002.json").read_text())[0]
-    output = lbs(betas=torch.tensor(params["shapes"], dtype=torch.float64),
-                 expression=torch.tensor(params["expression"], dtype=torch.float64),
-                 pose=torch.tensor([params["pose"]], dtype=torch.float64),
-                 translation=torch.tensor([params["translation"]], dtype=torch.float64))
-    keypoints = np.array(json.loads((capture / "gt" / "keypoints3d" / "000002.json").read_text())[0]["keypoints3d"])[:, :3]
+    output = lbs(
+        betas=torch.tensor(params["shapes"], dtype=torch.float64),
+        expression=torch.tensor(params["expression"], dtype=torch.float64),
+        pose=torch.tensor([params["pose"]], dtype=torch.float64),
+        translation=torch.tensor([params["translation"]], dtype=torch.float64),
+    )
+    keypoints = np.array(json.loads((capture / "gt" / "keypoints3d" / "000002.json").read_text())[0]["keypoints3d"])[
+        :, :3
+    ]
     assert np.abs(lbs.keypoints(output)[0].numpy() - keypoints).max() < 1e-5
     # EasyMocap's Rh, Th: the pose without its root, rotated about the body frame's origin, then translated
-    easymocap = lbs(betas=output.v_shaped.new_tensor(params["shapes"]), expression=output.v_shaped.new_tensor(params["expression"]),
-                    pose=output.v_shaped.new_tensor(params["poses"]).reshape(1, -1, 3))
+    easymocap = lbs(
+        betas=output.v_shaped.new_tensor(params["shapes"]),
+        expression=output.v_shaped.new_tensor(params["expression"]),
+        pose=output.v_shaped.new_tensor(params["poses"]).reshape(1, -1, 3),
+    )
     rotation = cv2.Rodrigues(np.array(params["Rh"][0]))[0]
     moved = easymocap.vertices[0].numpy() @ rotation.T + np.array(params["Th"][0])
     assert np.abs(moved - output.vertices[0].numpy()).max() < 1e-6
@@ -112,7 +123,10 @@ def test_charuco_corners_are_found_where_the_board_faces_the_camera(calibration,
     board = charuco_board(spec)
     detector = cv2.aruco.CharucoDetector(board)
     cameras = read_cameras_json(calibration / "gt" / "cameras.json")
-    poses = [BoardPose(np.array(p["rotation"]), np.array(p["centre"])) for p in json.loads((calibration / "gt" / "board_poses.json").read_text())]
+    poses = [
+        BoardPose(np.array(p["rotation"]), np.array(p["centre"]))
+        for p in json.loads((calibration / "gt" / "board_poses.json").read_text())
+    ]
     corners_3d = board.getChessboardCorners()
     centre = np.array([spec["squares_x"], spec["squares_y"], 0.0]) * spec["square_length"] / 2
     facing, found, errors = 0, 0, []
@@ -139,15 +153,30 @@ def test_ir_stereo_pair_gives_valid_disparity_on_the_person(capture):
     rotation = right.R @ left.R.T
     translation = right.t - rotation @ left.t
     size = (left.width, left.height)
-    r1, r2, p1, p2, *_ = cv2.stereoRectify(left.K, left.dist, right.K, right.dist, size, rotation, translation.reshape(3, 1), alpha=0)
-    maps = [cv2.initUndistortRectifyMap(c.K, c.dist, r, p, size, cv2.CV_32FC1) for c, r, p in ((left, r1, p1), (right, r2, p2))]
-    images = [cv2.imread(str(capture / "ir" / name / "000001.png"), cv2.IMREAD_GRAYSCALE) for name in (left_name, right_name)]
+    r1, r2, p1, p2, *_ = cv2.stereoRectify(
+        left.K, left.dist, right.K, right.dist, size, rotation, translation.reshape(3, 1), alpha=0
+    )
+    maps = [
+        cv2.initUndistortRectifyMap(c.K, c.dist, r, p, size, cv2.CV_32FC1)
+        for c, r, p in ((left, r1, p1), (right, r2, p2))
+    ]
+    images = [
+        cv2.imread(str(capture / "ir" / name / "000001.png"), cv2.IMREAD_GRAYSCALE) for name in (left_name, right_name)
+    ]
     rectified = [cv2.remap(image, *m, cv2.INTER_LINEAR) for image, m in zip(images, maps)]
     mask = cv2.imread(str(capture / "gt" / "masks" / left_name / "000001.png"), cv2.IMREAD_GRAYSCALE)
     foreground = cv2.remap(mask, *maps[0], cv2.INTER_NEAREST) > 127
     foreground = cv2.erode(foreground.astype(np.uint8), np.ones((5, 5), np.uint8)).astype(bool)  # borders mix depths
-    matcher = cv2.StereoSGBM_create(minDisparity=0, numDisparities=48, blockSize=7, P1=8 * 49, P2=32 * 49,
-                                    uniquenessRatio=10, speckleWindowSize=50, speckleRange=2)
+    matcher = cv2.StereoSGBM_create(
+        minDisparity=0,
+        numDisparities=48,
+        blockSize=7,
+        P1=8 * 49,
+        P2=32 * 49,
+        uniquenessRatio=10,
+        speckleWindowSize=50,
+        speckleRange=2,
+    )
     disparity = matcher.compute(*rectified).astype(np.float32) / 16
     assert foreground.sum() > 300 and (disparity[foreground] > 0).mean() >= 0.8
 
@@ -163,7 +192,9 @@ def test_detector_statistics_match_the_configured_rates():
     reported = np.array([v.keypoints[:, 2] > 0 for v in unswapped])
     outlier = np.array([v.outlier for v in unswapped])
     truth = camera.project(points)
-    clean_error = np.concatenate([(v.keypoints[:, :2] - truth)[(v.keypoints[:, 2] > 0) & ~v.outlier & visible] for v in unswapped])
+    clean_error = np.concatenate(
+        [(v.keypoints[:, :2] - truth)[(v.keypoints[:, 2] > 0) & ~v.outlier & visible] for v in unswapped]
+    )
 
     def close(measured, expected, trials):  # within 4 binomial standard deviations
         return abs(measured - expected) < 4 * np.sqrt(expected * (1 - expected) / trials)
@@ -184,9 +215,14 @@ def posed(anny_model_file):
     index = {name: k for k, name in enumerate(KEYPOINT_NAMES)}
 
     def keypoints(action: str, frames: int = 12) -> dict[str, np.ndarray]:
-        motion = action_motion(action, names, joints, body.meta["expression_components"], frames, np.random.default_rng(0))
-        output = lbs(pose=torch.as_tensor(motion.rotations), expression=torch.as_tensor(motion.expression),
-                     translation=torch.as_tensor(motion.translation))
+        motion = action_motion(
+            action, names, joints, body.meta["expression_components"], frames, np.random.default_rng(0)
+        )
+        output = lbs(
+            pose=torch.as_tensor(motion.rotations),
+            expression=torch.as_tensor(motion.expression),
+            translation=torch.as_tensor(motion.translation),
+        )
         points = lbs.keypoints(output).numpy()
         return {name: points[:, k] for name, k in index.items()}, motion
 
@@ -209,7 +245,9 @@ def test_actions_do_what_their_names_say(posed):
     assert np.all(greeting["right_wrist"][:, 1] > greeting["nose"][:, 1])  # waving hand above the head
     assert np.all(greeting["left_wrist"][:, 1] < greeting["mid_hip"][:, 1] + 0.1)
     stretching, _ = posed("stretching")
-    assert np.all(np.minimum(stretching["right_wrist"][:, 1], stretching["left_wrist"][:, 1]) > stretching["nose"][:, 1])
+    assert np.all(
+        np.minimum(stretching["right_wrist"][:, 1], stretching["left_wrist"][:, 1]) > stretching["nose"][:, 1]
+    )
     walking, motion = posed("walking")
     assert motion.translation[-1, 2] - motion.translation[0, 2] > 1.0
     stride = walking["left_ankle"][:, 2] - walking["right_ankle"][:, 2]

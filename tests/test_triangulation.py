@@ -68,10 +68,10 @@ def test_a_left_right_swapped_view_is_left_out(scene):
 def test_keypoints_seen_by_fewer_than_two_views_are_missing(scene):
     cameras, truth = scene
     detections, _ = observe(cameras, truth[:1])
-    detections[0, 1:, 7] = 0.0         # keypoint 7 only in view 0
-    detections[0, :, 8] = 0.0          # keypoint 8 nowhere
-    detections[0, 2:, 9, 2] = 0.01     # keypoint 9: below min_confidence in all but two views
-    detections[0, :, 10, 0] = np.nan   # keypoint 10: NaN coordinates count as not detected
+    detections[0, 1:, 7] = 0.0  # keypoint 7 only in view 0
+    detections[0, :, 8] = 0.0  # keypoint 8 nowhere
+    detections[0, 2:, 9, 2] = 0.01  # keypoint 9: below min_confidence in all but two views
+    detections[0, :, 10, 0] = np.nan  # keypoint 10: NaN coordinates count as not detected
     result = triangulate(detections, cameras, TriangulationSettings(min_inliers=2))
     for missing in (7, 8, 10):
         assert result.points[0, missing, 3] == 0.0 and np.all(result.points[0, missing, :3] == 0.0)
@@ -123,15 +123,23 @@ def test_at_least_as_accurate_as_pycolmap_lo_ransac(scene):
     options.residual_type = pycolmap.TriangulationResidualType.REPROJECTION_ERROR
     options.ransac.max_error = TriangulationSettings().threshold
     options.ransac.random_seed = 0
-    colmap_cameras = [pycolmap.Camera(model="OPENCV", width=RING_WIDTH, height=RING_HEIGHT,
-                                      params=[c.K[0, 0], c.K[1, 1], c.K[0, 2], c.K[1, 2], *c.dist[:4]]) for c in cameras]
+    colmap_cameras = [
+        pycolmap.Camera(
+            model="OPENCV",
+            width=RING_WIDTH,
+            height=RING_HEIGHT,
+            params=[c.K[0, 0], c.K[1, 1], c.K[0, 2], c.K[1, 2], *c.dist[:4]],
+        )
+        for c in cameras
+    ]
     poses = [pycolmap.Rigid3d(pycolmap.Rotation3d(c.R), c.t) for c in cameras]
     theirs = []
     for frame in range(truth.shape[0]):
         for joint in range(truth.shape[1]):
             seen = np.flatnonzero(detections[frame, :, joint, 2] > 0)
-            estimate = pycolmap.estimate_triangulation(detections[frame, seen, joint, :2], [poses[i] for i in seen],
-                                                       [colmap_cameras[i] for i in seen], options)
+            estimate = pycolmap.estimate_triangulation(
+                detections[frame, seen, joint, :2], [poses[i] for i in seen], [colmap_cameras[i] for i in seen], options
+            )
             theirs.append(np.nan if estimate is None else np.linalg.norm(estimate["xyz"] - truth[frame, joint]) * 1000)
     theirs = np.array(theirs)
     both = (result.points[..., 3].reshape(-1) > 0) & np.isfinite(theirs)

@@ -20,7 +20,10 @@ WORKFLOW_FILES = ("Snakefile", "workflow", "config", "envs", "profiles")
 
 def snakemake(workdir: Path, *args: str, check: bool = True) -> subprocess.CompletedProcess:
     result = subprocess.run(
-        [sys.executable, "-m", "snakemake", "--cores", "1", *args], cwd=workdir, capture_output=True, text=True,
+        [sys.executable, "-m", "snakemake", "--cores", "1", *args],
+        cwd=workdir,
+        capture_output=True,
+        text=True,
         timeout=600,
     )
     if check and result.returncode != 0:
@@ -59,7 +62,16 @@ def test_lint_is_clean(workdir):
 def test_snakefmt_is_clean():
     result = subprocess.run(
         [str(Path(sys.executable).with_name("snakefmt")), "--check", "Snakefile", "workflow/rules"],
-        cwd=REPO, capture_output=True, text=True,
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+    )
+    assert result.returncode == 0, result.stdout + result.stderr
+
+
+def test_ruff_is_clean():
+    result = subprocess.run(
+        [str(Path(sys.executable).with_name("ruff")), "check", "."], cwd=REPO, capture_output=True, text=True
     )
     assert result.returncode == 0, result.stdout + result.stderr
 
@@ -73,7 +85,9 @@ def test_dry_run_of_the_default_config(workdir):
 def test_a_missing_real_capture_is_reported_not_dropped_silently(workdir):
     sheet = write_sheet(workdir, ["s1	jump	captures/s1/jump	calibration	0	4	train"])
     result = snakemake(workdir, "-n", f"--configfile={write_config(workdir, captures=str(sheet))}")
-    assert "capture s1/jump: captures/s1/jump/rig.yaml not found; its stages are left out" in result.stdout + result.stderr
+    assert (
+        "capture s1/jump: captures/s1/jump/rig.yaml not found; its stages are left out" in result.stdout + result.stderr
+    )
 
 
 def test_paper_preset_dry_run_builds_the_full_job_graph(workdir):
@@ -96,7 +110,11 @@ def test_tiny_config_runs_from_captures_to_lited_fits_then_reruns_nothing(workdi
         keypoints3d = workdir / "results" / "s01" / action / "triangulation" / "000000"
         assert sorted(path.name for path in keypoints3d.glob("*.json")) == ["000000.json", "000001.json", "000002.json"]
         fit = workdir / "results" / "s01" / action / "body_fit"
-        assert sorted(path.name for path in (fit / "smpl").glob("*.json")) == ["000000.json", "000001.json", "000002.json"]
+        assert sorted(path.name for path in (fit / "smpl").glob("*.json")) == [
+            "000000.json",
+            "000001.json",
+            "000002.json",
+        ]
         assert (fit / "fit.npz").is_file() and (fit / "summary.tsv").is_file()
         lited = workdir / "results" / "s01" / action / "lited" / "000000"
         assert sorted(path.name for path in lited.glob("*.ply")) == ["000000.ply", "000001.ply", "000002.ply"]
@@ -109,7 +127,12 @@ def test_tiny_config_runs_from_captures_to_lited_fits_then_reruns_nothing(workdi
 
 
 def test_a_synthetic_row_must_follow_the_generated_layout(workdir):
-    sheet = write_sheet(workdir, ["s01	greeting	resources/captures/demo/elsewhere	resources/captures/demo/calibration	0	2	train"])
+    sheet = write_sheet(
+        workdir,
+        [
+            "s01	greeting	resources/captures/demo/elsewhere	resources/captures/demo/calibration	0	2	train"
+        ],
+    )
     result = snakemake(workdir, "-n", f"--configfile={write_config(workdir, captures=str(sheet))}", check=False)
     assert result.returncode != 0 and "a capture under synthetic.root must be" in result.stdout + result.stderr
 
@@ -174,7 +197,9 @@ def test_smplx_without_a_file_says_what_to_set(workdir):
 
 
 def test_smplx_conversion_rule_runs_on_a_user_file(workdir, smplx_file):
-    config = write_config(workdir, body_model={"name": "smplx", "smplx": {"path": str(smplx_file), "hidden_directions": 6}})
+    config = write_config(
+        workdir, body_model={"name": "smplx", "smplx": {"path": str(smplx_file), "hidden_directions": 6}}
+    )
     snakemake(workdir, f"--configfile={config}", "resources/body_models/smplx/model.npz")
     from smplxlite.body import load_body_model
 
@@ -184,7 +209,9 @@ def test_smplx_conversion_rule_runs_on_a_user_file(workdir, smplx_file):
 
 @pytest.mark.slow
 def test_anny_conversion_rule_writes_model_and_report_then_reruns_nothing(workdir):
-    config = write_config(workdir, body_model={"name": "anny", "anny": {"shape_phenotypes": 40, "regressor_phenotypes": 30}})
+    config = write_config(
+        workdir, body_model={"name": "anny", "anny": {"shape_phenotypes": 40, "regressor_phenotypes": 30}}
+    )
     target = "resources/body_models/anny/model.npz"
     snakemake(workdir, f"--configfile={config}", target)
     from smplxlite.body import load_body_model
@@ -202,10 +229,16 @@ def test_the_run_summary_names_fits_and_lited_results(tmp_path):
 
     results = tmp_path / "results" / "s1" / "jump"
     (results / "body_fit").mkdir(parents=True)
-    (results / "body_fit" / "summary.tsv").write_text("frame\tbody_distance_mm\thands_distance_mm\tface_distance_mm\n0\t9.0\t11.0\t8.0\n")
+    (results / "body_fit" / "summary.tsv").write_text(
+        "frame\tbody_distance_mm\thands_distance_mm\tface_distance_mm\n0\t9.0\t11.0\t8.0\n"
+    )
     (results / "lited" / "000000").mkdir(parents=True)
     (results / "lited" / "000000" / "summary.tsv").write_text(
-        "frame\tfitted\tchamfer_mm\tstart_chamfer_mm\tmatched\n0\tTrue\t4.0\t9.0\t0.6\n1\tFalse\t\t\t\n")
+        "frame\tfitted\tchamfer_mm\tstart_chamfer_mm\tmatched\n0\tTrue\t4.0\t9.0\t0.6\n1\tFalse\t\t\t\n"
+    )
     lines = "\n".join(summarise(tmp_path))
     assert "1 frames, body 9.0 mm, hands 11.0 mm, face 8.0 mm" in lines
-    assert "1 of 2 frames fitted, chamfer to the scan 4.00 mm (from 9.00 mm at the body fit), 60% of vertices matched" in lines
+    assert (
+        "1 of 2 frames fitted, chamfer to the scan 4.00 mm (from 9.00 mm at the body fit), 60% of vertices matched"
+        in lines
+    )

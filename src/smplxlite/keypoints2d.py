@@ -1,4 +1,5 @@
-"""2D keypoints of every RGB view (stage 6, docs/architecture.md), in the order of smplxlite.body.keypoints (118 keypoints).
+"""2D keypoints of every RGB view (stage 6, docs/architecture.md), in the order of smplxlite.body.keypoints (118
+keypoints).
 
 Three backends, chosen by the config section `keypoints2d` (Keypoints2dSettings):
 
@@ -19,15 +20,16 @@ size; outside the image the crop is black.
 
 COCO-WholeBody's 133 keypoints (mmpose's coco_wholebody dataset, used by RTMW and DWPose) and where ours come from:
 
-| COCO-WholeBody | keypoints | ours (118) |
-|---|---|---|
-| 0-16 | body: nose, left/right eye, left/right ear, left/right shoulder, elbow, wrist, hip, knee, ankle (left first in each pair) | body25 0, 2-7, 9-18 |
-| (5 + 6) / 2 | mid-shoulder | body25 1 (neck) |
-| (11 + 12) / 2 | mid-hip | body25 8 (mid_hip) |
-| 17-22 | feet: left big toe, left small toe, left heel, right big toe, right small toe, right heel | body25 19-24 (same order) |
-| 23-90 | face: 68 points of the 300-W layout (0-16 contour, 17-21 right eyebrow, 22-26 left eyebrow, 27-30 nose bridge, 31-35 nose bottom, 36-41 right eye, 42-47 left eye, 48-59 outer lip, 60-67 inner lip) | face 0-50 from 40-90 (contour 23-39 dropped) |
-| 91-111 | left hand: wrist, then thumb, index, middle, ring, pinky from the palm outwards, 4 each (OpenPose's hand order) | left hand 0-20 |
-| 112-132 | right hand, the same order | right hand 0-20 |
+- 0-16, body (nose, left/right eye, left/right ear, left/right shoulder, elbow, wrist, hip, knee, ankle; left
+  first in each pair): body25 0, 2-7, 9-18;
+- (5 + 6) / 2, mid-shoulder: body25 1 (neck); (11 + 12) / 2, mid-hip: body25 8 (mid_hip);
+- 17-22, feet (left big toe, left small toe, left heel, right big toe, right small toe, right heel): body25 19-24,
+  in the same order;
+- 23-90, face, 68 points of the 300-W layout (0-16 contour, 17-21 right eyebrow, 22-26 left eyebrow, 27-30 nose
+  bridge, 31-35 nose bottom, 36-41 right eye, 42-47 left eye, 48-59 outer lip, 60-67 inner lip): face 0-50 from
+  40-90 (the contour, 23-39, is dropped);
+- 91-111, left hand (wrist, then thumb, index, middle, ring, pinky from the palm outwards, 4 each: OpenPose's hand
+  order): left hand 0-20; 112-132, right hand in the same order: right hand 0-20.
 
 A midpoint's confidence is the lower of its two ends' (missing when either is).
 """
@@ -61,8 +63,29 @@ ANNOTS_SOURCES = ("auto", "easymocap", "openpose")
 COCO_WHOLEBODY_KEYPOINTS = 133
 # body25 index -> COCO-WholeBody index, for the body25 keypoints that COCO-WholeBody has as such
 _BODY25_FROM_WHOLEBODY = {
-    0: 0, 2: 6, 3: 8, 4: 10, 5: 5, 6: 7, 7: 9, 9: 12, 10: 14, 11: 16, 12: 11, 13: 13, 14: 15, 15: 2, 16: 1, 17: 4,
-    18: 3, 19: 17, 20: 18, 21: 19, 22: 20, 23: 21, 24: 22,
+    0: 0,
+    2: 6,
+    3: 8,
+    4: 10,
+    5: 5,
+    6: 7,
+    7: 9,
+    9: 12,
+    10: 14,
+    11: 16,
+    12: 11,
+    13: 13,
+    14: 15,
+    15: 2,
+    16: 1,
+    17: 4,
+    18: 3,
+    19: 17,
+    20: 18,
+    21: 19,
+    22: 20,
+    23: 21,
+    24: 22,
 }
 _BODY25_MIDPOINTS = {1: (5, 6), 8: (11, 12)}  # neck: shoulders, mid_hip: hips
 _WHOLEBODY_FACE = slice(23 + FACE70_KEPT.start, 23 + 68)
@@ -161,7 +184,9 @@ class Keypoints2dSettings:
         if self.backend not in BACKENDS:
             raise ValueError(f"keypoints2d.backend is '{self.backend}', expected one of {', '.join(BACKENDS)}")
         if self.annots.source not in ANNOTS_SOURCES:
-            raise ValueError(f"keypoints2d.annots.source is '{self.annots.source}', expected one of {', '.join(ANNOTS_SOURCES)}")
+            raise ValueError(
+                f"keypoints2d.annots.source is '{self.annots.source}', expected one of {', '.join(ANNOTS_SOURCES)}"
+            )
         for name, channels in (("openpose", self.openpose.channels), ("onnx", self.onnx.channels)):
             if channels not in ("rgb", "bgr"):
                 raise ValueError(f"keypoints2d.{name}.channels is '{channels}', expected rgb or bgr")
@@ -174,7 +199,9 @@ def detector_from_settings(settings: Keypoints2dSettings) -> KeypointDetector:
         return OpenPoseDetector(settings.openpose)
     if settings.backend == "onnx":
         return OnnxWholeBodyDetector(settings.onnx)
-    raise ValueError("keypoints2d.backend 'annots' reads precomputed files and has no image detector (see PrecomputedKeypoints)")
+    raise ValueError(
+        "keypoints2d.backend 'annots' reads precomputed files and has no image detector (see PrecomputedKeypoints)"
+    )
 
 
 class PrecomputedKeypoints:
@@ -212,7 +239,9 @@ class PrecomputedKeypoints:
                 problems.append(str(error))
                 continue
             if missing:
-                listed = ", ".join(str(path) for path in missing[:5]) + (f" and {len(missing) - 5} more" if len(missing) > 5 else "")
+                listed = ", ".join(str(path) for path in missing[:5]) + (
+                    f" and {len(missing) - 5} more" if len(missing) > 5 else ""
+                )
                 problems.append(f"camera '{camera}': {len(missing)} of {len(frames)} keypoint files missing: {listed}")
         if problems:
             raise KeypointsError(f"{self.root}: precomputed keypoints incomplete:\n  " + "\n  ".join(problems))
@@ -229,7 +258,8 @@ class OpenPoseDetector:
     body_input_size), then the hand and face networks on square crops placed from the body's wrists, elbows and
     shoulders, and from its nose, neck, eyes and ears (OpenPose's rules, see OpenPoseSettings). Each part's keypoint
     is its heatmap's peak, refined to a fraction of a cell by a parabola through the log values of the peak and its
-    neighbours (exact for Gaussian peaks), with the (refined) peak value as confidence. Heatmap cell i covers input pixels
+    neighbours (exact for Gaussian peaks), with the (refined) peak value as confidence. Heatmap cell i covers input
+    pixels
     i * stride .. (i + 1) * stride, stride = input size / heatmap size."""
 
     def __init__(self, settings: OpenPoseSettings):
@@ -245,30 +275,61 @@ class OpenPoseDetector:
         s = self.settings
         height, width = image.shape[:2]
         keypoints = np.zeros((NUM_KEYPOINTS, 3))
-        keypoints[BODY] = self._parts(self.body, s.body_model, image, (width / 2, height / 2), (width, height),
-                                      s.body_input_size, 25, s.body_threshold)
+        keypoints[BODY] = self._parts(
+            self.body,
+            s.body_model,
+            image,
+            (width / 2, height / 2),
+            (width, height),
+            s.body_input_size,
+            25,
+            s.body_threshold,
+        )
         if self.hand is not None:
             for side, part in (("left", LEFT_HAND), ("right", RIGHT_HAND)):
                 box = hand_box(keypoints[BODY], side, s)
                 if box is not None:
-                    keypoints[part] = self._parts(self.hand, s.hand_model, image, box[:2], (box[2], box[2]), s.hand_input_size,
-                                                  21, s.hand_threshold, mirror=side == "left" and s.mirror_left_hand)
+                    keypoints[part] = self._parts(
+                        self.hand,
+                        s.hand_model,
+                        image,
+                        box[:2],
+                        (box[2], box[2]),
+                        s.hand_input_size,
+                        21,
+                        s.hand_threshold,
+                        mirror=side == "left" and s.mirror_left_hand,
+                    )
         if self.face is not None:
             box = face_box(keypoints[BODY], s)
             if box is not None:
-                face70 = self._parts(self.face, s.face_model, image, box[:2], (box[2], box[2]), s.face_input_size, 70,
-                                     s.face_threshold)
+                face70 = self._parts(
+                    self.face, s.face_model, image, box[:2], (box[2], box[2]), s.face_input_size, 70, s.face_threshold
+                )
                 keypoints[FACE] = face70[FACE70_KEPT]
         return keypoints
 
-    def _parts(self, network, name: str, image: np.ndarray, centre, size, input_size, count: int, threshold: float,
-               mirror: bool = False) -> np.ndarray:
+    def _parts(
+        self,
+        network,
+        name: str,
+        image: np.ndarray,
+        centre,
+        size,
+        input_size,
+        count: int,
+        threshold: float,
+        mirror: bool = False,
+    ) -> np.ndarray:
         s = self.settings
         crop, scale = crop_view(image, centre, size, input_size, mirror)
         network.setInput(_blob(crop, s.channels, s.input_mean, s.input_std))
         heatmaps = np.asarray(network.forward())
         if heatmaps.ndim != 4 or heatmaps.shape[1] < count:
-            raise ValueError(f"{name}: the network gives an output of shape {heatmaps.shape}, expected (1, >= {count}, h, w) heatmaps")
+            raise ValueError(
+                f"{name}: the network gives an output of shape {heatmaps.shape}, "
+                f"expected (1, >= {count}, h, w) heatmaps"
+            )
         peaks = heatmap_peaks(heatmaps[0, :count])
         stride = np.array(input_size, dtype=float) / np.array(heatmaps.shape[:1:-1], dtype=float)
         pixels = (peaks[:, :2] + 0.5) * stride - 0.5
@@ -299,7 +360,10 @@ class OnnxWholeBodyDetector:
         elif len(entry.shape) == 4 and all(isinstance(v, int) for v in entry.shape[2:]):
             self.input_size = (entry.shape[3], entry.shape[2])
         else:
-            raise ValueError(f"{settings.model}: the input shape {entry.shape} does not fix the size; set keypoints2d.onnx.input_size")
+            raise ValueError(
+                f"{settings.model}: the input shape {entry.shape} does not fix the size; "
+                "set keypoints2d.onnx.input_size"
+            )
 
     def detect(self, image: np.ndarray) -> np.ndarray:
         """(118, 3) keypoints (pixels, confidence) of `image` (H, W, 3) float32 RGB in [0, 1]."""
@@ -357,8 +421,12 @@ def heatmap_peaks(heatmaps: np.ndarray) -> np.ndarray:
     rows, cols = np.divmod(index, width)
     k = np.arange(count)
     value = flat[k, index]
-    dx, gain_x = _parabola_peak(heatmaps[k, rows, np.maximum(cols - 1, 0)], value, heatmaps[k, rows, np.minimum(cols + 1, width - 1)])
-    dy, gain_y = _parabola_peak(heatmaps[k, np.maximum(rows - 1, 0), cols], value, heatmaps[k, np.minimum(rows + 1, height - 1), cols])
+    dx, gain_x = _parabola_peak(
+        heatmaps[k, rows, np.maximum(cols - 1, 0)], value, heatmaps[k, rows, np.minimum(cols + 1, width - 1)]
+    )
+    dy, gain_y = _parabola_peak(
+        heatmaps[k, np.maximum(rows - 1, 0), cols], value, heatmaps[k, np.minimum(rows + 1, height - 1), cols]
+    )
     inner_x, inner_y = (cols > 0) & (cols < width - 1), (rows > 0) & (rows < height - 1)
     refined = value * np.where(inner_x, gain_x, 1.0) * np.where(inner_y, gain_y, 1.0)
     return np.c_[cols + np.where(inner_x, dx, 0.0), rows + np.where(inner_y, dy, 0.0), refined]
@@ -389,8 +457,12 @@ def crop_view(image: np.ndarray, centre, size, input_size, mirror: bool = False)
         fx, fy = image.shape[1] / small[0], image.shape[0] / small[1]
         image = cv2.resize(image, small, interpolation=cv2.INTER_AREA)
     # source pixel of the (possibly shrunk) image -> full-resolution pixel: x = (xs + 0.5) fx - 0.5
-    matrix = np.array([[fx / scale, 0.0, ((0.5 * fx - 0.5) - cx) / scale + w / 2],
-                       [0.0, fy / scale, ((0.5 * fy - 0.5) - cy) / scale + h / 2]])
+    matrix = np.array(
+        [
+            [fx / scale, 0.0, ((0.5 * fx - 0.5) - cx) / scale + w / 2],
+            [0.0, fy / scale, ((0.5 * fy - 0.5) - cy) / scale + h / 2],
+        ]
+    )
     if mirror:
         matrix[0] = [-matrix[0, 0], 0.0, w - 1 - matrix[0, 2]]
     crop = cv2.warpAffine(image, matrix, (w, h), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
@@ -414,7 +486,9 @@ def hand_box(body25: np.ndarray, side: str, settings: OpenPoseSettings) -> np.nd
     if min(wrist[2], elbow[2], shoulder[2]) <= settings.box_threshold:
         return None
     centre = wrist[:2] + settings.hand_box_offset * (wrist[:2] - elbow[:2])
-    width = settings.hand_box_scale * max(np.linalg.norm(wrist[:2] - elbow[:2]), 0.9 * np.linalg.norm(elbow[:2] - shoulder[:2]))
+    width = settings.hand_box_scale * max(
+        np.linalg.norm(wrist[:2] - elbow[:2]), 0.9 * np.linalg.norm(elbow[:2] - shoulder[:2])
+    )
     return np.array([*centre, width]) if width > 1 else None
 
 
@@ -426,7 +500,9 @@ def face_box(body25: np.ndarray, settings: OpenPoseSettings) -> np.ndarray | Non
     estimates = []
     for a, b, factor in ((_NECK, _NOSE, 2.0), (_LEFT_EYE, _RIGHT_EYE, 3.0), (_LEFT_EAR, _RIGHT_EAR, 2.0)):
         if found[a] and found[b]:
-            estimates.append([*((body25[a, :2] + body25[b, :2]) / 2), factor * np.linalg.norm(body25[a, :2] - body25[b, :2])])
+            estimates.append(
+                [*((body25[a, :2] + body25[b, :2]) / 2), factor * np.linalg.norm(body25[a, :2] - body25[b, :2])]
+            )
     if not estimates:
         return None
     box = np.mean(estimates, axis=0)
@@ -434,8 +510,14 @@ def face_box(body25: np.ndarray, settings: OpenPoseSettings) -> np.ndarray | Non
     return box if box[2] > 1 else None
 
 
-def detect_chunk(capture_root: str | os.PathLike, cameras: list[str] | None, frames: list[int], settings: Keypoints2dSettings,
-                 out_dir: str | os.PathLike, logger: logging.Logger | None = None) -> dict[str, dict[int, int]]:
+def detect_chunk(
+    capture_root: str | os.PathLike,
+    cameras: list[str] | None,
+    frames: list[int],
+    settings: Keypoints2dSettings,
+    out_dir: str | os.PathLike,
+    logger: logging.Logger | None = None,
+) -> dict[str, dict[int, int]]:
     """2D keypoints of `frames` of every RGB camera of the capture (or of `cameras`, RGB cameras of its rig.yaml),
     written as EasyMocap annots out_dir/<cam>/<frame:06d>.json (one person, our order, the image size of rig.yaml).
 
@@ -450,26 +532,42 @@ def detect_chunk(capture_root: str | os.PathLike, cameras: list[str] | None, fra
     cameras = rgb if cameras is None else list(cameras)
     unknown = [camera for camera in cameras if camera not in rgb]
     if unknown:
-        raise KeypointsError(f"{capture.root / 'rig.yaml'}: {', '.join(unknown)} not RGB cameras of the rig (RGB: {', '.join(rgb)})")
+        raise KeypointsError(
+            f"{capture.root / 'rig.yaml'}: {', '.join(unknown)} not RGB cameras of the rig (RGB: {', '.join(rgb)})"
+        )
     if settings.backend == "annots":
         source = PrecomputedKeypoints(capture.root, settings.annots)
         source.check(cameras, frames)
         keypoints_of = source.read
-        logger.info("keypoints of %d cameras x %d frames from precomputed files (%s)", len(cameras), len(frames),
-                    ", ".join(f"{camera}: {source.layout(camera)}" for camera in cameras))
+        logger.info(
+            "keypoints of %d cameras x %d frames from precomputed files (%s)",
+            len(cameras),
+            len(frames),
+            ", ".join(f"{camera}: {source.layout(camera)}" for camera in cameras),
+        )
     else:
-        missing = [str(capture.view_path("rgb", camera, frame)) for camera in cameras for frame in frames
-                   if not capture.view_path("rgb", camera, frame).is_file()]
+        missing = [
+            str(capture.view_path("rgb", camera, frame))
+            for camera in cameras
+            for frame in frames
+            if not capture.view_path("rgb", camera, frame).is_file()
+        ]
         if missing:
-            raise KeypointsError(f"{capture.root}: {len(missing)} RGB image(s) missing: " + ", ".join(missing[:5])
-                                 + (f" and {len(missing) - 5} more" if len(missing) > 5 else ""))
+            raise KeypointsError(
+                f"{capture.root}: {len(missing)} RGB image(s) missing: "
+                + ", ".join(missing[:5])
+                + (f" and {len(missing) - 5} more" if len(missing) > 5 else "")
+            )
         detector = detector_from_settings(settings)
 
         def keypoints_of(camera: str, frame: int) -> np.ndarray:
             path = capture.view_path("rgb", camera, frame)
             image = read_image(path)
             if image.shape[2] < 3:
-                raise KeypointsError(f"{path}: camera '{camera}' frame {frame}: expected an RGB image, it has {image.shape[2]} channel(s)")
+                raise KeypointsError(
+                    f"{path}: camera '{camera}' frame {frame}: expected an RGB image, "
+                    f"it has {image.shape[2]} channel(s)"
+                )
             return detector.detect(image[..., :3])
 
         logger.info("keypoints of %d cameras x %d frames by backend %s", len(cameras), len(frames), settings.backend)
@@ -482,7 +580,9 @@ def detect_chunk(capture_root: str | os.PathLike, cameras: list[str] | None, fra
                 try:
                     keypoints = keypoints_of(camera, frame)
                 except NoPersonError as error:
-                    logger.warning("camera '%s' frame %d: %s; written with every keypoint missing", camera, frame, error)
+                    logger.warning(
+                        "camera '%s' frame %d: %s; written with every keypoint missing", camera, frame, error
+                    )
                     keypoints = np.zeros((NUM_KEYPOINTS, 3))
                 found[camera][frame] = int(np.count_nonzero(keypoints[:, 2] > 0))
                 if not found[camera][frame]:
@@ -492,7 +592,9 @@ def detect_chunk(capture_root: str | os.PathLike, cameras: list[str] | None, fra
                 progress.step()
     for frame in frames:
         if not any(found[camera][frame] for camera in cameras):
-            logger.warning("frame %d: no keypoint found in any RGB view; later stages have nothing to triangulate", frame)
+            logger.warning(
+                "frame %d: no keypoint found in any RGB view; later stages have nothing to triangulate", frame
+            )
     logger.info("keypoints written to %s", out_dir)
     return found
 
@@ -505,7 +607,8 @@ def _dnn_network(model: str, weights: str | None):
         return cv2.dnn.readNet(str(weights), str(model)) if weights else cv2.dnn.readNet(str(model))
     except cv2.error as error:
         raise ValueError(
-            f"{model}{' + ' + str(weights) if weights else ''}: cv2.dnn (OpenCV {cv2.__version__}) cannot read the network "
+            f"{model}{' + ' + str(weights) if weights else ''}: cv2.dnn (OpenCV {cv2.__version__}) "
+            "cannot read the network "
             f"(OpenCV 5 reads ONNX but no Caffe files: convert the .prototxt/.caffemodel to ONNX): {error}"
         ) from error
 

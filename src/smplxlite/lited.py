@@ -116,8 +116,9 @@ class LiteDFit:
     nodes: int = 0
 
 
-def embedded_graph(rest_vertices: np.ndarray, faces: np.ndarray, rings: int = 2, alpha: float = 1.5,
-                   seed: int = 0) -> EmbeddedGraph:
+def embedded_graph(
+    rest_vertices: np.ndarray, faces: np.ndarray, rings: int = 2, alpha: float = 1.5, seed: int = 0
+) -> EmbeddedGraph:
     """The nodes of App. C on a rest mesh (N, 3), faces (F, 3): selection by connectivity, base radii, geodesic
     weights (Dijkstra along edges) and node neighbours."""
     count = len(rest_vertices)
@@ -141,11 +142,13 @@ def embedded_graph(rest_vertices: np.ndarray, faces: np.ndarray, rings: int = 2,
         candidate[within] = False
         nodes.append(vertex)
         others = within[within != vertex]
-        radius.append(np.linalg.norm(rest_vertices[others] - rest_vertices[vertex], axis=1).mean() if len(others) else 1e-3)
+        radius.append(
+            np.linalg.norm(rest_vertices[others] - rest_vertices[vertex], axis=1).mean() if len(others) else 1e-3
+        )
     nodes, radius = np.array(nodes), np.array(radius)
     reach = max(alpha, 2.0) * radius.max()
     distance = dijkstra(graph, indices=nodes, limit=reach)  # (G, N) geodesic distances, inf beyond reach
-    influence = np.maximum(0.0, 1.0 - distance ** 2 / (alpha * radius[:, None]) ** 2) ** 3
+    influence = np.maximum(0.0, 1.0 - distance**2 / (alpha * radius[:, None]) ** 2) ** 3
     influence[~np.isfinite(distance)] = 0.0
     orphans = np.flatnonzero((influence.sum(0) == 0) & used)
     if len(orphans):  # no node within reach along the surface: the geodesically nearest node takes the vertex
@@ -159,14 +162,22 @@ def embedded_graph(rest_vertices: np.ndarray, faces: np.ndarray, rings: int = 2,
     return EmbeddedGraph(nodes=nodes, radius=radius, weights=weights, edges=pairs)
 
 
-def fit_lited(vertices: np.ndarray, faces: np.ndarray, graph: EmbeddedGraph, scan_vertices: np.ndarray,
-              scan_faces: np.ndarray, settings: LitedSettings = LitedSettings()) -> LiteDFit:
+def fit_lited(
+    vertices: np.ndarray,
+    faces: np.ndarray,
+    graph: EmbeddedGraph,
+    scan_vertices: np.ndarray,
+    scan_faces: np.ndarray,
+    settings: LitedSettings = LitedSettings(),
+) -> LiteDFit:
     """Fit the posed Lite mesh vertices (N, 3), faces (F, 3) to the scan (M, 3), (S, 3) with the two stages."""
     scan = _Scan(scan_vertices, scan_faces, settings.border_rings)
     near = _near_fraction(np.asarray(scan_vertices), np.asarray(vertices), faces, settings.max_distance)
     if near < settings.min_matched:
-        raise LitedError(f"only {near:.0%} of the scan lies within {settings.max_distance * 1000:.0f} mm of the posed "
-                         "body fit: the scan is far from the fit (wrong frame, somebody else?)")
+        raise LitedError(
+            f"only {near:.0%} of the scan lies within {settings.max_distance * 1000:.0f} mm of the posed "
+            "body fit: the scan is far from the fit (wrong frame, somebody else?)"
+        )
     seconds = {}
     start = time.perf_counter()
     current = np.asarray(vertices, dtype=np.float64)
@@ -179,11 +190,15 @@ def fit_lited(vertices: np.ndarray, faces: np.ndarray, graph: EmbeddedGraph, sca
         current = _vertex_shifts(current, faces, scan, settings)
     current = _untangle(np.asarray(vertices, dtype=np.float64), current, faces, settings.untangle_rounds)
     seconds["stage2"] = time.perf_counter() - start
-    matched = scan.match(current, vertex_normals(current, faces), settings.shift_max_distance, settings.max_normal_angle)[2].mean()
+    matched = scan.match(
+        current, vertex_normals(current, faces), settings.shift_max_distance, settings.max_normal_angle
+    )[2].mean()
     return LiteDFit(vertices=current, stage1=stage1, matched=float(matched), seconds=seconds, nodes=len(graph.nodes))
 
 
-def _near_fraction(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray, distance: float, samples: int = 20000) -> float:
+def _near_fraction(
+    points: np.ndarray, vertices: np.ndarray, faces: np.ndarray, distance: float, samples: int = 20000
+) -> float:
     """Fraction of (up to `samples` of) the scan's points within `distance` metres of the mesh: a scan of the
     right frame lies on the body, however little of it the cameras saw."""
     from smplxlite.io.meshes import Mesh
@@ -195,6 +210,7 @@ def _near_fraction(points: np.ndarray, vertices: np.ndarray, faces: np.ndarray, 
 
 
 # -- stage 1 -----------------------------------------------------------------------------------------------------
+
 
 def _embedded_deformation(vertices, faces, graph: EmbeddedGraph, scan: "_Scan", settings: LitedSettings) -> np.ndarray:
     count, nodes = len(vertices), len(graph.nodes)
@@ -212,8 +228,10 @@ def _embedded_deformation(vertices, faces, graph: EmbeddedGraph, scan: "_Scan", 
         entries_r.append(3 * rows + r)
         entries_c.append(12 * cols + 9 + r)
         entries_v.append(w)
-    warp = sparse.csr_matrix((np.concatenate(entries_v), (np.concatenate(entries_r), np.concatenate(entries_c))),
-                             shape=(3 * count, 12 * nodes))
+    warp = sparse.csr_matrix(
+        (np.concatenate(entries_v), (np.concatenate(entries_r), np.concatenate(entries_c))),
+        shape=(3 * count, 12 * nodes),
+    )
     base = (graph.weights @ g).reshape(-1)  # sum_i w_ij g_i
     identity = np.zeros(12 * nodes)
     identity[(12 * np.arange(nodes)[:, None] + np.array([0, 4, 8])).ravel()] = 1.0
@@ -222,23 +240,40 @@ def _embedded_deformation(vertices, faces, graph: EmbeddedGraph, scan: "_Scan", 
     factor = 1.0
     for update in range(settings.correspondence_updates):
         warped = (warp @ x + base).reshape(-1, 3)
-        targets, normals, good = scan.match(warped, vertex_normals(warped, faces), settings.max_distance, settings.max_normal_angle)
+        targets, normals, good = scan.match(
+            warped, vertex_normals(warped, faces), settings.max_distance, settings.max_normal_angle
+        )
         index = np.flatnonzero(good)
-        select = sparse.csr_matrix((np.ones(3 * len(index)), (np.arange(3 * len(index)), (3 * index[:, None] + np.arange(3)).ravel())),
-                                   shape=(3 * len(index), 3 * count))
+        select = sparse.csr_matrix(
+            (np.ones(3 * len(index)), (np.arange(3 * len(index)), (3 * index[:, None] + np.arange(3)).ravel())),
+            shape=(3 * len(index), 3 * count),
+        )
         fit_matrix = select @ warp
         fit_rhs = targets[index].reshape(-1) - select @ base
-        plane = sparse.csr_matrix((normals[index].reshape(-1), (np.repeat(np.arange(len(index)), 3), np.arange(3 * len(index)))),
-                                  shape=(len(index), 3 * len(index)))
+        plane = sparse.csr_matrix(
+            (normals[index].reshape(-1), (np.repeat(np.arange(len(index)), 3), np.arange(3 * len(index)))),
+            shape=(len(index), 3 * len(index)),
+        )
         plane_matrix = plane @ fit_matrix
         plane_rhs = plane @ fit_rhs
         w_rigid, w_smooth = settings.weight_rigid * factor, settings.weight_smooth * factor
-        linear = (settings.weight_fit * (fit_matrix.T @ fit_matrix) + settings.weight_plane * (plane_matrix.T @ plane_matrix)
-                  + w_smooth * (smooth.T @ smooth)).tocsc()
-        linear_rhs = (settings.weight_fit * (fit_matrix.T @ fit_rhs) + settings.weight_plane * (plane_matrix.T @ plane_rhs)
-                      + w_smooth * (smooth.T @ smooth_rhs))
+        linear = (
+            settings.weight_fit * (fit_matrix.T @ fit_matrix)
+            + settings.weight_plane * (plane_matrix.T @ plane_matrix)
+            + w_smooth * (smooth.T @ smooth)
+        ).tocsc()
+        linear_rhs = (
+            settings.weight_fit * (fit_matrix.T @ fit_rhs)
+            + settings.weight_plane * (plane_matrix.T @ plane_rhs)
+            + w_smooth * (smooth.T @ smooth_rhs)
+        )
+
         def energy(values: np.ndarray) -> float:  # up to a constant
-            return float(values @ (linear @ values) - 2 * linear_rhs @ values + w_rigid * np.sum(_rotation_terms(values, nodes)[1] ** 2))
+            return float(
+                values @ (linear @ values)
+                - 2 * linear_rhs @ values
+                + w_rigid * np.sum(_rotation_terms(values, nodes)[1] ** 2)
+            )
 
         for _ in range(settings.gauss_newton_steps):
             rot_jacobian, rot_residual = _rotation_terms(x, nodes)
@@ -252,7 +287,9 @@ def _embedded_deformation(vertices, faces, graph: EmbeddedGraph, scan: "_Scan", 
             while scale > 1e-3 and energy(x + scale * step) > before:
                 scale *= 0.5
             x = x + scale * step
-        log.debug("embedded update %d: %.0f%% matched, rigid %.3g, smooth %.3g", update, 100 * good.mean(), w_rigid, w_smooth)
+        log.debug(
+            "embedded update %d: %.0f%% matched, rigid %.3g, smooth %.3g", update, 100 * good.mean(), w_rigid, w_smooth
+        )
         factor = max(factor * 0.5, settings.relax_floor)
     return (warp @ x + base).reshape(-1, 3)
 
@@ -272,8 +309,10 @@ def _smoothness(graph: EmbeddedGraph, g: np.ndarray) -> tuple[sparse.csr_matrix,
         entries_r += [row, row]
         entries_c += [12 * i + 9 + r, 12 * k + 9 + r]
         entries_v += [np.ones(count), -np.ones(count)]
-    matrix = sparse.csr_matrix((np.concatenate(entries_v), (np.concatenate(entries_r), np.concatenate(entries_c))),
-                               shape=(3 * count, 12 * len(g)))
+    matrix = sparse.csr_matrix(
+        (np.concatenate(entries_v), (np.concatenate(entries_r), np.concatenate(entries_c))),
+        shape=(3 * count, 12 * len(g)),
+    )
     return matrix, difference.reshape(-1)
 
 
@@ -296,20 +335,24 @@ def _rotation_terms(x: np.ndarray, nodes: int) -> tuple[sparse.csr_matrix, np.nd
             entries_r.append(6 * np.arange(nodes) + 3 + a)
             entries_c.append(base + 3 * r + a)
             entries_v.append(2 * A[:, r, a])
-    jacobian = sparse.csr_matrix((np.concatenate(entries_v), (np.concatenate(entries_r), np.concatenate(entries_c))),
-                                 shape=(6 * nodes, 12 * nodes))
+    jacobian = sparse.csr_matrix(
+        (np.concatenate(entries_v), (np.concatenate(entries_r), np.concatenate(entries_c))),
+        shape=(6 * nodes, 12 * nodes),
+    )
     return jacobian, np.stack(residual, axis=1).reshape(-1)
 
 
 # -- stage 2 -----------------------------------------------------------------------------------------------------
+
 
 def _vertex_shifts(vertices: np.ndarray, faces: np.ndarray, scan: "_Scan", settings: LitedSettings) -> np.ndarray:
     laplacian = uniform_laplacian(adjacency(faces, len(vertices)))
     regulariser = settings.shift_laplacian * (laplacian.T @ laplacian)
     current = vertices.copy()
     for _ in range(settings.shift_updates):
-        targets, normals, good = scan.match(current, vertex_normals(current, faces), settings.shift_max_distance,
-                                            settings.max_normal_angle)
+        targets, normals, good = scan.match(
+            current, vertex_normals(current, faces), settings.shift_max_distance, settings.max_normal_angle
+        )
         data = sparse.diags(good.astype(np.float64))
         solver = splu((data + regulariser + settings.shift_damping * sparse.identity(len(vertices))).tocsc())
         # shifts of the stage-1 mesh: the data pulls matched vertices onto the scan, |L delta|^2 keeps its details
@@ -340,6 +383,7 @@ def _untangle(start: np.ndarray, end: np.ndarray, faces: np.ndarray, rounds: int
 
 # -- scan queries ------------------------------------------------------------------------------------------------
 
+
 class _Scan:
     """Closest points on a scan surface (Embree through open3d), with the normals of the faces they lie on. A
     closest point on a face at the scan's border is no match (Turk and Levoy): a part the scan lacks would
@@ -356,8 +400,9 @@ class _Scan:
         band = grow(band, adjacency(faces, len(vertices)), border_rings)  # its faces too are where the scan ends
         self.border_face = band[faces].any(1)
         self.scene = o3d.t.geometry.RaycastingScene()
-        self.scene.add_triangles(o3d.core.Tensor(np.asarray(vertices, dtype=np.float32)),
-                                 o3d.core.Tensor(np.asarray(faces, dtype=np.uint32)))
+        self.scene.add_triangles(
+            o3d.core.Tensor(np.asarray(vertices, dtype=np.float32)), o3d.core.Tensor(np.asarray(faces, dtype=np.uint32))
+        )
 
     def match(self, points: np.ndarray, normals: np.ndarray, max_distance: float, max_angle: float):
         """Closest scan points (N, 3), their face normals (N, 3), and which are matches (N,) bool: within
@@ -375,6 +420,7 @@ class _Scan:
 
 # -- checks ------------------------------------------------------------------------------------------------------
 
+
 def part_masks(model) -> dict[str, np.ndarray]:
     """(N,) bool masks of the parts whose faces the checks report: 'face' (skinned mostly to the head or a joint
     below it), 'hands' (to a finger joint), 'feet' (to the ankle joint or below); 'body' the rest."""
@@ -386,14 +432,21 @@ def part_masks(model) -> dict[str, np.ndarray]:
     parents = np.asarray(model.parents)
     joints = np.asarray(model.J_regressor) @ np.asarray(model.v_template)
     rest_keypoints = np.asarray(model.keypoint_regressor) @ np.concatenate([model.v_template, joints])
-    head = int(parents[groups.face[0]]) if len(groups.face) else int(np.argmin(np.linalg.norm(joints - rest_keypoints[0], axis=1)))
+    head = (
+        int(parents[groups.face[0]])
+        if len(groups.face)
+        else int(np.argmin(np.linalg.norm(joints - rest_keypoints[0], axis=1)))
+    )
 
     feet = []
     for name in ("left_ankle", "right_ankle"):
         ankle = int(np.argmin(np.linalg.norm(joints - rest_keypoints[KEYPOINT_NAMES.index(name)], axis=1)))
         feet += [ankle, *descendants(parents, ankle)]
-    masks = {"face": np.isin(dominant, [head, *descendants(parents, head)]), "hands": np.isin(dominant, groups.hands),
-             "feet": np.isin(dominant, feet)}
+    masks = {
+        "face": np.isin(dominant, [head, *descendants(parents, head)]),
+        "hands": np.isin(dominant, groups.hands),
+        "feet": np.isin(dominant, feet),
+    }
     masks["body"] = ~(masks["face"] | masks["hands"] | masks["feet"])
     return masks
 
@@ -433,7 +486,10 @@ def _flipped_faces(start: np.ndarray, end: np.ndarray, faces: np.ndarray) -> np.
 
 # -- the stage ---------------------------------------------------------------------------------------------------
 
-def lited_chunk(scans_dir, body_fit_dir, lite_model_path, frames: list[int], settings: LitedSettings, out_dir) -> "pandas.DataFrame":
+
+def lited_chunk(
+    scans_dir, body_fit_dir, lite_model_path, frames: list[int], settings: LitedSettings, out_dir
+) -> "pandas.DataFrame":
     """Lite-D fits of `frames`: scans from scans_dir/<frame:06d>.ply (stage 4), the body fit's parameters from
     body_fit_dir/fit.npz (stage 8), the Lite model file (stage 9). Writes out_dir/<frame:06d>.ply (the Lite-D mesh,
     posed), out_dir/<frame:06d>_offsets.npy (D of Eq. 4: (N, 3) float32 rest-pose offsets, so that
@@ -465,7 +521,9 @@ def lited_chunk(scans_dir, body_fit_dir, lite_model_path, frames: list[int], set
     rest = lbs(betas=tensor(fitted["betas"]))
     graph = embedded_graph(rest.v_shaped[0].numpy(), faces, settings.node_rings, settings.alpha, settings.seed)
     masks = part_masks(model)
-    log.info("embedded graph: %d nodes, %d node edges on %d vertices", len(graph.nodes), len(graph.edges), model.num_vertices)
+    log.info(
+        "embedded graph: %d nodes, %d node edges on %d vertices", len(graph.nodes), len(graph.edges), model.num_vertices
+    )
     out_dir = Path(out_dir)
     rows = []
     for count, frame in enumerate(frames, start=1):
@@ -477,8 +535,12 @@ def lited_chunk(scans_dir, body_fit_dir, lite_model_path, frames: list[int], set
             continue
         scan = read_mesh(scan_path)
         at = index[frame]
-        posed = lbs(betas=tensor(fitted["betas"]), expression=tensor(fitted["expression"][at]),
-                    pose=tensor(fitted["pose"][at]), translation=tensor(fitted["translation"][at]))
+        posed = lbs(
+            betas=tensor(fitted["betas"]),
+            expression=tensor(fitted["expression"][at]),
+            pose=tensor(fitted["pose"][at]),
+            translation=tensor(fitted["translation"][at]),
+        )
         start = posed.vertices[0].numpy()
         try:
             result = fit_lited(start, faces, graph, scan.vertices, scan.faces, settings)
@@ -489,14 +551,31 @@ def lited_chunk(scans_dir, body_fit_dir, lite_model_path, frames: list[int], set
         with atomic_path(out_dir / f"{stem}_offsets.npy") as temporary:
             np.save(temporary, offsets.astype(np.float32))
         distance = chamfer(Mesh(result.vertices, faces), scan)
-        row = {"frame": frame, "fitted": True, "chamfer_mm": distance["chamfer_mm"], "accuracy_mm": distance["accuracy_mm"],
-               "completeness_mm": distance["completeness_mm"], "fscore_5mm": distance["fscore_5mm"],
-               "start_chamfer_mm": chamfer(Mesh(start, faces), scan)["chamfer_mm"], "matched": result.matched,
-               "stage1_s": result.seconds["stage1"], "stage2_s": result.seconds["stage2"],
-               **surface_changes(start, result.vertices, faces, masks)}
+        row = {
+            "frame": frame,
+            "fitted": True,
+            "chamfer_mm": distance["chamfer_mm"],
+            "accuracy_mm": distance["accuracy_mm"],
+            "completeness_mm": distance["completeness_mm"],
+            "fscore_5mm": distance["fscore_5mm"],
+            "start_chamfer_mm": chamfer(Mesh(start, faces), scan)["chamfer_mm"],
+            "matched": result.matched,
+            "stage1_s": result.seconds["stage1"],
+            "stage2_s": result.seconds["stage2"],
+            **surface_changes(start, result.vertices, faces, masks),
+        }
         rows.append(row)
-        log.info("frame %d (%d of %d): chamfer %.2f mm (from %.2f), %.0f%% matched, %.1f + %.1f s", frame, count, len(frames),
-                 row["chamfer_mm"], row["start_chamfer_mm"], 100 * result.matched, result.seconds["stage1"], result.seconds["stage2"])
+        log.info(
+            "frame %d (%d of %d): chamfer %.2f mm (from %.2f), %.0f%% matched, %.1f + %.1f s",
+            frame,
+            count,
+            len(frames),
+            row["chamfer_mm"],
+            row["start_chamfer_mm"],
+            100 * result.matched,
+            result.seconds["stage1"],
+            result.seconds["stage2"],
+        )
     table = pd.DataFrame(rows)
     write_text_atomic(out_dir / "summary.tsv", table.to_csv(sep="\t", index=False))
     return table

@@ -76,5 +76,10 @@ class Progress:
             remaining = (self.total - self.done) / rate if rate > 0 else float("inf")
             self.logger.info(
                 "%s: %d of %d, %.1f s elapsed, %.2f/s, about %.0f s left",
-                self.label, self.done, self.total, elapsed, rate, remaining,
+                self.label,
+                self.done,
+                self.total,
+                elapsed,
+                rate,
+                remaining,
             )

@@ -24,7 +24,9 @@ def point_to_surface(points: np.ndarray, mesh: Mesh) -> np.ndarray:
     import open3d as o3d
 
     scene = o3d.t.geometry.RaycastingScene()
-    scene.add_triangles(o3d.core.Tensor(mesh.vertices.astype(np.float32)), o3d.core.Tensor(mesh.faces.astype(np.uint32)))
+    scene.add_triangles(
+        o3d.core.Tensor(mesh.vertices.astype(np.float32)), o3d.core.Tensor(mesh.faces.astype(np.uint32))
+    )
     return scene.compute_distance(o3d.core.Tensor(points.astype(np.float32))).numpy().astype(np.float64)
 
 
@@ -38,7 +40,9 @@ def rigid_alignment(source: np.ndarray, target: np.ndarray) -> tuple[np.ndarray,
     return rotation, target_mean - rotation @ source_mean
 
 
-def chamfer(prediction: Mesh, truth: Mesh, samples: int = 100_000, seed: int = 0, truth_points: np.ndarray | None = None) -> dict:
+def chamfer(
+    prediction: Mesh, truth: Mesh, samples: int = 100_000, seed: int = 0, truth_points: np.ndarray | None = None
+) -> dict:
     """Chamfer distance between two meshes: the mean of both directed mean point-to-surface distances over points
     sampled by area (mm), with precision, recall and F-score at 2 mm and 5 mm. truth_points: the ground-truth samples
     to use instead of sampling `truth` (e.g. only its part that cameras see)."""
@@ -47,8 +51,11 @@ def chamfer(prediction: Mesh, truth: Mesh, samples: int = 100_000, seed: int = 0
     reference = sample_surface(truth, samples, rng) if truth_points is None else truth_points
     to_truth = point_to_surface(predicted, truth) * 1000
     to_prediction = point_to_surface(reference, prediction) * 1000
-    result = {"chamfer_mm": float(0.5 * (to_truth.mean() + to_prediction.mean())),
-              "accuracy_mm": float(to_truth.mean()), "completeness_mm": float(to_prediction.mean())}
+    result = {
+        "chamfer_mm": float(0.5 * (to_truth.mean() + to_prediction.mean())),
+        "accuracy_mm": float(to_truth.mean()),
+        "completeness_mm": float(to_prediction.mean()),
+    }
     for threshold in (2, 5):
         precision, recall = float(np.mean(to_truth < threshold)), float(np.mean(to_prediction < threshold))
         result[f"fscore_{threshold}mm"] = 2 * precision * recall / max(precision + recall, 1e-12)

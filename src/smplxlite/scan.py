@@ -1,4 +1,5 @@
-"""Scans (stage 4, docs/architecture.md): depth maps of all stereo pairs fused into a world point cloud, outliers removed,
+"""Scans (stage 4, docs/architecture.md): depth maps of all stereo pairs fused into a world point cloud, outliers
+removed,
 normals oriented to the camera that saw them, Poisson surface reconstruction (open3d, or pymeshlab's screened
 Poisson), low-density trimming, the largest component, decimation."""
 
@@ -98,8 +99,9 @@ def _pymeshlab_poisson(cloud, settings: ScanSettings):
     meshes.add_mesh(pymeshlab.Mesh(vertex_matrix=np.asarray(cloud.points), v_normals_matrix=np.asarray(cloud.normals)))
     meshes.generate_surface_reconstruction_screened_poisson(depth=settings.depth, preclean=True)
     result = meshes.current_mesh()
-    return o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(result.vertex_matrix()),
-                                     o3d.utility.Vector3iVector(result.face_matrix()))
+    return o3d.geometry.TriangleMesh(
+        o3d.utility.Vector3dVector(result.vertex_matrix()), o3d.utility.Vector3iVector(result.face_matrix())
+    )
 
 
 def scan_chunk(depth_dir, frames: list[int], settings: ScanSettings, out_dir) -> None:
@@ -120,23 +122,49 @@ def scan_chunk(depth_dir, frames: list[int], settings: ScanSettings, out_dir) ->
     rows = []
     out_dir.mkdir(parents=True, exist_ok=True)
     for frame in frames:
-        views = [(read_image(depth_dir / name / f"{frame:06d}_depth.exr")[..., 0], camera) for name, camera in cameras.items()]
+        views = [
+            (read_image(depth_dir / name / f"{frame:06d}_depth.exr")[..., 0], camera)
+            for name, camera in cameras.items()
+        ]
         cloud = fuse(views, settings)
-        row = {"frame": frame, "points": len(cloud.points), "vertices": 0, "faces": 0, "holes": 0, "largest_hole_mm": 0.0,
-               "holes_over_max": 0, "status": "empty"}
+        row = {
+            "frame": frame,
+            "points": len(cloud.points),
+            "vertices": 0,
+            "faces": 0,
+            "holes": 0,
+            "largest_hole_mm": 0.0,
+            "holes_over_max": 0,
+            "status": "empty",
+        }
         if len(cloud.points) >= settings.min_points:
             mesh = reconstruct(cloud, settings)
             write_mesh(out_dir / f"{frame:06d}.ply", mesh)
             radii = holes(mesh.vertices, mesh.faces)
             over = int(np.sum(radii > settings.max_hole))
-            row.update(vertices=len(mesh.vertices), faces=len(mesh.faces), holes=len(radii),
-                       largest_hole_mm=round(float(radii.max(initial=0.0)) * 1000, 1), holes_over_max=over, status="ok")
+            row.update(
+                vertices=len(mesh.vertices),
+                faces=len(mesh.faces),
+                holes=len(radii),
+                largest_hole_mm=round(float(radii.max(initial=0.0)) * 1000, 1),
+                holes_over_max=over,
+                status="ok",
+            )
             log.info("frame %d: %d points -> %d faces, %d holes", frame, len(cloud.points), len(mesh.faces), len(radii))
             if over:
-                log.warning("frame %d: %d holes wider than scan.max_hole = %.0f mm (largest %.0f mm): parts no IR pair saw",
-                            frame, over, settings.max_hole * 1000, radii.max() * 1000)
+                log.warning(
+                    "frame %d: %d holes wider than scan.max_hole = %.0f mm (largest %.0f mm): parts no IR pair saw",
+                    frame,
+                    over,
+                    settings.max_hole * 1000,
+                    radii.max() * 1000,
+                )
         else:
-            log.warning("frame %d: only %d points fused (scan.min_points = %d): nobody in view; no scan written",
-                        frame, len(cloud.points), settings.min_points)
+            log.warning(
+                "frame %d: only %d points fused (scan.min_points = %d): nobody in view; no scan written",
+                frame,
+                len(cloud.points),
+                settings.min_points,
+            )
         rows.append(row)
     write_text_atomic(out_dir / "summary.tsv", pd.DataFrame(rows).to_csv(sep="\t", index=False))

@@ -3,7 +3,8 @@
 RGB: colour difference to the plate after a light blur, except where the change looks like a shadow (darker by a
 bounded factor with the same chromaticity). IR: the subject carries its own dot pattern, nearer the projectors than
 the walls and floor: the local mean change to the plate, where some pixels brightened (projector shadows, full or
-from one projector of several, only darken, so they stay background). Both are cleaned by morphology, keeping the large components and filling holes. A learned matting model
+from one projector of several, only darken, so they stay background). Both are cleaned by morphology, keeping the
+large components and filling holes. A learned matting model
 (ONNX: inputs image and background (1, 3, H, W) in [0, 1], output alpha (1, 1, H, W)) can replace the difference.
 """
 
@@ -30,7 +31,8 @@ class SegmentationSettings:
     shadow_ratio: (low, high) brightness ratio to the plate that may be a shadow; shadow_chroma: chromaticity change a
     shadow may bring; ir_threshold: local mean IR change (0 to 1) of the subject; ir_brightening: local mean of the
     IR brightening over the plate that the subject's own dots bring, above what sensor noise alone gives (about 0.008
-    for the default sensor); ir_window: pixels of the IR local means; blur: Gaussian sigma (pixels) before differencing; opening, closing: structuring element sizes (pixels);
+    for the default sensor); ir_window: pixels of the IR local means; blur: Gaussian sigma (pixels) before
+    differencing; opening, closing: structuring element sizes (pixels);
     min_component: components smaller than this fraction of the largest are dropped; max_hole: holes up to this
     fraction of the foreground's area are filled, larger ones (the gap between an arm on the hip and the body) stay
     background; model: ONNX matting model used for RGB views instead of the difference (None: none)."""
@@ -56,8 +58,15 @@ def rgb_mask(image: np.ndarray, background: np.ndarray, settings: SegmentationSe
     image, background = (_blur(x, settings.blur) for x in (image, background))
     distance = np.sqrt(np.mean((image - background) ** 2, axis=2))
     brightness = image.sum(2) / np.maximum(background.sum(2), 1e-4)
-    chroma = np.abs(image / np.maximum(image.sum(2, keepdims=True), 1e-4) - background / np.maximum(background.sum(2, keepdims=True), 1e-4)).sum(2)
-    shadow = (brightness > settings.shadow_ratio[0]) & (brightness < settings.shadow_ratio[1]) & (chroma < settings.shadow_chroma)
+    chroma = np.abs(
+        image / np.maximum(image.sum(2, keepdims=True), 1e-4)
+        - background / np.maximum(background.sum(2, keepdims=True), 1e-4)
+    ).sum(2)
+    shadow = (
+        (brightness > settings.shadow_ratio[0])
+        & (brightness < settings.shadow_ratio[1])
+        & (chroma < settings.shadow_chroma)
+    )
     return clean_mask((distance > settings.rgb_threshold) & ~shadow, settings)
 
 
@@ -84,9 +93,13 @@ def clean_mask(mask: np.ndarray, settings: SegmentationSettings) -> np.ndarray:
     """Opening, closing, dropping components below min_component of the largest, filling holes up to max_hole."""
     mask = mask.astype(np.uint8)
     if settings.opening > 1:
-        mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (settings.opening,) * 2))
+        mask = cv2.morphologyEx(
+            mask, cv2.MORPH_OPEN, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (settings.opening,) * 2)
+        )
     if settings.closing > 1:
-        mask = cv2.morphologyEx(mask, cv2.MORPH_CLOSE, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (settings.closing,) * 2))
+        mask = cv2.morphologyEx(
+            mask, cv2.MORPH_CLOSE, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (settings.closing,) * 2)
+        )
     count, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
     if count <= 1:
         return np.zeros(mask.shape, dtype=bool)
@@ -113,7 +126,6 @@ def iou(a: np.ndarray, b: np.ndarray) -> float:
     """Intersection over union of two boolean masks (1.0 when both are empty)."""
     union = np.logical_or(a, b).sum()
     return float(np.logical_and(a, b).sum() / union) if union else 1.0
-
 
 
 def _blur(image: np.ndarray, sigma: float) -> np.ndarray:
@@ -143,8 +155,15 @@ def segment_chunk(capture_root, frames: list[int], settings: SegmentationSetting
             for frame in frames:
                 mask = segment(read_image(capture.view_path(role, camera, frame)), background, settings)
                 write_image(out_dir / role / camera / f"{frame:06d}.png", mask.astype(np.float32))
-                rows.append({"role": role, "camera": camera, "frame": frame, "foreground": float(mask.mean()),
-                             "empty": not mask.any()})
+                rows.append(
+                    {
+                        "role": role,
+                        "camera": camera,
+                        "frame": frame,
+                        "foreground": float(mask.mean()),
+                        "empty": not mask.any(),
+                    }
+                )
     table = pd.DataFrame(rows)
     for frame, group in table[table.role == "rgb"].groupby("frame"):
         if group["empty"].all():

@@ -42,8 +42,9 @@ def section_schema(section: str) -> dict:
 
 def schema_defaults(section: str) -> dict:
     """{key: default} of a config section's keys, as the schema gives them (YAML values)."""
-    return {key: prop["default"] for key, prop in section_schema(section).get("properties", {}).items()
-            if "default" in prop}
+    return {
+        key: prop["default"] for key, prop in section_schema(section).get("properties", {}).items() if "default" in prop
+    }
 
 
 def schema_settings(section: str, required: tuple[str, ...] = ()):
@@ -62,7 +63,9 @@ def schema_settings(section: str, required: tuple[str, ...] = ()):
             elif name in top_level:
                 default = top_level[name]
             else:
-                raise TypeError(f"{cls.__name__}.{name}: the config schema gives no default in '{section}' or at the top")
+                raise TypeError(
+                    f"{cls.__name__}.{name}: the config schema gives no default in '{section}' or at the top"
+                )
             setattr(cls, name, _field_default(_frozen(default)))
         cls = dataclasses.dataclass(frozen=True)(cls)
         cls.config_section = section
@@ -75,8 +78,11 @@ def schema_settings(section: str, required: tuple[str, ...] = ()):
 
 def schema_defaults_of_top_level() -> dict:
     """{key: default} of the config's top-level keys that are plain values (seed, device, ...)."""
-    return {key: prop["default"] for key, prop in config_schema()["properties"].items()
-            if "default" in prop and not isinstance(prop["default"], dict)}
+    return {
+        key: prop["default"]
+        for key, prop in config_schema()["properties"].items()
+        if "default" in prop and not isinstance(prop["default"], dict)
+    }
 
 
 def config_values(section: dict) -> dict:
@@ -91,7 +97,9 @@ def _from_config(cls, section: dict | None = None, **extra):
     names = {field.name for field in dataclasses.fields(cls)}
     unknown = sorted(set(section) - names)
     if unknown:
-        raise ValueError(f"config section '{cls.config_section.replace('/', '.')}': unknown key(s) {', '.join(unknown)}")
+        raise ValueError(
+            f"config section '{cls.config_section.replace('/', '.')}': unknown key(s) {', '.join(unknown)}"
+        )
     hints = typing.get_type_hints(cls)
     values = {}
     for key, value in section.items():

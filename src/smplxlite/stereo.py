@@ -1,4 +1,5 @@
-"""IR stereo depth (stage 3, docs/architecture.md): rectify each pair, match with SGBM over the disparities of the configured
+"""IR stereo depth (stage 3, docs/architecture.md): rectify each pair, match with SGBM over the disparities of the
+configured
 depth range (left and right disparities, sub-pixel, left-right check; optionally the WLS filter from opencv-contrib),
 or with a learned matcher given as ONNX; depth and confidence in the rectified left camera, masked to the foreground.
 
@@ -56,20 +57,31 @@ class StereoSettings:
             raise StereoError(f"stereo.filter must be 'lr' or 'wls', got '{self.filter}'")
 
 
-def pair_depth(left: np.ndarray, right: np.ndarray, left_mask: np.ndarray | None, rectification: Rectification,
-               settings: StereoSettings) -> tuple[np.ndarray, np.ndarray]:
+def pair_depth(
+    left: np.ndarray,
+    right: np.ndarray,
+    left_mask: np.ndarray | None,
+    rectification: Rectification,
+    settings: StereoSettings,
+) -> tuple[np.ndarray, np.ndarray]:
     """Depth (H, W) float32, metres along the rectified left camera's axis (0 where invalid), and confidence (H, W)
     in [0, 1], from IR images (H, W) in [0, 1] of the pair; left_mask: (H, W) bool foreground of the left view in its
     original (unrectified) image, or None to keep everything."""
     (lx, ly), (rx, ry) = rectification.maps
-    as_bytes = lambda image: np.round(np.clip(np.asarray(image, dtype=np.float32).reshape(image.shape[0], image.shape[1]), 0, 1) * 255).astype(np.uint8)  # noqa: E731
+
+    def as_bytes(image: np.ndarray) -> np.ndarray:
+        grey = np.asarray(image, dtype=np.float32).reshape(image.shape[0], image.shape[1])
+        return np.round(np.clip(grey, 0, 1) * 255).astype(np.uint8)
+
     left_r = cv2.remap(as_bytes(left), lx, ly, cv2.INTER_LINEAR)
     right_r = cv2.remap(as_bytes(right), rx, ry, cv2.INTER_LINEAR)
     focal = rectification.camera.K[0, 0]
     if settings.model:
         disparity, confidence = _onnx_disparity(settings.model, left_r, right_r), None
     else:
-        disparity, confidence = _sgbm(left_r, right_r, disparity_search(focal * rectification.baseline, settings), settings)
+        disparity, confidence = _sgbm(
+            left_r, right_r, disparity_search(focal * rectification.baseline, settings), settings
+        )
     valid = disparity > 0.5
     depth = np.where(valid, focal * rectification.baseline / np.maximum(disparity, 1e-6), 0.0)
     valid &= (depth >= settings.depth_range[0]) & (depth <= settings.depth_range[1])
@@ -94,20 +106,33 @@ def disparity_search(focal_baseline: float, settings: StereoSettings) -> tuple[i
         return low, settings.num_disparities
     count = int(np.ceil((focal_baseline / near - low) / 16) * 16)
     if count > MAX_DISPARITIES:
-        raise StereoError(f"stereo.depth_range {list(settings.depth_range)} spans {count} pixels of disparity for this "
-                          f"rig (focal x baseline {focal_baseline:.1f} px m), more than {MAX_DISPARITIES}: raise near")
+        raise StereoError(
+            f"stereo.depth_range {list(settings.depth_range)} spans {count} pixels of disparity for this "
+            f"rig (focal x baseline {focal_baseline:.1f} px m), more than {MAX_DISPARITIES}: raise near"
+        )
     return low, count
 
 
-def _sgbm(left: np.ndarray, right: np.ndarray, search: tuple[int, int], settings: StereoSettings) -> tuple[np.ndarray, np.ndarray]:
+def _sgbm(
+    left: np.ndarray, right: np.ndarray, search: tuple[int, int], settings: StereoSettings
+) -> tuple[np.ndarray, np.ndarray]:
     """Left disparity (pixels, float) and its confidence in [0, 1]; search: (min_disparity, num_disparities).
     filter 'lr': SGBM's own sub-pixel disparity, confidence falling linearly with the left-right disagreement to 0 at
     max_lr_difference; 'wls': the WLS filter's disparity and confidence."""
     block = settings.block_size
-    matcher = cv2.StereoSGBM_create(minDisparity=search[0], numDisparities=search[1], blockSize=block,
-                                    P1=8 * block * block, P2=32 * block * block, preFilterCap=settings.pre_filter_cap, uniquenessRatio=settings.uniqueness,
-                                    speckleWindowSize=settings.speckle_window, speckleRange=settings.speckle_range,
-                                    disp12MaxDiff=int(np.ceil(settings.max_lr_difference)), mode=cv2.STEREO_SGBM_MODE_SGBM_3WAY)
+    matcher = cv2.StereoSGBM_create(
+        minDisparity=search[0],
+        numDisparities=search[1],
+        blockSize=block,
+        P1=8 * block * block,
+        P2=32 * block * block,
+        preFilterCap=settings.pre_filter_cap,
+        uniquenessRatio=settings.uniqueness,
+        speckleWindowSize=settings.speckle_window,
+        speckleRange=settings.speckle_range,
+        disp12MaxDiff=int(np.ceil(settings.max_lr_difference)),
+        mode=cv2.STEREO_SGBM_MODE_SGBM_3WAY,
+    )
     right_matcher = cv2.ximgproc.createRightMatcher(matcher)
     left_disparity = matcher.compute(left, right)
     right_disparity = right_matcher.compute(right, left)
@@ -143,7 +168,6 @@ def _onnx_disparity(model_path: str, left: np.ndarray, right: np.ndarray) -> np.
     return np.asarray(disparity, dtype=np.float32).reshape(left.shape)
 
 
-
 def depth_chunk(capture_root, masks_dir, cameras_json, frames: list[int], settings: StereoSettings, out_dir) -> None:
     """Depth of every stereo pair of the capture at `frames`: out_dir/<left>/<frame>_depth.exr and
     _confidence.exr (rectified left camera), and out_dir/rectified.json with the rectified left cameras by pair
@@ -167,8 +191,13 @@ def depth_chunk(capture_root, masks_dir, cameras_json, frames: list[int], settin
         rectified[left] = rectification.camera
         for frame in frames:
             mask = read_image(Path(masks_dir) / "ir" / left / f"{frame:06d}.png")[..., 0] > 0.5
-            depth, confidence = pair_depth(read_image(capture.view_path("ir", left, frame)),
-                                           read_image(capture.view_path("ir", right, frame)), mask, rectification, settings)
+            depth, confidence = pair_depth(
+                read_image(capture.view_path("ir", left, frame)),
+                read_image(capture.view_path("ir", right, frame)),
+                mask,
+                rectification,
+                settings,
+            )
             write_image(out_dir / left / f"{frame:06d}_depth.exr", depth[..., None])
             write_image(out_dir / left / f"{frame:06d}_confidence.exr", confidence[..., None])
             progress.step()

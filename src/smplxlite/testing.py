@@ -43,12 +43,16 @@ def random_smplx_arrays(seed: int = 0) -> dict[str, np.ndarray]:
     }
 
 
-def chain_body_model(num_joints: int = 4, vertices_per_bone: int = 30, seed: int = 0, pose_correctives: bool = True) -> BodyModel:
+def chain_body_model(
+    num_joints: int = 4, vertices_per_bone: int = 30, seed: int = 0, pose_correctives: bool = True
+) -> BodyModel:
     """A small body model: a chain of bones along y with random vertices around it, random blend shapes."""
     rng = np.random.default_rng(seed)
     n = num_joints * vertices_per_bone
     bone = np.repeat(np.arange(num_joints), vertices_per_bone)
-    vertices = np.stack([rng.normal(scale=0.05, size=n), bone * 0.2 + rng.random(n) * 0.2, rng.normal(scale=0.05, size=n)], 1)
+    vertices = np.stack(
+        [rng.normal(scale=0.05, size=n), bone * 0.2 + rng.random(n) * 0.2, rng.normal(scale=0.05, size=n)], 1
+    )
     weights = np.eye(num_joints)[bone] * 0.7 + rng.random((n, num_joints)) * 0.3 / num_joints
     weights /= weights.sum(axis=1, keepdims=True)
     j_regressor = np.zeros((num_joints, n))
@@ -60,7 +64,9 @@ def chain_body_model(num_joints: int = 4, vertices_per_bone: int = 30, seed: int
         f=faces,
         shapedirs=rng.normal(scale=0.01, size=(n, 3, 5)),
         exprdirs=rng.normal(scale=0.01, size=(n, 3, 3)),
-        posedirs=rng.normal(scale=0.01, size=(9 * (num_joints - 1), 3 * n)) if pose_correctives else np.zeros((0, 3 * n)),
+        posedirs=rng.normal(scale=0.01, size=(9 * (num_joints - 1), 3 * n))
+        if pose_correctives
+        else np.zeros((0, 3 * n)),
         J_regressor=j_regressor,
         parents=np.arange(num_joints) - 1,
         weights=weights,
@@ -80,8 +86,14 @@ def camera_ring(count: int, seed: int = 0, distortion=(0.02, -0.01, 0.0, 0.0, 0.
     rng = np.random.default_rng(seed)
     K = intrinsics(RING_WIDTH, RING_HEIGHT, 60.0)
     return [
-        look_at([2.5 * np.sin(a), 1.2 + 0.2 * rng.normal(), 2.5 * np.cos(a)], [0.0, 1.0, 0.0], K, RING_WIDTH, RING_HEIGHT,
-                dist=distortion)
+        look_at(
+            [2.5 * np.sin(a), 1.2 + 0.2 * rng.normal(), 2.5 * np.cos(a)],
+            [0.0, 1.0, 0.0],
+            K,
+            RING_WIDTH,
+            RING_HEIGHT,
+            dist=distortion,
+        )
         for a in np.linspace(0, 2 * np.pi, count, endpoint=False)
     ]
 

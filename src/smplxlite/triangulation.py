@@ -73,7 +73,9 @@ class TriangulationSettings:
 
     def __post_init__(self) -> None:
         if self.selection not in ("inliers", "mean_error"):
-            raise TriangulationError(f"triangulation.selection must be 'inliers' or 'mean_error', got {self.selection!r}")
+            raise TriangulationError(
+                f"triangulation.selection must be 'inliers' or 'mean_error', got {self.selection!r}"
+            )
         if self.sample_views < 2 or self.min_inliers < 2:
             raise TriangulationError("triangulation.sample_views and min_inliers must be at least 2")
         if not 0 < self.confidence < 1:
@@ -95,8 +97,11 @@ class Triangulation:
     hypotheses: np.ndarray
 
 
-def triangulate(keypoints2d: np.ndarray, cameras: list[Camera], settings: TriangulationSettings = TriangulationSettings(),
-                ) -> Triangulation:
+def triangulate(
+    keypoints2d: np.ndarray,
+    cameras: list[Camera],
+    settings: TriangulationSettings = TriangulationSettings(),
+) -> Triangulation:
     """RANSAC triangulation of keypoints2d: (F, C, J, 3) pixels x, y and confidence per frame, view and keypoint
     (confidence 0 or NaN coordinates = not detected), seen by `cameras` (C, in the same order)."""
     observations = _Observations.of(keypoints2d, cameras, settings.min_confidence)
@@ -139,8 +144,13 @@ def triangulate(keypoints2d: np.ndarray, cameras: list[Camera], settings: Triang
     )
 
 
-def triangulate_chunk(keypoints2d_dir: str | os.PathLike, cameras_path: str | os.PathLike, frames: list[int],
-                      settings: TriangulationSettings, out_dir: str | os.PathLike) -> "pandas.DataFrame":
+def triangulate_chunk(
+    keypoints2d_dir: str | os.PathLike,
+    cameras_path: str | os.PathLike,
+    frames: list[int],
+    settings: TriangulationSettings,
+    out_dir: str | os.PathLike,
+) -> "pandas.DataFrame":
     """Triangulate the 2D keypoints of `frames` from keypoints2d_dir/<cam>/<frame:06d>.json (EasyMocap annots, one
     folder per RGB camera) with the calibration `cameras_path` (cameras.json). Writes out_dir/<frame:06d>.json
     (EasyMocap keypoints3d), out_dir/repro/<cam>/<frame:06d>.json (the reprojections, EasyMocap annots) and
@@ -158,8 +168,13 @@ def triangulate_chunk(keypoints2d_dir: str | os.PathLike, cameras_path: str | os
         stem = f"{frame:06d}"
         write_keypoints3d(out_dir / f"{stem}.json", result.points[index])
         for view, (name, camera) in enumerate(zip(names, cameras)):
-            write_annots(out_dir / "repro" / name / f"{stem}.json", result.reprojected[index, view], camera.width,
-                         camera.height, f"rgb/{name}/{stem}.png")
+            write_annots(
+                out_dir / "repro" / name / f"{stem}.json",
+                result.reprojected[index, view],
+                camera.width,
+                camera.height,
+                f"rgb/{name}/{stem}.png",
+            )
         found = result.points[index, :, 3] > 0
         row = {"frame": frame}
         for part, keys in (("body", BODY), ("left_hand", LEFT_HAND), ("right_hand", RIGHT_HAND), ("face", FACE)):
@@ -168,19 +183,29 @@ def triangulate_chunk(keypoints2d_dir: str | os.PathLike, cameras_path: str | os
         row["mean_error_px"] = float(np.nanmean(result.error[index])) if found.any() else float("nan")
         row["hypotheses"] = int(result.hypotheses[index].sum())
         if not found.any():
-            log.warning("frame %d: no keypoint seen by %d agreeing views; its fit will have no 3D target", frame,
-                        settings.min_inliers)
+            log.warning(
+                "frame %d: no keypoint seen by %d agreeing views; its fit will have no 3D target",
+                frame,
+                settings.min_inliers,
+            )
         rows.append(row)
     table = pd.DataFrame(rows)
     write_text_atomic(out_dir / "summary.tsv", table.to_csv(sep="\t", index=False))
     elapsed = time.perf_counter() - started
-    log.info("triangulated %d frames x %d keypoints from %d views in %.2f s (%.1f ms per frame)", len(frames),
-             keypoints2d.shape[2], len(names), elapsed, 1000 * elapsed / max(len(frames), 1))
+    log.info(
+        "triangulated %d frames x %d keypoints from %d views in %.2f s (%.1f ms per frame)",
+        len(frames),
+        keypoints2d.shape[2],
+        len(names),
+        elapsed,
+        1000 * elapsed / max(len(frames), 1),
+    )
     return table
 
 
-def triangulate_dlt(keypoints2d: np.ndarray, cameras: list[Camera], views: np.ndarray | None = None,
-                    min_confidence: float = 0.05) -> np.ndarray:
+def triangulate_dlt(
+    keypoints2d: np.ndarray, cameras: list[Camera], views: np.ndarray | None = None, min_confidence: float = 0.05
+) -> np.ndarray:
     """Confidence-weighted DLT of every keypoint over all views that detected it (or over the views marked in
     `views`: (F, C, J) bool). keypoints2d: (F, C, J, 3); returns (F, J, 4) x, y, z metres and the mean confidence
     of the views used (0 and zeros where fewer than 2 views remain)."""
@@ -226,9 +251,15 @@ class _Best:
     @classmethod
     def empty(cls, valid: np.ndarray, settings: TriangulationSettings) -> "_Best":
         size = len(valid)
-        return cls(np.zeros_like(valid), np.zeros(size, dtype=np.int64), np.full(size, np.inf),
-                   np.full(size, settings.max_iterations, dtype=np.int64), np.zeros(size, dtype=np.int64),
-                   valid.sum(1), settings)
+        return cls(
+            np.zeros_like(valid),
+            np.zeros(size, dtype=np.int64),
+            np.full(size, np.inf),
+            np.full(size, settings.max_iterations, dtype=np.int64),
+            np.zeros(size, dtype=np.int64),
+            valid.sum(1),
+            settings,
+        )
 
     def update(self, points: np.ndarray, inliers: np.ndarray, count: np.ndarray, error: np.ndarray, drawn: int) -> None:
         """Keep, per keypoint of `points` (n,), the best of its hypotheses (n, H, C), (n, H), (n, H) if it beats
@@ -247,16 +278,21 @@ class _Best:
         better &= np.isfinite(error)
         chosen = points[better]
         self.inliers[chosen], self.count[chosen], self.error[chosen] = inliers[better], count[better], error[better]
-        self.budget[chosen] = _adaptive_iterations(self.count[chosen] / self.views[chosen], settings.sample_views,
-                                                   settings.confidence, settings.max_iterations)
+        self.budget[chosen] = _adaptive_iterations(
+            self.count[chosen] / self.views[chosen], settings.sample_views, settings.confidence, settings.max_iterations
+        )
         self.drawn[points] += drawn
 
     def unfinished(self, points: np.ndarray) -> np.ndarray:
         return points[self.drawn[points] < self.budget[points]]
 
 
-def _score(observations: "_Observations", points: np.ndarray, hypotheses: np.ndarray, settings: TriangulationSettings,
-           ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _score(
+    observations: "_Observations",
+    points: np.ndarray,
+    hypotheses: np.ndarray,
+    settings: TriangulationSettings,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Inliers (n, H, C), inlier counts (n, H) and mean reprojection error over the inliers after re-triangulating
     on them (n, H; infinite below min_inliers) of the view-subset hypotheses (n, H, C) of keypoints `points` (n,).
 
@@ -338,12 +374,25 @@ class _Observations:
         p1, p2, p3 = np.concatenate([self.rotation, self.translation[:, :, None]], axis=2).transpose(1, 0, 2)
         outer = lambda a, b: (a[:, :, None] * b[:, None, :]).reshape(-1, 16)  # noqa: E731  (C, 16)
         x, y = self.normalised[..., 0, None], self.normalised[..., 1, None]
-        self.normal_terms = ((x * x + y * y) * outer(p3, p3) - x * (outer(p1, p3) + outer(p3, p1))
-                             - y * (outer(p2, p3) + outer(p3, p2)) + outer(p1, p1) + outer(p2, p2))
+        self.normal_terms = (
+            (x * x + y * y) * outer(p3, p3)
+            - x * (outer(p1, p3) + outer(p3, p1))
+            - y * (outer(p2, p3) + outer(p3, p2))
+            + outer(p1, p1)
+            + outer(p2, p2)
+        )
         # the hypothesis loop runs in float32: a third faster, and its answers are refined by Gauss-Newton anyway
         # (the same mean error to 0.01 mm on the test rig)
-        for name in ("normalised", "confidence", "focal", "rotation", "translation", "stacked_rotation",
-                     "stacked_translation", "normal_terms"):
+        for name in (
+            "normalised",
+            "confidence",
+            "focal",
+            "rotation",
+            "translation",
+            "stacked_rotation",
+            "stacked_translation",
+            "normal_terms",
+        ):
             setattr(self, name, getattr(self, name).astype(np.float32))
 
     @classmethod
@@ -387,13 +436,15 @@ class _Observations:
         views = len(self.rotation)
         camera = world @ self.stacked_rotation + self.stacked_translation  # (n, H, 3C): all x, then all y, then all z
         with np.errstate(all="ignore"):
-            inverse_depth = 1.0 / camera[..., 2 * views:]
+            inverse_depth = 1.0 / camera[..., 2 * views :]
             du = camera[..., :views] * inverse_depth - self.normalised[points, None, :, 0]
-            dv = camera[..., views:2 * views] * inverse_depth - self.normalised[points, None, :, 1]
+            dv = camera[..., views : 2 * views] * inverse_depth - self.normalised[points, None, :, 1]
             error = np.sqrt(du * du + dv * dv) * self.focal
         return np.where((inverse_depth > 0) & np.isfinite(error), error, np.inf)
 
-    def refine(self, points: np.ndarray, inliers: np.ndarray, settings: TriangulationSettings) -> tuple[np.ndarray, np.ndarray]:
+    def refine(
+        self, points: np.ndarray, inliers: np.ndarray, settings: TriangulationSettings
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Gauss-Newton on the weighted reprojection error of each keypoint's inliers, then one update of the
         inlier set and a second refinement. points: (n,); inliers: (n, C) bool; returns (n, 3) and (n, C)."""
         world = self.solve(points, inliers[:, None])[:, 0]
@@ -413,8 +464,8 @@ class _Observations:
         views = len(self.rotation)
         for _ in range(iterations):
             camera = world @ self.stacked_rotation + self.stacked_translation
-            x, y = camera[:, :views], camera[:, views:2 * views]
-            inverse_depth = 1.0 / np.maximum(camera[:, 2 * views:], 1e-6)
+            x, y = camera[:, :views], camera[:, views : 2 * views]
+            inverse_depth = 1.0 / np.maximum(camera[:, 2 * views :], 1e-6)
             u, v = x * inverse_depth, y * inverse_depth
             residual = np.stack([u - self.normalised[points, :, 0], v - self.normalised[points, :, 1]], axis=-1)
             # d(u, v) / d(camera point) = [[1, 0, -u], [0, 1, -v]] / z, then through R to the world point

@@ -1,4 +1,5 @@
-"""Converter from the open `anny` body model (Apache-2.0, MakeHuman based) to the body model file of docs/architecture.md.
+"""Converter from the open `anny` body model (Apache-2.0, MakeHuman based) to the body model file of
+docs/architecture.md.
 
 anny's rest mesh is a linear function of blendshape coefficients, which are themselves a piecewise-linear function of
 six phenotypes in [0, 1] (gender, age, muscle, weight, height, proportions). The converted model keeps what SMPL-X's
@@ -37,7 +38,9 @@ ANNY_TO_BODY = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
 PHENOTYPES = ("gender", "age", "muscle", "weight", "height", "proportions")
 # anny's age 0 is a newborn, 0.1875 a child, 0.5 a young adult and 1 an old adult: the default range keeps adults,
 # whom a capture studio records and whom one linear shape space can describe to a few millimetres.
-DEFAULT_PHENOTYPE_RANGE = {name: tuple(bounds) for name, bounds in schema_defaults("body_model/anny")["phenotype_range"].items()}
+DEFAULT_PHENOTYPE_RANGE = {
+    name: tuple(bounds) for name, bounds in schema_defaults("body_model/anny")["phenotype_range"].items()
+}
 
 
 @schema_settings("body_model/anny")
@@ -76,7 +79,9 @@ class AnnyConversionSettings:
     def __post_init__(self):
         for name, (low, high) in self.phenotype_range.items():
             if name not in PHENOTYPES or not 0.0 <= low < high <= 1.0:
-                raise ValueError(f"body_model.anny.phenotype_range: '{name}' must be a phenotype with 0 <= low < high <= 1")
+                raise ValueError(
+                    f"body_model.anny.phenotype_range: '{name}' must be a phenotype with 0 <= low < high <= 1"
+                )
 
 
 @dataclass
@@ -126,7 +131,9 @@ class AnnyRest:
             output = self.model(phenotype_kwargs=phenotypes, facial_actions=facial_actions)
         vertices = output["rest_vertices"].numpy() @ ANNY_TO_BODY.T
         heads = output["rest_bone_heads"].numpy() @ ANNY_TO_BODY.T
-        return np.broadcast_to(vertices, (len(phenotypes), *vertices.shape[1:])), np.broadcast_to(heads, (len(phenotypes), *heads.shape[1:]))
+        return np.broadcast_to(vertices, (len(phenotypes), *vertices.shape[1:])), np.broadcast_to(
+            heads, (len(phenotypes), *heads.shape[1:])
+        )
 
     def posed(self, phenotypes: np.ndarray, delta_rotations: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Pose anny with bone rotations in its default (local) parameterisation.
@@ -192,11 +199,16 @@ def read_anny(model) -> AnnyArrays:
         bone_names=tuple(model.bone_labels),
         facial_action_names=facial_names,
         face_labels=face_labels.astype(str),
-        coco_regressor={label: weights.double().numpy() for label, weights in zip(coco.labels, torch.unbind(coco.regression_weights))},
+        coco_regressor={
+            label: weights.double().numpy()
+            for label, weights in zip(coco.labels, torch.unbind(coco.regression_weights))
+        },
     )
 
 
-def sample_phenotypes(rng: np.random.Generator, count: int, phenotype_range: dict[str, tuple[float, float]] | None = None) -> np.ndarray:
+def sample_phenotypes(
+    rng: np.random.Generator, count: int, phenotype_range: dict[str, tuple[float, float]] | None = None
+) -> np.ndarray:
     """(count, 6) phenotypes drawn uniformly from phenotype_range (None: anny's whole range [0, 1])."""
     bounds = np.array([(phenotype_range or {}).get(name, (0.0, 1.0)) for name in PHENOTYPES])
     return bounds[:, 0] + rng.random((count, len(PHENOTYPES))) * (bounds[:, 1] - bounds[:, 0])
@@ -207,7 +219,9 @@ def phenotypes_to_betas(phenotypes: np.ndarray) -> np.ndarray:
     return 2.0 * (np.asarray(phenotypes) - 0.5)
 
 
-def linearise_shape(rest: AnnyRest, neutral: np.ndarray, phenotypes: np.ndarray, residual_components: int) -> np.ndarray:
+def linearise_shape(
+    rest: AnnyRest, neutral: np.ndarray, phenotypes: np.ndarray, residual_components: int
+) -> np.ndarray:
     """Shape components (N, 3, 6 + R) of anny around its neutral body, from rest meshes at `phenotypes` (S, 6).
 
     The first 6 are the least-squares linearisation, betas[:6] = 2 (phenotype - 0.5): the shapedirs minimising
@@ -246,13 +260,24 @@ def linearisation_error(rest: AnnyRest, neutral: np.ndarray, shapedirs: np.ndarr
     for name, used in (("linear", 6), ("full", shapedirs.shape[2])):
         model = neutral + np.einsum("nci,si->snc", shapedirs[:, :, :used], betas[:, :used])
         error = np.linalg.norm(vertices - model, axis=2) * 1000.0
-        report[name] = {"mean_mm": float(error.mean()), "median_mm": float(np.median(error)),
-                        "p95_mm": float(np.percentile(error, 95)), "max_mm": float(error.max())}
+        report[name] = {
+            "mean_mm": float(error.mean()),
+            "median_mm": float(np.median(error)),
+            "p95_mm": float(np.percentile(error, 95)),
+            "max_mm": float(error.max()),
+        }
     return report
 
 
-def fit_joint_regressor(rest: AnnyRest, neutral: np.ndarray, phenotypes: np.ndarray, facial: np.ndarray,
-                        support: int = 1200, locality: float = 0.05, ridge: float = 1e-9) -> np.ndarray:
+def fit_joint_regressor(
+    rest: AnnyRest,
+    neutral: np.ndarray,
+    phenotypes: np.ndarray,
+    facial: np.ndarray,
+    support: int = 1200,
+    locality: float = 0.05,
+    ridge: float = 1e-9,
+) -> np.ndarray:
     """J_regressor (K, N) mapping anny's rest meshes to its rest bone heads, fitted on `phenotypes` (S, 6) with
     facial actions `facial` (S, E).
 
@@ -286,11 +311,17 @@ def joint_regressor_error(rest: AnnyRest, regressor: np.ndarray, phenotypes: np.
     (S, 6) with facial actions (S, E): median and max over bones and samples, and the worst bone by name index."""
     vertices, heads = rest(phenotypes, facial)
     error = np.linalg.norm(np.einsum("kn,snc->skc", regressor, vertices) - heads, axis=2) * 1000.0
-    return {"median_mm": float(np.median(error)), "max_mm": float(error.max()),
-            "worst_bone": int(np.argmax(error.max(axis=0))), "samples": len(phenotypes)}
+    return {
+        "median_mm": float(np.median(error)),
+        "max_mm": float(error.max()),
+        "worst_bone": int(np.argmax(error.max(axis=0))),
+        "samples": len(phenotypes),
+    }
 
 
-def posing_error(rest: AnnyRest, body: BodyModel, rng: np.random.Generator, count: int = 4, angle: float = 0.5) -> float:
+def posing_error(
+    rest: AnnyRest, body: BodyModel, rng: np.random.Generator, count: int = 4, angle: float = 0.5
+) -> float:
     """Max distance (mm) between anny posed by random bone rotations (up to `angle` radians) at the neutral phenotype
     and the converted model posed by SMPL-X linear blend skinning with the same bone transforms."""
     import torch
@@ -320,8 +351,14 @@ def convert_anny(settings: AnnyConversionSettings, model=None) -> tuple[BodyMode
     rest = AnnyRest(model)
     arrays = read_anny(model)
     rng = np.random.default_rng(settings.seed)
-    log.info("anny %s: %d vertices, %d faces, %d bones, %d facial actions", anny.__version__, len(arrays.template),
-             len(arrays.faces), len(arrays.bone_names), len(arrays.facial_action_names))
+    log.info(
+        "anny %s: %d vertices, %d faces, %d bones, %d facial actions",
+        anny.__version__,
+        len(arrays.template),
+        len(arrays.faces),
+        len(arrays.bone_names),
+        len(arrays.facial_action_names),
+    )
     neutral, _ = rest(np.full((1, len(PHENOTYPES)), 0.5))
     neutral = np.array(neutral[0])
 
@@ -329,22 +366,42 @@ def convert_anny(settings: AnnyConversionSettings, model=None) -> tuple[BodyMode
     shapedirs = linearise_shape(rest, neutral, fit_samples, settings.residual_shape_components)
     held_out_shapes = sample_phenotypes(rng, settings.shape_phenotypes, settings.phenotype_range)
     shape_space = linearisation_error(rest, neutral, shapedirs, held_out_shapes)
-    log.info("shape space fitted on %d phenotypes; held-out vertex error: linear (6 components) mean %.2f mm, "
-             "max %.2f mm; with %d components mean %.3f mm, max %.3f mm", len(fit_samples),
-             shape_space["linear"]["mean_mm"], shape_space["linear"]["max_mm"], shapedirs.shape[2],
-             shape_space["full"]["mean_mm"], shape_space["full"]["max_mm"])
+    log.info(
+        "shape space fitted on %d phenotypes; held-out vertex error: linear (6 components) mean %.2f mm, "
+        "max %.2f mm; with %d components mean %.3f mm, max %.3f mm",
+        len(fit_samples),
+        shape_space["linear"]["mean_mm"],
+        shape_space["linear"]["max_mm"],
+        shapedirs.shape[2],
+        shape_space["full"]["mean_mm"],
+        shape_space["full"]["max_mm"],
+    )
 
     facial_count = len(arrays.facial_action_names)
     fit_phenotypes = sample_phenotypes(rng, settings.regressor_phenotypes)
-    fit_facial = rng.random((settings.regressor_phenotypes, facial_count)) * (rng.random((settings.regressor_phenotypes, 1)) < 0.5)
-    regressor = fit_joint_regressor(rest, neutral, fit_phenotypes, fit_facial, settings.regressor_support,
-                                    settings.regressor_locality, settings.regressor_ridge)
+    fit_facial = rng.random((settings.regressor_phenotypes, facial_count)) * (
+        rng.random((settings.regressor_phenotypes, 1)) < 0.5
+    )
+    regressor = fit_joint_regressor(
+        rest,
+        neutral,
+        fit_phenotypes,
+        fit_facial,
+        settings.regressor_support,
+        settings.regressor_locality,
+        settings.regressor_ridge,
+    )
     held_out = sample_phenotypes(rng, settings.held_out_phenotypes)
     held_out_facial = rng.random((settings.held_out_phenotypes, facial_count))
     joints = joint_regressor_error(rest, regressor, held_out, held_out_facial)
     joints["worst_bone"] = arrays.bone_names[joints["worst_bone"]]
-    log.info("joint regressor on %d held-out phenotypes: median %.4f mm, max %.4f mm (%s)", joints["samples"],
-             joints["median_mm"], joints["max_mm"], joints["worst_bone"])
+    log.info(
+        "joint regressor on %d held-out phenotypes: median %.4f mm, max %.4f mm (%s)",
+        joints["samples"],
+        joints["median_mm"],
+        joints["max_mm"],
+        joints["worst_bone"],
+    )
 
     expressions = min(settings.max_expressions, len(arrays.facial_action_names))
     regions, region_names = anny_regions(arrays, neutral, settings.visibility_directions)
@@ -366,7 +423,8 @@ def convert_anny(settings: AnnyConversionSettings, model=None) -> tuple[BodyMode
         regions=regions,
         region_names=region_names,
         meta={
-            "source": f"anny {anny.__version__}", "licence": "Apache-2.0 (anny, NAVER Corp.; MakeHuman assets CC0)",
+            "source": f"anny {anny.__version__}",
+            "licence": "Apache-2.0 (anny, NAVER Corp.; MakeHuman assets CC0)",
             "frame": "y up, facing +z, body's left at +x, metres",
             "shape_components": [f"2 * ({name} - 0.5)" for name in PHENOTYPES]
             + [f"residual principal component {k}" for k in range(settings.residual_shape_components)],
@@ -377,19 +435,31 @@ def convert_anny(settings: AnnyConversionSettings, model=None) -> tuple[BodyMode
     log.info("posing check: converted model and anny differ by at most %.5f mm", posing)
     counts = {str(name): int(np.sum(regions == k)) for k, name in enumerate(region_names)}
     report = {
-        "source": body.meta["source"], "vertices": body.num_vertices, "faces": len(body.f), "joints": body.num_joints,
-        "shape_components": body.num_shape, "expression_components": body.num_expression,
+        "source": body.meta["source"],
+        "vertices": body.num_vertices,
+        "faces": len(body.f),
+        "joints": body.num_joints,
+        "shape_components": body.num_shape,
+        "expression_components": body.num_expression,
         "phenotype_range": {name: list(bounds) for name, bounds in settings.phenotype_range.items()},
         "shape_space": shape_space,
-        "joint_regressor": {"held_out_median_mm": joints["median_mm"], "held_out_max_mm": joints["max_mm"],
-                            "worst_bone": joints["worst_bone"], "held_out_phenotypes": joints["samples"],
-                            "max_row_l1": float(np.abs(regressor).sum(axis=1).max())},
-        "posing_max_mm": posing, "region_vertices": counts, "seconds": time.perf_counter() - started,
+        "joint_regressor": {
+            "held_out_median_mm": joints["median_mm"],
+            "held_out_max_mm": joints["max_mm"],
+            "worst_bone": joints["worst_bone"],
+            "held_out_phenotypes": joints["samples"],
+            "max_row_l1": float(np.abs(regressor).sum(axis=1).max()),
+        },
+        "posing_max_mm": posing,
+        "region_vertices": counts,
+        "seconds": time.perf_counter() - started,
     }
     return body, report
 
 
-def convert_anny_to_file(settings: AnnyConversionSettings, model_path: str | os.PathLike, report_path: str | os.PathLike) -> dict:
+def convert_anny_to_file(
+    settings: AnnyConversionSettings, model_path: str | os.PathLike, report_path: str | os.PathLike
+) -> dict:
     """Convert anny and write the body model file and its conversion report (JSON), each atomically."""
     body, report = convert_anny(settings)
     save_body_model(model_path, body)

@@ -21,9 +21,18 @@ CAVITY_LABELS = EYEBALL_LABELS + ("eye_cavity.L", "eye_cavity.R", "mouth_cavity"
 _SIDES = {"left": "L", "right": "R"}
 # BODY25 joints at anny bone heads
 _BODY_JOINTS = {
-    "neck": "neck01", "right_shoulder": "upperarm01.R", "right_elbow": "lowerarm01.R", "right_wrist": "wrist.R",
-    "left_shoulder": "upperarm01.L", "left_elbow": "lowerarm01.L", "left_wrist": "wrist.L", "right_hip": "upperleg01.R",
-    "right_knee": "lowerleg01.R", "right_ankle": "foot.R", "left_hip": "upperleg01.L", "left_knee": "lowerleg01.L",
+    "neck": "neck01",
+    "right_shoulder": "upperarm01.R",
+    "right_elbow": "lowerarm01.R",
+    "right_wrist": "wrist.R",
+    "left_shoulder": "upperarm01.L",
+    "left_elbow": "lowerarm01.L",
+    "left_wrist": "wrist.L",
+    "right_hip": "upperleg01.R",
+    "right_knee": "lowerleg01.R",
+    "right_ankle": "foot.R",
+    "left_hip": "upperleg01.L",
+    "left_knee": "lowerleg01.L",
     "left_ankle": "foot.L",
 }
 _COCO_POINTS = ("nose", "left_eye", "right_eye", "left_ear", "right_ear")
@@ -49,11 +58,17 @@ def anny_regions(arrays, vertices: np.ndarray, directions: int = 256) -> tuple[n
     names = list(REGION_NAMES)
     regions = np.zeros(len(vertices), dtype=np.int32)
     seen = visibility(vertices, faces, directions)
-    groups = {"tongue": ("tongue",), "eyeballs": EYEBALL_LABELS, "mouth_cavity": ("mouth_cavity",),
-              "eye_sockets": ("eye_cavity.L", "eye_cavity.R")}
+    groups = {
+        "tongue": ("tongue",),
+        "eyeballs": EYEBALL_LABELS,
+        "mouth_cavity": ("mouth_cavity",),
+        "eye_sockets": ("eye_cavity.L", "eye_cavity.R"),
+    }
     for region, labels in groups.items():
         free = regions == 0
-        regions[free & _vertices_only_in(faces, np.isin(arrays.face_labels, labels), len(vertices))] = names.index(region)
+        regions[free & _vertices_only_in(faces, np.isin(arrays.face_labels, labels), len(vertices))] = names.index(
+            region
+        )
     regions[(regions == 0) & _near_nose(arrays, vertices) & (seen < NOSTRIL_VISIBILITY)] = names.index("nostrils")
     toe_bones = [k for k, name in enumerate(arrays.bone_names) if name.startswith("toe")]
     on_toes = arrays.weights[:, toe_bones].sum(axis=1) > 0.5
@@ -80,7 +95,10 @@ def anny_keypoint_regressor(arrays, vertices: np.ndarray, joints: np.ndarray, re
     dominant = np.argmax(arrays.weights, axis=1)
     for side, suffix in _SIDES.items():
         for toe, (bone, before) in _TOE_BONES.items():
-            sources.vertex(f"{side}_{toe}", _tip_vertex(vertices, joints, dominant, bones[f"{bone}.{suffix}"], bones[f"{before}.{suffix}"]))
+            sources.vertex(
+                f"{side}_{toe}",
+                _tip_vertex(vertices, joints, dominant, bones[f"{bone}.{suffix}"], bones[f"{before}.{suffix}"]),
+            )
         sources.vertex(f"{side}_heel", _heel_vertex(vertices, dominant == bones[f"foot.{suffix}"]))
         sources.joint(f"{side}_hand_wrist", bones[f"wrist.{suffix}"])
         for finger, bone in _FINGER_BONES.items():
@@ -247,7 +265,8 @@ def _coco_point(arrays, vertices: np.ndarray, name: str) -> np.ndarray:
 
 
 def _tip_vertex(vertices, joints, dominant, bone: int, before: int) -> int:
-    """The vertex skinned mostly to `bone` that lies furthest along the direction from the head of `before` to its head."""
+    """The vertex skinned mostly to `bone` that lies furthest along the direction from the head of `before` to its
+    head."""
     ids = np.flatnonzero(dominant == bone)
     if len(ids) == 0:
         raise ValueError(f"anny mesh: no vertex is skinned mostly to bone {bone}")

@@ -12,13 +12,35 @@ from dataclasses import dataclass, field
 import numpy as np
 
 BODY25 = (
-    "nose", "neck", "right_shoulder", "right_elbow", "right_wrist", "left_shoulder", "left_elbow", "left_wrist",
-    "mid_hip", "right_hip", "right_knee", "right_ankle", "left_hip", "left_knee", "left_ankle", "right_eye",
-    "left_eye", "right_ear", "left_ear", "left_big_toe", "left_small_toe", "left_heel", "right_big_toe",
-    "right_small_toe", "right_heel",
+    "nose",
+    "neck",
+    "right_shoulder",
+    "right_elbow",
+    "right_wrist",
+    "left_shoulder",
+    "left_elbow",
+    "left_wrist",
+    "mid_hip",
+    "right_hip",
+    "right_knee",
+    "right_ankle",
+    "left_hip",
+    "left_knee",
+    "left_ankle",
+    "right_eye",
+    "left_eye",
+    "right_ear",
+    "left_ear",
+    "left_big_toe",
+    "left_small_toe",
+    "left_heel",
+    "right_big_toe",
+    "right_small_toe",
+    "right_heel",
 )
 FINGERS = ("thumb", "index", "middle", "ring", "pinky")
-# OpenPose hand order: wrist, then per finger from the palm outwards: thumb CMC, MCP, IP, tip; other fingers MCP, PIP, DIP, tip.
+# OpenPose hand order: wrist, then per finger from the palm outwards: thumb CMC, MCP, IP, tip; other fingers MCP,
+# PIP, DIP, tip.
 HAND21 = ("wrist",) + tuple(f"{finger}_{k}" for finger in FINGERS for k in (1, 2, 3, 4))
 FACE51 = (
     tuple(f"right_eyebrow_{k}" for k in range(5))
@@ -31,7 +53,9 @@ FACE51 = (
     + tuple(f"inner_lip_{k}" for k in range(8))
 )
 KEYPOINT_NAMES = (
-    BODY25 + tuple(f"left_hand_{name}" for name in HAND21) + tuple(f"right_hand_{name}" for name in HAND21)
+    BODY25
+    + tuple(f"left_hand_{name}" for name in HAND21)
+    + tuple(f"right_hand_{name}" for name in HAND21)
     + tuple(f"face_{name}" for name in FACE51)
 )
 NUM_KEYPOINTS = len(KEYPOINT_NAMES)
@@ -41,9 +65,14 @@ RIGHT_HAND = slice(46, 67)
 FACE = slice(67, 118)
 # Index of each keypoint's mirror image (left <-> right), for flip augmentation and swap detection.
 _MIRROR_FACE = (
-    list(range(9, 4, -1)) + list(range(4, -1, -1)) + list(range(10, 14)) + list(range(18, 13, -1))
-    + [28, 27, 26, 25, 30, 29] + [22, 21, 20, 19, 24, 23]
-    + [37, 36, 35, 34, 33, 32, 31, 42, 41, 40, 39, 38] + [47, 46, 45, 44, 43, 50, 49, 48]
+    list(range(9, 4, -1))
+    + list(range(4, -1, -1))
+    + list(range(10, 14))
+    + list(range(18, 13, -1))
+    + [28, 27, 26, 25, 30, 29]
+    + [22, 21, 20, 19, 24, 23]
+    + [37, 36, 35, 34, 33, 32, 31, 42, 41, 40, 39, 38]
+    + [47, 46, 45, 44, 43, 50, 49, 48]
 )
 
 
@@ -51,7 +80,9 @@ def mirror_index() -> np.ndarray:
     """(118,) index of the left/right mirror of each keypoint (the face following OpenPose's numbering)."""
     names = list(KEYPOINT_NAMES)
     swapped = [
-        name.replace("left", "@").replace("right", "left").replace("@", "right") if not name.startswith("face_") else name
+        name.replace("left", "@").replace("right", "left").replace("@", "right")
+        if not name.startswith("face_")
+        else name
         for name in names
     ]
     index = np.array([names.index(name) for name in swapped])
@@ -76,7 +107,11 @@ class KeypointSources:
     def vertices(self, keypoint: str, vertices, weights=None) -> None:
         """A weighted mean of vertices (uniform when weights is None)."""
         vertices = np.asarray(vertices).reshape(-1)
-        weights = np.full(len(vertices), 1.0 / len(vertices)) if weights is None else np.asarray(weights, float) / np.sum(weights)
+        weights = (
+            np.full(len(vertices), 1.0 / len(vertices))
+            if weights is None
+            else np.asarray(weights, float) / np.sum(weights)
+        )
         entries: dict[int, float] = {}
         for vertex, weight in zip(vertices, weights):
             entries[int(vertex)] = entries.get(int(vertex), 0.0) + float(weight)

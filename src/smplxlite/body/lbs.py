@@ -1,10 +1,10 @@
 """Linear blend skinning exactly as SMPL-X does it, batched in torch (CPU or GPU), and its inverse.
 
-    v_shaped = v_template + shapedirs @ betas + exprdirs @ expression
-    J        = J_regressor @ v_shaped
-    v_posed  = v_shaped + posedirs^T (R[1:] - I)        (pose correctives; skipped when P = 0)
-    G_k      = G_parent(k) [R_k | J_k - J_parent(k)]     (rigid transforms along the tree)
-    v        = sum_k weights_k (G_k - [0 | G_k J_k]) v_posed
+v_shaped = v_template + shapedirs @ betas + exprdirs @ expression
+J        = J_regressor @ v_shaped
+v_posed  = v_shaped + posedirs^T (R[1:] - I)        (pose correctives; skipped when P = 0)
+G_k      = G_parent(k) [R_k | J_k - J_parent(k)]     (rigid transforms along the tree)
+v        = sum_k weights_k (G_k - [0 | G_k J_k]) v_posed
 """
 
 from __future__ import annotations
@@ -25,7 +25,9 @@ def axis_angle_to_matrix(rotvec: torch.Tensor) -> torch.Tensor:
     small = theta2 < 1e-12
     theta = torch.sqrt(torch.where(small, torch.ones_like(theta2), theta2))
     sin_term = torch.where(small, 1.0 - theta2 / 6.0, torch.sin(theta) / theta)
-    cos_term = torch.where(small, 0.5 - theta2 / 24.0, (1.0 - torch.cos(theta)) / torch.where(small, torch.ones_like(theta2), theta2))
+    cos_term = torch.where(
+        small, 0.5 - theta2 / 24.0, (1.0 - torch.cos(theta)) / torch.where(small, torch.ones_like(theta2), theta2)
+    )
     skew = _skew(rotvec)
     eye = torch.eye(3, dtype=rotvec.dtype, device=rotvec.device).expand(skew.shape)
     return eye + sin_term * skew + cos_term * (skew @ skew)

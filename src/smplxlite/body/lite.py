@@ -1,4 +1,5 @@
-"""The SMPLX-Lite transfer (stage 9, docs/architecture.md; App. B of the paper): a body model made fit for vertex fitting.
+"""The SMPLX-Lite transfer (stage 9, docs/architecture.md; App. B of the paper): a body model made fit for vertex
+fitting.
 
 1. Remove the vertices of the configured regions (eyeballs, mouth cavity, nostrils, toe seams, ...: the model's
    `regions`, or, for a model without labels, the vertices hidden from every direction).
@@ -15,7 +16,8 @@ Then the model's arrays follow, as App. B describes: S, E, P and W row by row fr
 Lite vertex; J (and the vertex part of the keypoint regressor) by reverse nearest-neighbour aggregation: every
 source vertex hands its column to its nearest Lite vertex, so that no joint loses regression weight (rows sum as
 in the source). Each J row then takes the smallest change on its own support that makes the joints equal the
-source's over the whole shape and expression space (`_matched_joint_regressor`). UVs of kept vertices are kept; new faces take the UV of a wedge of each of their vertices.
+source's over the whole shape and expression space (`_matched_joint_regressor`). UVs of kept vertices are kept; new
+faces take the UV of a wedge of each of their vertices.
 """
 
 from __future__ import annotations
@@ -34,8 +36,18 @@ from smplxlite.settings import schema_settings
 
 log = logging.getLogger(__name__)
 
-DEFAULT_REGIONS = ("eyeballs", "mouth_cavity", "tongue", "teeth", "nostrils", "inner_ears", "toe_seams", "inner_lips",
-                   "eye_sockets", "hidden")
+DEFAULT_REGIONS = (
+    "eyeballs",
+    "mouth_cavity",
+    "tongue",
+    "teeth",
+    "nostrils",
+    "inner_ears",
+    "toe_seams",
+    "inner_lips",
+    "eye_sockets",
+    "hidden",
+)
 
 
 class LiteError(ValueError):
@@ -104,11 +116,26 @@ def lite_model(model: BodyModel, settings: LiteSettings = LiteSettings()) -> tup
         faces = filled
         new_faces = np.concatenate([new_faces, *fills]) if fills else new_faces
         changed |= patched | free
-        bad = _bad_faces(vertices, faces[alive[faces].all(1)], changed & alive, settings.min_angle, settings.min_edge * scale)
-        report.rounds.append({"round": round_index, "openings": len(loops), "filled_faces": int(sum(len(f) for f in fills)),
-                              "flattened_vertices": int(free.sum()), "distorted_faces": int(len(bad))})
-        log.info("lite round %d: %d openings closed with %d faces, %d vertices flattened, %d distorted faces",
-                 round_index, len(loops), sum(len(f) for f in fills), free.sum(), len(bad))
+        bad = _bad_faces(
+            vertices, faces[alive[faces].all(1)], changed & alive, settings.min_angle, settings.min_edge * scale
+        )
+        report.rounds.append(
+            {
+                "round": round_index,
+                "openings": len(loops),
+                "filled_faces": int(sum(len(f) for f in fills)),
+                "flattened_vertices": int(free.sum()),
+                "distorted_faces": int(len(bad)),
+            }
+        )
+        log.info(
+            "lite round %d: %d openings closed with %d faces, %d vertices flattened, %d distorted faces",
+            round_index,
+            len(loops),
+            sum(len(f) for f in fills),
+            free.sum(),
+            len(bad),
+        )
         if not len(bad) or round_index == settings.rounds:
             break
         alive = alive & ~_vertices_of_bad_faces(vertices, faces[alive[faces].all(1)][bad], changed)
@@ -123,6 +150,7 @@ def lite_model(model: BodyModel, settings: LiteSettings = LiteSettings()) -> tup
 
 # -- which vertices go ------------------------------------------------------------------------------------------
 
+
 def _vertices_to_remove(model: BodyModel, settings: LiteSettings) -> tuple[np.ndarray, dict]:
     names = [str(name) for name in model.region_names]
     labelled = any(name in names and (model.regions == names.index(name)).any() for name in settings.regions)
@@ -136,13 +164,18 @@ def _vertices_to_remove(model: BodyModel, settings: LiteSettings) -> tuple[np.nd
         return remove, counts
     from smplxlite.body.regions import hidden_vertices
 
-    log.warning("the model has no vertices in the regions %s: removing the vertices hidden from every direction "
-                "(%d rays) instead", ", ".join(settings.regions), settings.hidden_directions)
+    log.warning(
+        "the model has no vertices in the regions %s: removing the vertices hidden from every direction "
+        "(%d rays) instead",
+        ", ".join(settings.regions),
+        settings.hidden_directions,
+    )
     hidden = hidden_vertices(model.v_template, model.f, settings.hidden_directions)
     return hidden, {"hidden (computed)": int(hidden.sum())}
 
 
 # -- mesh operations ---------------------------------------------------------------------------------------------
+
 
 def _boundary_edges(faces: np.ndarray) -> set:
     """Directed boundary half-edges (a, b) of a face list as a set of pairs (see `smplxlite.mesh.boundary_edges`)."""
@@ -193,8 +226,10 @@ def _boundary_loops(faces: np.ndarray, source_boundary: set) -> list[np.ndarray]
         if vertex == start and len(loop) >= 3:
             loops.append(np.array(loop, dtype=np.int64))
         elif loop:
-            raise LiteError(f"an opening of {len(loop)} boundary vertices does not close (vertex {start}); "
-                            "the source mesh is not manifold there")
+            raise LiteError(
+                f"an opening of {len(loop)} boundary vertices does not close (vertex {start}); "
+                "the source mesh is not manifold there"
+            )
     return loops
 
 
@@ -220,10 +255,15 @@ def _fill(loop: np.ndarray, vertices: np.ndarray, faces: np.ndarray) -> np.ndarr
         i = np.arange(n - gap)
         j = i + gap
         k = i[:, None] + np.arange(1, gap)[None]
-        area = 0.5 * np.linalg.norm(np.cross(points[k] - points[i][:, None], points[j][:, None] - points[i][:, None]), axis=-1)
-        perimeter = (np.linalg.norm(points[k] - points[i][:, None], axis=-1) + np.linalg.norm(points[j][:, None] - points[k], axis=-1)
-                     + np.linalg.norm(points[j] - points[i], axis=-1)[:, None])
-        weight = area + 0.05 * perimeter ** 2  # area first; the small perimeter term breaks ties against slivers
+        area = 0.5 * np.linalg.norm(
+            np.cross(points[k] - points[i][:, None], points[j][:, None] - points[i][:, None]), axis=-1
+        )
+        perimeter = (
+            np.linalg.norm(points[k] - points[i][:, None], axis=-1)
+            + np.linalg.norm(points[j][:, None] - points[k], axis=-1)
+            + np.linalg.norm(points[j] - points[i], axis=-1)[:, None]
+        )
+        weight = area + 0.05 * perimeter**2  # area first; the small perimeter term breaks ties against slivers
         weight = np.where(inner_edge_taken[i[:, None], k] | inner_edge_taken[k, j[:, None]], np.inf, weight)
         total = cost[i[:, None], k] + cost[k, j[:, None]] + weight
         best = np.argmin(total, axis=1)
@@ -242,12 +282,16 @@ def _fill(loop: np.ndarray, vertices: np.ndarray, faces: np.ndarray) -> np.ndarr
     return np.array(triangles, dtype=np.int64)
 
 
-def _bad_faces(vertices: np.ndarray, faces: np.ndarray, changed: np.ndarray, min_angle: float, min_edge: np.ndarray) -> np.ndarray:
+def _bad_faces(
+    vertices: np.ndarray, faces: np.ndarray, changed: np.ndarray, min_angle: float, min_edge: np.ndarray
+) -> np.ndarray:
     """Ids of faces touching a changed vertex whose smallest angle is below min_angle (degrees) or whose
     shortest edge is below the mean of min_edge (metres, per vertex) over its corners."""
     touch = np.flatnonzero(changed[faces].any(1))
     corners = vertices[faces[touch]]
-    edges = np.stack([corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 1], corners[:, 0] - corners[:, 2]], axis=1)
+    edges = np.stack(
+        [corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 1], corners[:, 0] - corners[:, 2]], axis=1
+    )
     lengths = np.linalg.norm(edges, axis=-1)
     angles = []
     for a, b in ((0, 2), (1, 0), (2, 1)):  # the angle at each corner, between its two edges
@@ -289,7 +333,10 @@ def _new_face_mask(faces: np.ndarray, new_faces: np.ndarray) -> np.ndarray:
 
 # -- the model's arrays ------------------------------------------------------------------------------------------
 
-def _transfer(model: BodyModel, vertices: np.ndarray, faces: np.ndarray, source_ids: np.ndarray, created: np.ndarray) -> BodyModel:
+
+def _transfer(
+    model: BodyModel, vertices: np.ndarray, faces: np.ndarray, source_ids: np.ndarray, created: np.ndarray
+) -> BodyModel:
     """Arrays of the Lite model with vertices (M, 3) (source vertex `source_ids` (M,) before flattening), faces
     (F', 3) and the mask of faces that the transfer created."""
     n = model.num_vertices
@@ -309,15 +356,21 @@ def _transfer(model: BodyModel, vertices: np.ndarray, faces: np.ndarray, source_
     ft[~created] = kept_uv
     ft[created] = uv_of_vertex[faces[created]]
     meta = dict(model.meta)
-    meta.update({"source": f"SMPLX-Lite transfer of {model.meta.get('source', 'a body model')}",
-                 "lite": {"source_vertices": n, "vertices": len(vertices), "faces": len(faces)}})
+    meta.update(
+        {
+            "source": f"SMPLX-Lite transfer of {model.meta.get('source', 'a body model')}",
+            "lite": {"source_vertices": n, "vertices": len(vertices), "faces": len(faces)},
+        }
+    )
     return BodyModel(
         v_template=vertices,
         f=faces,
         shapedirs=np.asarray(model.shapedirs)[nearest],
         exprdirs=np.asarray(model.exprdirs)[nearest],
         posedirs=posedirs,
-        J_regressor=_matched_joint_regressor(model, np.asarray(np.asarray(model.J_regressor) @ gather), vertices, nearest),
+        J_regressor=_matched_joint_regressor(
+            model, np.asarray(np.asarray(model.J_regressor) @ gather), vertices, nearest
+        ),
         parents=model.parents,
         weights=np.asarray(model.weights)[nearest],
         vt=model.vt,
@@ -331,13 +384,17 @@ def _transfer(model: BodyModel, vertices: np.ndarray, faces: np.ndarray, source_
     )
 
 
-def _matched_joint_regressor(model: BodyModel, aggregated: np.ndarray, vertices: np.ndarray, nearest: np.ndarray) -> np.ndarray:
+def _matched_joint_regressor(
+    model: BodyModel, aggregated: np.ndarray, vertices: np.ndarray, nearest: np.ndarray
+) -> np.ndarray:
     """The aggregated regressor (K, M), each row changed by the least (minimum norm, on the row's own support)
     that makes the Lite joints equal the source's for every shape and expression: J' T' = J T, J' S'_b = J S_b
     and J' E'_e = J E_e, with the row sums kept. Linear in the coefficients, so it holds for any of them, and the
     posed joints follow from the rest joints alone. Needed where a regressor leans on removed vertices (anny's
     reaches into the mouth cavity and the eyeballs: aggregation alone moves its head joint by up to 7 cm)."""
-    lite_basis = np.concatenate([vertices[:, :, None], np.asarray(model.shapedirs)[nearest], np.asarray(model.exprdirs)[nearest]], axis=2)
+    lite_basis = np.concatenate(
+        [vertices[:, :, None], np.asarray(model.shapedirs)[nearest], np.asarray(model.exprdirs)[nearest]], axis=2
+    )
     source_basis = np.concatenate([np.asarray(model.v_template)[:, :, None], model.shapedirs, model.exprdirs], axis=2)
     regressor = np.asarray(model.J_regressor, dtype=np.float64)
     target = np.einsum("kn,ncb->kcb", regressor, source_basis).reshape(len(regressor), -1)  # (K, 3 (1 + B + E))
@@ -380,8 +437,14 @@ def lite_model_to_file(model_path, settings: LiteSettings, out_model, out_report
     checks = lite_checks(model, lite)
     save_body_model(out_model, lite)
     write_text_atomic(out_report, json.dumps({**report.as_dict(), "checks": checks}, indent=1) + "\n")
-    log.info("Lite model: %d -> %d vertices, %d -> %d faces; joints within %.3f mm of the source", model.num_vertices,
-             lite.num_vertices, len(model.f), len(lite.f), checks["joint_error_max_mm"])
+    log.info(
+        "Lite model: %d -> %d vertices, %d -> %d faces; joints within %.3f mm of the source",
+        model.num_vertices,
+        lite.num_vertices,
+        len(model.f),
+        len(lite.f),
+        checks["joint_error_max_mm"],
+    )
     return report
 
 
@@ -395,21 +458,36 @@ def lite_checks(source: BodyModel, lite: BodyModel, samples: int = 50, seed: int
     from smplxlite.body.lbs import LBS
 
     rng = np.random.default_rng(seed)
-    arguments = dict(betas=torch.tensor(rng.normal(size=(samples, source.num_shape))),
-                     expression=torch.tensor(rng.uniform(0, 1, size=(samples, source.num_expression))),
-                     pose=torch.tensor(rng.normal(scale=0.3, size=(samples, source.num_joints, 3))))
+    arguments = dict(
+        betas=torch.tensor(rng.normal(size=(samples, source.num_shape))),
+        expression=torch.tensor(rng.uniform(0, 1, size=(samples, source.num_expression))),
+        pose=torch.tensor(rng.normal(scale=0.3, size=(samples, source.num_joints, 3))),
+    )
     with torch.no_grad():
-        error = (LBS(source, torch.float64)(**arguments).joints - LBS(lite, torch.float64)(**arguments).joints).norm(dim=-1) * 1000
+        error = (LBS(source, torch.float64)(**arguments).joints - LBS(lite, torch.float64)(**arguments).joints).norm(
+            dim=-1
+        ) * 1000
     quality = lambda model: {  # noqa: E731
         "boundary_edges": len(_boundary_edges(np.asarray(model.f))),
         "folded_edges": _folded_edges(np.asarray(model.v_template, np.float64), np.asarray(model.f)),
-        "faces_below_10_degrees": len(_bad_faces(np.asarray(model.v_template, np.float64), np.asarray(model.f),
-                                                np.ones(model.num_vertices, bool), 10.0, np.zeros(model.num_vertices))),
+        "faces_below_10_degrees": len(
+            _bad_faces(
+                np.asarray(model.v_template, np.float64),
+                np.asarray(model.f),
+                np.ones(model.num_vertices, bool),
+                10.0,
+                np.zeros(model.num_vertices),
+            )
+        ),
     }
     return {
-        "joint_error_max_mm": float(error.max()), "joint_error_mean_mm": float(error.mean()),
-        "joint_regressor_row_sum_difference": float(np.abs(np.asarray(lite.J_regressor).sum(1) - np.asarray(source.J_regressor).sum(1)).max()),
-        "source": quality(source), "lite": quality(lite),
+        "joint_error_max_mm": float(error.max()),
+        "joint_error_mean_mm": float(error.mean()),
+        "joint_regressor_row_sum_difference": float(
+            np.abs(np.asarray(lite.J_regressor).sum(1) - np.asarray(source.J_regressor).sum(1)).max()
+        ),
+        "source": quality(source),
+        "lite": quality(lite),
     }
 
 

@@ -26,11 +26,35 @@ import numpy as np
 from smplxlite.io.atomic import atomic_path
 
 ARRAY_KEYS = (
-    "v_template", "f", "shapedirs", "exprdirs", "posedirs", "J_regressor", "parents", "weights", "vt", "ft",
-    "keypoint_regressor", "joint_names", "keypoint_names", "regions", "region_names",
+    "v_template",
+    "f",
+    "shapedirs",
+    "exprdirs",
+    "posedirs",
+    "J_regressor",
+    "parents",
+    "weights",
+    "vt",
+    "ft",
+    "keypoint_regressor",
+    "joint_names",
+    "keypoint_names",
+    "regions",
+    "region_names",
 )
-REGION_NAMES = ("body", "eyeballs", "mouth_cavity", "tongue", "teeth", "nostrils", "inner_ears", "toe_seams", "inner_lips", "eye_sockets",
-                "hidden")
+REGION_NAMES = (
+    "body",
+    "eyeballs",
+    "mouth_cavity",
+    "tongue",
+    "teeth",
+    "nostrils",
+    "inner_ears",
+    "toe_seams",
+    "inner_lips",
+    "eye_sockets",
+    "hidden",
+)
 
 
 class BodyModelError(ValueError):
@@ -103,7 +127,9 @@ class BodyModel:
             if len(actual) != len(shape) or any(s is not None and s != a for s, a in zip(shape, actual)):
                 raise BodyModelError(f"{where}: {key} has shape {actual}, expected {_shape_text(shape)}")
         if self.posedirs.shape not in ((9 * (k - 1), 3 * n), (0, 3 * n)):
-            raise BodyModelError(f"{where}: posedirs has shape {self.posedirs.shape}, expected ({9 * (k - 1)}, {3 * n}) or (0, {3 * n})")
+            raise BodyModelError(
+                f"{where}: posedirs has shape {self.posedirs.shape}, expected ({9 * (k - 1)}, {3 * n}) or (0, {3 * n})"
+            )
         if self.parents[0] != -1 or np.any(self.parents[1:] < 0) or np.any(self.parents[1:] >= np.arange(1, k)):
             raise BodyModelError(f"{where}: parents must start with -1 and list each parent before its child")
         if self.f.min() < 0 or self.f.max() >= n:

@@ -20,7 +20,9 @@ def fibonacci_directions(count: int) -> np.ndarray:
     return np.stack([radius * np.cos(azimuth), radius * np.sin(azimuth), z], axis=1)
 
 
-def hidden_vertices(vertices: np.ndarray, faces: np.ndarray, directions: int = 128, tolerance: float = 1e-4) -> np.ndarray:
+def hidden_vertices(
+    vertices: np.ndarray, faces: np.ndarray, directions: int = 128, tolerance: float = 1e-4
+) -> np.ndarray:
     """Vertices that no ray from outside the mesh reaches, over `directions` directions (Embree ray casting).
 
     vertices: (N, 3) metres; faces: (F, 3); tolerance: metres a ray may stop short of the vertex and still count as

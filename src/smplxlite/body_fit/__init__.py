@@ -4,6 +4,12 @@ from smplxlite.body_fit.fit import BodyFit, BodyFitError, BodyFitSettings, fit_a
 from smplxlite.body_fit.keypoint_model import JointGroups, joint_groups, keypoint_body_model
 
 __all__ = [
-    "BodyFit", "BodyFitError", "BodyFitSettings", "JointGroups", "fit_action", "fit_sequence", "joint_groups",
+    "BodyFit",
+    "BodyFitError",
+    "BodyFitSettings",
+    "JointGroups",
+    "fit_action",
+    "fit_sequence",
+    "joint_groups",
     "keypoint_body_model",
 ]

@@ -76,7 +76,9 @@ class BodyFitSettings:
 
     def __post_init__(self) -> None:
         if len(self.iterations) != len(STAGES):
-            raise BodyFitError(f"body_fit.iterations lists {len(self.iterations)} numbers, one per stage {STAGES} expected")
+            raise BodyFitError(
+                f"body_fit.iterations lists {len(self.iterations)} numbers, one per stage {STAGES} expected"
+            )
 
     @property
     def torch_device(self) -> torch.device:
@@ -99,8 +101,13 @@ class BodyFit:
     stages: list[dict] = field(default_factory=list)
 
 
-def fit_sequence(model: BodyModel, keypoints3d: np.ndarray, settings: BodyFitSettings = BodyFitSettings(),
-                 keypoints2d: np.ndarray | None = None, cameras: list[Camera] | None = None) -> BodyFit:
+def fit_sequence(
+    model: BodyModel,
+    keypoints3d: np.ndarray,
+    settings: BodyFitSettings = BodyFitSettings(),
+    keypoints2d: np.ndarray | None = None,
+    cameras: list[Camera] | None = None,
+) -> BodyFit:
     """Fit `model` to keypoints3d: (F, 118, 4) x, y, z metres and confidence per frame (consecutive frames of one
     action), and, in the last stage, to keypoints2d: (F, C, 118, 3) pixels and confidence seen by `cameras` (C)."""
     keypoints3d = np.asarray(keypoints3d, dtype=np.float64)
@@ -109,7 +116,10 @@ def fit_sequence(model: BodyModel, keypoints3d: np.ndarray, settings: BodyFitSet
     if (keypoints2d is None) != (cameras is None):
         raise BodyFitError("keypoints2d and cameras come together")
     if keypoints2d is not None and np.shape(keypoints2d)[:2] != (len(keypoints3d), len(cameras)):
-        raise BodyFitError(f"keypoints2d must be (frames={len(keypoints3d)}, cameras={len(cameras)}, keypoints, 3), got {np.shape(keypoints2d)}")
+        raise BodyFitError(
+            f"keypoints2d must be (frames={len(keypoints3d)}, cameras={len(cameras)}, keypoints, 3), "
+            f"got {np.shape(keypoints2d)}"
+        )
     problem = _Problem(model, keypoints3d, settings, keypoints2d, cameras)
     problem.run()
     return problem.result()
@@ -157,22 +167,46 @@ class _Problem:
         self._initial_global()
         body = np.concatenate([[0], self.groups.body])
         self._aim_bones(self.groups.body)
-        self._stage("global", [self.pose, self.translation], iterations["global"],
-                    lambda: self._objective(keypoints=TORSO, joints=[0], sigma=self.settings.sigma_3d_initial), joints=[0])
-        self._stage("body", [self.pose, self.translation], iterations["body"],
-                    lambda: self._objective(keypoints=np.r_[BODY], joints=body, sigma=self.settings.sigma_3d_initial),
-                    joints=body)
+        self._stage(
+            "global",
+            [self.pose, self.translation],
+            iterations["global"],
+            lambda: self._objective(keypoints=TORSO, joints=[0], sigma=self.settings.sigma_3d_initial),
+            joints=[0],
+        )
+        self._stage(
+            "body",
+            [self.pose, self.translation],
+            iterations["body"],
+            lambda: self._objective(keypoints=np.r_[BODY], joints=body, sigma=self.settings.sigma_3d_initial),
+            joints=body,
+        )
         detail = np.concatenate([self.groups.hands, self.groups.face])
         self._aim_bones(np.concatenate([self.groups.body, self.groups.hands]), only=self.groups.hands)
         everything = np.arange(self.pose.shape[1])
-        self._stage("hands_face", [self.pose, self.expression], iterations["hands_face"],
-                    lambda: self._objective(keypoints=np.r_[LEFT_HAND, RIGHT_HAND, FACE], joints=detail, expression=True),
-                    joints=detail)
-        refine = [self.pose, self.translation, self.expression] + ([self.betas] if self.settings.free_shape_in_refine else [])
-        self._stage("refine", refine, iterations["refine"],
-                    lambda: self._objective(keypoints=np.arange(self.target.shape[1]), joints=everything, expression=True,
-                                            shape=self.settings.free_shape_in_refine, use_2d=True),
-                    joints=everything)
+        self._stage(
+            "hands_face",
+            [self.pose, self.expression],
+            iterations["hands_face"],
+            lambda: self._objective(keypoints=np.r_[LEFT_HAND, RIGHT_HAND, FACE], joints=detail, expression=True),
+            joints=detail,
+        )
+        refine = [self.pose, self.translation, self.expression] + (
+            [self.betas] if self.settings.free_shape_in_refine else []
+        )
+        self._stage(
+            "refine",
+            refine,
+            iterations["refine"],
+            lambda: self._objective(
+                keypoints=np.arange(self.target.shape[1]),
+                joints=everything,
+                expression=True,
+                shape=self.settings.free_shape_in_refine,
+                use_2d=True,
+            ),
+            joints=everything,
+        )
 
     def _stage(self, name: str, parameters: list[torch.Tensor], iterations: int, objective, joints=None) -> None:
         if iterations <= 0:
@@ -182,8 +216,15 @@ class _Problem:
         if joints is not None:
             mask = torch.zeros(self.pose.shape[1], 1, dtype=self.pose.dtype, device=self.pose.device)
             mask[np.asarray(joints)] = 1.0
-        optimiser = torch.optim.LBFGS(parameters, lr=1.0, max_iter=iterations, history_size=20,
-                                      line_search_fn="strong_wolfe", tolerance_grad=1e-9, tolerance_change=1e-12)
+        optimiser = torch.optim.LBFGS(
+            parameters,
+            lr=1.0,
+            max_iter=iterations,
+            history_size=20,
+            line_search_fn="strong_wolfe",
+            tolerance_grad=1e-9,
+            tolerance_change=1e-12,
+        )
         evaluations = 0
 
         def closure():
@@ -202,7 +243,9 @@ class _Problem:
             last = float(objective())
         seconds = time.perf_counter() - started
         self.stages.append({"stage": name, "start": first, "end": last, "evaluations": evaluations, "seconds": seconds})
-        log.info("fit stage %s: objective %.5g -> %.5g in %d evaluations, %.1f s", name, first, last, evaluations, seconds)
+        log.info(
+            "fit stage %s: objective %.5g -> %.5g in %d evaluations, %.1f s", name, first, last, evaluations, seconds
+        )
 
     def _initial_global(self) -> None:
         """Per frame rotation and translation that carry the rest pose's torso keypoints onto the observed ones
@@ -212,7 +255,9 @@ class _Problem:
             root = self.lbs(betas=self.betas[None]).joints[0, 0]
             seen = (self.confidence[:, TORSO] > 0).sum(1) >= 3
             if not seen.any():
-                raise BodyFitError("no frame has 3 torso keypoints (neck, shoulders, hips): the fit cannot place the body")
+                raise BodyFitError(
+                    "no frame has 3 torso keypoints (neck, shoulders, hips): the fit cannot place the body"
+                )
             good = np.flatnonzero(seen.cpu().numpy())
             for frame in range(len(self.pose)):
                 source = good[np.argmin(np.abs(good - frame))]
@@ -226,7 +271,8 @@ class _Problem:
         """Initial rotations by aiming bones (inverse kinematics, swing only): from the root outwards, each joint
         that carries a keypoint of its own is turned so that the directions from it to the keypoint joints below it
         (the nearest observed ones: the wrist stands in for an unseen elbow) point where the observed keypoints
-        are: the smallest rotation for one child, the best one (Kabsch) for several. Joints in between keep their rotation; the L-BFGS stages then fix the twist.
+        are: the smallest rotation for one child, the best one (Kabsch) for several. Joints in between keep their
+        rotation; the L-BFGS stages then fix the twist.
 
         joints: the joints that may be turned and carry keypoints; only: turn just these (the others still give
         the directions). A frame that sees no keypoint below a joint takes that joint's rotation from the nearest
@@ -250,8 +296,9 @@ class _Problem:
             for joint in sorted(children, key=lambda j: depth[j]):
                 if joint not in allowed or not children[joint]:
                     continue
-                output = self.lbs(betas=self.betas[None].expand(len(self.pose), -1), pose=self.pose,
-                                  translation=self.translation)
+                output = self.lbs(
+                    betas=self.betas[None].expand(len(self.pose), -1), pose=self.pose, translation=self.translation
+                )
                 world = output.transforms[:, joint, :3, :3]
                 parent_world = output.transforms[:, parents[joint], :3, :3]
                 aimed = []
@@ -298,7 +345,7 @@ class _Problem:
         rest = self.lbs.keypoints(self.lbs(betas=self.betas[None]))[0]
         residual = (limb_lengths(rest) - measured) ** 2
         data = (weight * geman_mcclure(residual, self.settings.sigma_3d)).sum() / weight.sum().clamp(min=1e-9)
-        return self.settings.weight_limbs * data + self.settings.weight_shape * (self.betas ** 2).mean()
+        return self.settings.weight_limbs * data + self.settings.weight_shape * (self.betas**2).mean()
 
     @property
     def _measured_limbs(self) -> tuple[torch.Tensor, torch.Tensor]:
@@ -312,12 +359,21 @@ class _Problem:
                 warnings.simplefilter("ignore", RuntimeWarning)
                 measured = np.nanmedian(lengths, axis=0)
             weight = np.isfinite(measured).astype(np.float64)
-            self._limbs = (torch.as_tensor(np.nan_to_num(measured), dtype=self.betas.dtype, device=self.betas.device),
-                           torch.as_tensor(weight, dtype=self.betas.dtype, device=self.betas.device))
+            self._limbs = (
+                torch.as_tensor(np.nan_to_num(measured), dtype=self.betas.dtype, device=self.betas.device),
+                torch.as_tensor(weight, dtype=self.betas.dtype, device=self.betas.device),
+            )
         return self._limbs
 
-    def _objective(self, keypoints, joints, expression: bool = False, shape: bool = False, use_2d: bool = False,
-                   sigma: float | None = None):
+    def _objective(
+        self,
+        keypoints,
+        joints,
+        expression: bool = False,
+        shape: bool = False,
+        use_2d: bool = False,
+        sigma: float | None = None,
+    ):
         settings = self.settings
         sigma = settings.sigma_3d if sigma is None else sigma
         predicted = self._keypoints(self.pose, self.translation, self.expression if expression else None)
@@ -331,12 +387,14 @@ class _Problem:
             pixels, depth = self.projection(predicted)
             weight = self.confidence2d * (depth > 0)
             squared2d = ((pixels - self.target2d) ** 2).sum(-1)
-            value = value + settings.weight_2d * (weight * geman_mcclure(squared2d, settings.sigma_2d)).sum() / weight.sum().clamp(min=1e-9)
+            value = value + settings.weight_2d * (
+                weight * geman_mcclure(squared2d, settings.sigma_2d)
+            ).sum() / weight.sum().clamp(min=1e-9)
         value = value + self._pose_prior(joints)
         if expression:
-            value = value + settings.weight_expression * (self.expression ** 2).mean()
+            value = value + settings.weight_expression * (self.expression**2).mean()
         if shape:
-            value = value + settings.weight_shape * (self.betas ** 2).mean()
+            value = value + settings.weight_shape * (self.betas**2).mean()
         if len(predicted) >= 3 and settings.weight_smooth > 0:
             # robust as well: jitter (accelerations about sigma_smooth and below) is smoothed away, while the large
             # accelerations of real motion, or of frames far apart in time, pull with vanishing force
@@ -346,22 +404,31 @@ class _Problem:
 
     def _pose_prior(self, joints) -> torch.Tensor:
         settings = self.settings
-        squared = (self.pose ** 2).sum(-1)  # (F, K) squared rotation angle
+        squared = (self.pose**2).sum(-1)  # (F, K) squared rotation angle
         value = self.pose.new_zeros(())
-        for group, weight in ((self.groups.body, settings.weight_pose_body), (self.groups.hands, settings.weight_pose_hands),
-                              (self.groups.face, settings.weight_pose_face)):
+        for group, weight in (
+            (self.groups.body, settings.weight_pose_body),
+            (self.groups.hands, settings.weight_pose_hands),
+            (self.groups.face, settings.weight_pose_face),
+        ):
             if len(group):
                 value = value + weight * squared[:, group].mean()
         angle = torch.sqrt(squared[:, 1:] + 1e-12)
         excess = torch.relu(angle - self.limits[1:])
-        return value + settings.weight_limits * (excess ** 2).mean()
+        return value + settings.weight_limits * (excess**2).mean()
 
     def result(self) -> BodyFit:
         with torch.no_grad():
             keypoints = self._keypoints(self.pose, self.translation, self.expression)
         numpy = lambda tensor: tensor.detach().cpu().double().numpy()  # noqa: E731
-        return BodyFit(numpy(self.betas), numpy(self.pose), numpy(self.translation), numpy(self.expression),
-                       numpy(keypoints), self.stages)
+        return BodyFit(
+            numpy(self.betas),
+            numpy(self.pose),
+            numpy(self.translation),
+            numpy(self.expression),
+            numpy(keypoints),
+            self.stages,
+        )
 
 
 def _kabsch(source: torch.Tensor, target: torch.Tensor, weight: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -408,8 +475,15 @@ def _aligning_rotation(current: torch.Tensor, observed: torch.Tensor, weight: to
     return _best_rotation(current, observed, weight)
 
 
-def fit_action(keypoints3d_dirs: list, keypoints2d_dirs: list, cameras_path, body_model_path, frames: list[int],
-               settings: BodyFitSettings, out_dir) -> BodyFit:
+def fit_action(
+    keypoints3d_dirs: list,
+    keypoints2d_dirs: list,
+    cameras_path,
+    body_model_path,
+    frames: list[int],
+    settings: BodyFitSettings,
+    out_dir,
+) -> BodyFit:
     """Fit the body model file `body_model_path` to the action's frames: 3D keypoints from
     keypoints3d_dirs (chunk folders of <frame:06d>.json, EasyMocap keypoints3d), 2D keypoints from
     keypoints2d_dirs (chunk folders of <cam>/<frame:06d>.json, EasyMocap annots) seen by the cameras of
@@ -438,8 +512,13 @@ def fit_action(keypoints3d_dirs: list, keypoints2d_dirs: list, cameras_path, bod
         rotation = axis_angle_to_matrix(torch.as_tensor(fit.pose[index, 0])).numpy()
         poses = fit.pose[index].copy()
         poses[0] = 0.0
-        parameters = SmplParameters(Rh=fit.pose[index, 0], Th=fit.translation[index] + root_rest - rotation @ root_rest,
-                                    poses=poses.reshape(-1), shapes=fit.betas, expression=fit.expression[index])
+        parameters = SmplParameters(
+            Rh=fit.pose[index, 0],
+            Th=fit.translation[index] + root_rest - rotation @ root_rest,
+            poses=poses.reshape(-1),
+            shapes=fit.betas,
+            expression=fit.expression[index],
+        )
         write_smpl(out_dir / "smpl" / f"{frame:06d}.json", parameters)
         seen = keypoints3d[index, :, 3] > 0
         distance = np.linalg.norm(fit.keypoints[index] - keypoints3d[index, :, :3], axis=-1) * 1000
@@ -452,9 +531,16 @@ def fit_action(keypoints3d_dirs: list, keypoints2d_dirs: list, cameras_path, bod
             log.warning("frame %d: no 3D keypoint; its fit rests on its neighbours and the priors", frame)
         rows.append(row)
     with atomic_path(out_dir / "fit.npz") as temporary:
-        np.savez(temporary, frames=np.asarray(frames), betas=fit.betas, pose=fit.pose, translation=fit.translation,
-                 expression=fit.expression, keypoints=fit.keypoints,
-                 body_model=np.array(str(model.meta.get("source", Path(body_model_path).name))))
+        np.savez(
+            temporary,
+            frames=np.asarray(frames),
+            betas=fit.betas,
+            pose=fit.pose,
+            translation=fit.translation,
+            expression=fit.expression,
+            keypoints=fit.keypoints,
+            body_model=np.array(str(model.meta.get("source", Path(body_model_path).name))),
+        )
     write_text_atomic(out_dir / "summary.tsv", pd.DataFrame(rows).to_csv(sep="\t", index=False))
     write_text_atomic(out_dir / "stages.tsv", pd.DataFrame(fit.stages).to_csv(sep="\t", index=False))
     elapsed = time.perf_counter() - started
@@ -468,4 +554,6 @@ def _frame_file(folders: list, frame: int, subfolder: str) -> Path:
         path = Path(folder) / subfolder / f"{frame:06d}.json"
         if path.is_file():
             return path
-    raise BodyFitError(f"frame {frame}: no {subfolder or 'keypoints3d'} file {frame:06d}.json in {', '.join(map(str, folders))}")
+    raise BodyFitError(
+        f"frame {frame}: no {subfolder or 'keypoints3d'} file {frame:06d}.json in {', '.join(map(str, folders))}"
+    )

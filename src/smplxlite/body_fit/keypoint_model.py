@@ -33,7 +33,13 @@ def keypoint_body_model(model: BodyModel) -> BodyModel:
     else:
         posedirs = np.zeros((0, 3 * (count + k)))
     keypoint_regressor = np.concatenate(
-        [model.keypoint_regressor[:, support], np.zeros((len(model.keypoint_regressor), k)), model.keypoint_regressor[:, n:]], axis=1)
+        [
+            model.keypoint_regressor[:, support],
+            np.zeros((len(model.keypoint_regressor), k)),
+            model.keypoint_regressor[:, n:],
+        ],
+        axis=1,
+    )
     return BodyModel(
         v_template=np.concatenate([model.v_template[support], regressor @ model.v_template]),
         f=np.zeros((0, 3), dtype=np.int64),

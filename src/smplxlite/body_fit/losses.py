@@ -11,10 +11,23 @@ from smplxlite.geometry import Camera, distort, distortion_table
 # Pairs of keypoints (smplxlite.body.keypoints order) whose distance does not change with pose: the shape stage
 # matches them. Body25 limbs, shoulder and hip widths, foot, and the hand bones of both hands.
 BODY_LIMBS = (
-    (2, 3), (3, 4), (5, 6), (6, 7), (9, 10), (10, 11), (12, 13), (13, 14),  # arms and legs
-    (2, 5), (9, 12), (1, 8),                                                 # shoulders, hips, trunk
-    (11, 24), (14, 21), (11, 22), (14, 19),                                  # ankle to heel and big toe
-    (15, 16), (17, 18),                                                      # eyes, ears
+    (2, 3),
+    (3, 4),
+    (5, 6),
+    (6, 7),
+    (9, 10),
+    (10, 11),
+    (12, 13),
+    (13, 14),  # arms and legs
+    (2, 5),
+    (9, 12),
+    (1, 8),  # shoulders, hips, trunk
+    (11, 24),
+    (14, 21),
+    (11, 22),
+    (14, 19),  # ankle to heel and big toe
+    (15, 16),
+    (17, 18),  # eyes, ears
 )
 _HAND_BONES = tuple((0 if k % 4 == 0 else k, k + 1) for k in range(20))  # wrist or previous point to each point
 LIMBS = BODY_LIMBS + tuple((25 + a, 25 + b) for a, b in _HAND_BONES) + tuple((46 + a, 46 + b) for a, b in _HAND_BONES)

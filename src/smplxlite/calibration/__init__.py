@@ -11,6 +11,13 @@ from smplxlite.calibration.charuco import (
 from smplxlite.calibration.session import calibrate_session, calibrate_to_files, import_calibration, write_calibration
 
 __all__ = [
-    "CalibrationError", "CalibrationResult", "CalibrationSettings", "calibrate_rig", "calibrate_session",
-    "calibrate_to_files", "detect_corners", "import_calibration", "write_calibration",
+    "CalibrationError",
+    "CalibrationResult",
+    "CalibrationSettings",
+    "calibrate_rig",
+    "calibrate_session",
+    "calibrate_to_files",
+    "detect_corners",
+    "import_calibration",
+    "write_calibration",
 ]

@@ -37,7 +37,8 @@ class CalibrationError(ValueError):
 @schema_settings("calibration")
 class CalibrationSettings:
     """method: 'charuco' (calibrate from the session's board views) or 'import' (read its cameras.json or EasyMocap
-    intri.yml + extri.yml); distortion: a key of DISTORTION_MODELS; min_corners: corners a camera needs over all its views;
+    intri.yml + extri.yml); distortion: a key of DISTORTION_MODELS; min_corners: corners a camera needs over all its
+    views;
     min_views: views of the board a camera needs; min_view_corners: corners for a view to count (they must not lie on
     one line, see `usable_views`); max_rms: largest
     RMS reprojection error (pixels) accepted per camera; anchor: 'camera' (the world is `reference_camera`'s frame,
@@ -77,11 +78,14 @@ class CalibrationResult:
 
 def charuco_board(board: Board) -> "cv2.aruco.CharucoBoard":
     dictionary = cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, board.dictionary))
-    return cv2.aruco.CharucoBoard((board.squares_x, board.squares_y), board.square_length, board.marker_length, dictionary)
+    return cv2.aruco.CharucoBoard(
+        (board.squares_x, board.squares_y), board.square_length, board.marker_length, dictionary
+    )
 
 
-def detect_corners(image: np.ndarray, board: "cv2.aruco.CharucoBoard", K: np.ndarray | None = None,
-                   dist: np.ndarray | None = None) -> Observation | None:
+def detect_corners(
+    image: np.ndarray, board: "cv2.aruco.CharucoBoard", K: np.ndarray | None = None, dist: np.ndarray | None = None
+) -> Observation | None:
     """ChArUco corners in a grey uint8 image (H, W); with intrinsics, OpenCV refines the corners with the lens
     model (the second pass). None when no corner is found."""
     parameters = cv2.aruco.CharucoParameters()
@@ -95,21 +99,29 @@ def detect_corners(image: np.ndarray, board: "cv2.aruco.CharucoBoard", K: np.nda
     return Observation(ids.reshape(-1).astype(np.int64), corners.reshape(-1, 2).astype(np.float64))
 
 
-def calibrate_rig(observations: dict[str, dict[int, Observation]], sizes: dict[str, tuple[int, int]], board: Board,
-                  settings: CalibrationSettings) -> CalibrationResult:
+def calibrate_rig(
+    observations: dict[str, dict[int, Observation]],
+    sizes: dict[str, tuple[int, int]],
+    board: Board,
+    settings: CalibrationSettings,
+) -> CalibrationResult:
     """Calibrate every camera of `sizes` ({name: (width, height)}) from its board observations
     ({camera: {view: Observation}}). Raises CalibrationError naming the cameras that lack views or corners, do not
     connect to the others, or end above settings.max_rms."""
     cv_board = charuco_board(board)
     object_points = cv_board.getChessboardCorners().astype(np.float64)
-    usable = {name: usable_views(observations.get(name, {}), object_points, board.square_length, settings.min_view_corners)
-              for name in sizes}
+    usable = {
+        name: usable_views(observations.get(name, {}), object_points, board.square_length, settings.min_view_corners)
+        for name in sizes
+    }
     problems = []
     for name, views in usable.items():
         corners = sum(len(obs.ids) for obs in views.values())
         if len(views) < settings.min_views or corners < settings.min_corners:
-            problems.append(f"camera '{name}': {len(views)} usable board views with {corners} corners "
-                            f"(needs {settings.min_views} views and {settings.min_corners} corners)")
+            problems.append(
+                f"camera '{name}': {len(views)} usable board views with {corners} corners "
+                f"(needs {settings.min_views} views and {settings.min_corners} corners)"
+            )
     if problems:
         raise CalibrationError("ChArUco calibration", problems)
     nonzero = DISTORTION_MODELS[settings.distortion]
@@ -125,26 +137,49 @@ def calibrate_rig(observations: dict[str, dict[int, Observation]], sizes: dict[s
     extrinsics, board_poses = _pose_graph(relative, reference)
     unconnected = sorted(set(sizes) - set(extrinsics))
     if unconnected:
-        raise CalibrationError("ChArUco calibration", [f"camera '{name}': shares no board view with the cameras "
-                                                       f"connected to '{reference}'" for name in unconnected])
-    cameras, board_poses, residuals = _bundle_adjust(usable, object_points, sizes, intrinsics, extrinsics, board_poses,
-                                                     reference, nonzero, settings.robust_scale, settings.max_iterations)
+        raise CalibrationError(
+            "ChArUco calibration",
+            [
+                f"camera '{name}': shares no board view with the cameras connected to '{reference}'"
+                for name in unconnected
+            ],
+        )
+    cameras, board_poses, residuals = _bundle_adjust(
+        usable,
+        object_points,
+        sizes,
+        intrinsics,
+        extrinsics,
+        board_poses,
+        reference,
+        nonzero,
+        settings.robust_scale,
+        settings.max_iterations,
+    )
     if settings.anchor == "board":
         cameras, board_poses = _anchor_to_board(cameras, board_poses, settings.board_view)
     report = {}
     for name in sizes:
         errors = residuals[name]
-        report[name] = {"views": len(usable[name]), "corners": int(len(errors)),
-                        "rms_px": float(np.sqrt(np.mean(errors**2))), "max_px": float(errors.max())}
+        report[name] = {
+            "views": len(usable[name]),
+            "corners": int(len(errors)),
+            "rms_px": float(np.sqrt(np.mean(errors**2))),
+            "max_px": float(errors.max()),
+        }
         if report[name]["rms_px"] > settings.max_rms:
-            problems.append(f"camera '{name}': RMS reprojection error {report[name]['rms_px']:.3f} px exceeds "
-                            f"calibration.max_rms = {settings.max_rms} px")
+            problems.append(
+                f"camera '{name}': RMS reprojection error {report[name]['rms_px']:.3f} px exceeds "
+                f"calibration.max_rms = {settings.max_rms} px"
+            )
     if problems:
         raise CalibrationError("ChArUco calibration", problems)
     return CalibrationResult(cameras, board_poses, report)
 
 
-def usable_views(views: dict[int, Observation], object_points: np.ndarray, square: float, min_corners: int) -> dict[int, Observation]:
+def usable_views(
+    views: dict[int, Observation], object_points: np.ndarray, square: float, min_corners: int
+) -> dict[int, Observation]:
     """The views of `views` with at least `min_corners` corners of which at least two lie more than a quarter square
     off their best-fitting line. Corners on one row (or one row and a single corner beside it) leave the view's
     homography undetermined: OpenCV's planar calibration then returns its initial guess unchanged, and the board
@@ -177,8 +212,9 @@ def camera_intrinsics(views: dict[int, Observation], object_points: np.ndarray, 
     images = [views[v].pixels.astype(np.float32) for v in order]
     width, height = size
     guess = np.array([[float(width), 0, (width - 1) / 2], [0, float(width), (height - 1) / 2], [0, 0, 1]])
-    _, K, dist, rvecs, tvecs = cv2.calibrateCamera(objects, images, (width, height), guess, np.zeros(5),
-                                                   flags=flags | cv2.CALIB_USE_INTRINSIC_GUESS)
+    _, K, dist, rvecs, tvecs = cv2.calibrateCamera(
+        objects, images, (width, height), guess, np.zeros(5), flags=flags | cv2.CALIB_USE_INTRINSIC_GUESS
+    )
     poses = {v: (cv2.Rodrigues(r)[0], t.reshape(3)) for v, r, t in zip(order, rvecs, tvecs)}
     return K, dist.reshape(-1)[:5], poses
 
@@ -211,14 +247,20 @@ def _pose_graph(relative: dict[str, dict[int, tuple]], reference: str):
     return cameras, boards
 
 
-def _bundle_adjust(views, object_points, sizes, intrinsics, extrinsics, boards, reference, nonzero, robust_scale, max_iterations):
+def _bundle_adjust(
+    views, object_points, sizes, intrinsics, extrinsics, boards, reference, nonzero, robust_scale, max_iterations
+):
     """Joint least squares over every camera's intrinsics (fx, fy, cx, cy and `nonzero` distortion terms) and pose
     (the reference camera's pose fixed: it defines the world) and every board pose, minimising the reprojection
     error of all corners with a Huber loss. Returns (cameras, board poses, {camera: (M,) final errors in pixels})."""
     names = list(sizes)
     board_views = sorted(boards)
-    observations = [(names.index(name), board_views.index(view), obs.ids, obs.pixels)
-                    for name in names for view, obs in views[name].items() if view in boards]
+    observations = [
+        (names.index(name), board_views.index(view), obs.ids, obs.pixels)
+        for name in names
+        for view, obs in views[name].items()
+        if view in boards
+    ]
     camera_index = np.concatenate([np.full(len(ids), c) for c, _, ids, _ in observations])
     view_index = np.concatenate([np.full(len(ids), v) for _, v, ids, _ in observations])
     points = np.concatenate([object_points[ids] for _, _, ids, _ in observations])
@@ -228,12 +270,19 @@ def _bundle_adjust(views, object_points, sizes, intrinsics, extrinsics, boards, 
     for c, name in enumerate(names):
         K, dist = intrinsics[name]
         R, t = extrinsics[name]
-        start[c * per_camera:(c + 1) * per_camera] = [K[0, 0], K[1, 1], K[0, 2], K[1, 2], *dist[:nonzero],
-                                                      *Rotation.from_matrix(R).as_rotvec(), *t]
+        start[c * per_camera : (c + 1) * per_camera] = [
+            K[0, 0],
+            K[1, 1],
+            K[0, 2],
+            K[1, 2],
+            *dist[:nonzero],
+            *Rotation.from_matrix(R).as_rotvec(),
+            *t,
+        ]
     offset = len(names) * per_camera
     for v, view in enumerate(board_views):
         R, t = boards[view]
-        start[offset + 6 * v: offset + 6 * v + 6] = [*Rotation.from_matrix(R).as_rotvec(), *t]
+        start[offset + 6 * v : offset + 6 * v + 6] = [*Rotation.from_matrix(R).as_rotvec(), *t]
     fixed = names.index(reference)
 
     def unpack(params):
@@ -245,8 +294,8 @@ def _bundle_adjust(views, object_points, sizes, intrinsics, extrinsics, boards, 
         cams, boards_ = unpack(params)
         world = Rotation.from_rotvec(boards_[view_index, :3]).apply(points) + boards_[view_index, 3:]
         cam = cams[camera_index]
-        local = Rotation.from_rotvec(cam[:, 4 + nonzero:7 + nonzero]).apply(world) + cam[:, 7 + nonzero:]
-        return (_distort_project(local, cam[:, :4], cam[:, 4:4 + nonzero]) - pixels).ravel()
+        local = Rotation.from_rotvec(cam[:, 4 + nonzero : 7 + nonzero]).apply(world) + cam[:, 7 + nonzero :]
+        return (_distort_project(local, cam[:, :4], cam[:, 4 : 4 + nonzero]) - pixels).ravel()
 
     sparsity = lil_matrix((2 * len(points), len(start)), dtype=np.uint8)
     rows = np.arange(len(points))
@@ -266,24 +315,49 @@ def _bundle_adjust(views, object_points, sizes, intrinsics, extrinsics, boards, 
 
     before = np.sqrt(np.mean(residuals(start) ** 2))
     jacobian = _forward_difference_jacobian(free_residuals, sparsity.tocsc()[:, free])
-    solution = least_squares(free_residuals, start[free], jac=jacobian,
-                             loss="huber", f_scale=robust_scale, x_scale="jac", method="trf", tr_solver="exact",
-                             max_nfev=max_iterations, ftol=1e-12, xtol=1e-12, gtol=1e-12)
+    solution = least_squares(
+        free_residuals,
+        start[free],
+        jac=jacobian,
+        loss="huber",
+        f_scale=robust_scale,
+        x_scale="jac",
+        method="trf",
+        tr_solver="exact",
+        max_nfev=max_iterations,
+        ftol=1e-12,
+        xtol=1e-12,
+        gtol=1e-12,
+    )
     final = start.copy()
     final[free] = solution.x
     errors = np.linalg.norm(residuals(final).reshape(-1, 2), axis=1)
-    log.info("bundle adjustment over %d corners of %d board views: RMS %.3f px -> %.3f px (%s)", len(points),
-             len(board_views), before, np.sqrt(np.mean(errors**2)), solution.message)
+    log.info(
+        "bundle adjustment over %d corners of %d board views: RMS %.3f px -> %.3f px (%s)",
+        len(points),
+        len(board_views),
+        before,
+        np.sqrt(np.mean(errors**2)),
+        solution.message,
+    )
     cams, boards_ = unpack(final)
     cameras = {}
     for c, name in enumerate(names):
         fx, fy, cx, cy = cams[c, :4]
         dist = np.zeros(5)
-        dist[:nonzero] = cams[c, 4:4 + nonzero]
-        R = Rotation.from_rotvec(cams[c, 4 + nonzero:7 + nonzero]).as_matrix()
-        cameras[name] = Camera(K=[[fx, 0, cx], [0, fy, cy], [0, 0, 1]], R=R, t=cams[c, 7 + nonzero:], dist=dist,
-                               width=sizes[name][0], height=sizes[name][1])
-    poses = {view: (Rotation.from_rotvec(boards_[v, :3]).as_matrix(), boards_[v, 3:]) for v, view in enumerate(board_views)}
+        dist[:nonzero] = cams[c, 4 : 4 + nonzero]
+        R = Rotation.from_rotvec(cams[c, 4 + nonzero : 7 + nonzero]).as_matrix()
+        cameras[name] = Camera(
+            K=[[fx, 0, cx], [0, fy, cy], [0, 0, 1]],
+            R=R,
+            t=cams[c, 7 + nonzero :],
+            dist=dist,
+            width=sizes[name][0],
+            height=sizes[name][1],
+        )
+    poses = {
+        view: (Rotation.from_rotvec(boards_[v, :3]).as_matrix(), boards_[v, 3:]) for v, view in enumerate(board_views)
+    }
     per_camera_errors = {name: errors[camera_index == c] for c, name in enumerate(names)}
     return cameras, poses, per_camera_errors
 
@@ -318,7 +392,7 @@ def _column_groups(pattern) -> np.ndarray:
     groups = np.full(pattern.shape[1], -1)
     occupied: list[np.ndarray] = []  # per group, the rows its columns touch
     for column in range(pattern.shape[1]):
-        rows = pattern.indices[pattern.indptr[column]:pattern.indptr[column + 1]]
+        rows = pattern.indices[pattern.indptr[column] : pattern.indptr[column + 1]]
         group = next((index for index, taken in enumerate(occupied) if not taken[rows].any()), len(occupied))
         if group == len(occupied):
             occupied.append(np.zeros(pattern.shape[0], dtype=bool))
@@ -343,7 +417,14 @@ def _anchor_to_board(cameras: dict[str, Camera], boards: dict, view: int):
     R_wb, t_wb = boards[view]
     moved = {}
     for name, camera in cameras.items():
-        moved[name] = Camera(K=camera.K, R=camera.R @ R_wb, t=camera.R @ t_wb + camera.t, dist=camera.dist,
-                             width=camera.width, height=camera.height, role=camera.role)
+        moved[name] = Camera(
+            K=camera.K,
+            R=camera.R @ R_wb,
+            t=camera.R @ t_wb + camera.t,
+            dist=camera.dist,
+            width=camera.width,
+            height=camera.height,
+            role=camera.role,
+        )
     poses = {v: (R_wb.T @ R, R_wb.T @ (t - t_wb)) for v, (R, t) in boards.items()}
     return moved, poses

@@ -49,22 +49,34 @@ def calibrate_session(root: str | os.PathLike, settings: CalibrationSettings) ->
     nonzero = DISTORTION_MODELS[settings.distortion]
     for name, views in images.items():
         spec = rig.cameras[name]
-        first = {view: obs for view, path in views.items() if (obs := detect_corners(_grey(path, spec), board)) is not None}
+        first = {
+            view: obs for view, path in views.items() if (obs := detect_corners(_grey(path, spec), board)) is not None
+        }
         usable = usable_views(first, object_points, rig.board.square_length, settings.min_view_corners)
         if len(usable) >= settings.min_views:  # second pass with this camera's lens model
             # at least k1 k2 p1 p2 here, whatever the model calibrated: this lens only guides OpenCV's corner
             # refinement, and from k1 k2 alone it misplaced corners (0.25 against 0.10 px) in a tiny-rig camera
-            K, dist, _ = camera_intrinsics(usable, object_points, (spec.width, spec.height), max(nonzero, DISTORTION_MODELS["k1k2p1p2"]))
-            first = {view: obs for view, path in views.items()
-                     if (obs := detect_corners(_grey(path, spec), board, K, dist)) is not None}
+            K, dist, _ = camera_intrinsics(
+                usable, object_points, (spec.width, spec.height), max(nonzero, DISTORTION_MODELS["k1k2p1p2"])
+            )
+            first = {
+                view: obs
+                for view, path in views.items()
+                if (obs := detect_corners(_grey(path, spec), board, K, dist)) is not None
+            }
         observations[name] = first
         progress.step()
     sizes = {name: (spec.width, spec.height) for name, spec in rig.cameras.items()}
     result = calibrate_rig(observations, sizes, rig.board, settings)
     cameras = {name: _with_role(camera, rig.cameras[name].role) for name, camera in result.cameras.items()}
-    report = {"method": "charuco", "session": str(root), "settings": asdict(settings), "cameras": result.report,
-              "board_views": len(result.board_poses),
-              "rms_px": float(np.sqrt(np.mean([r["rms_px"] ** 2 for r in result.report.values()])))}
+    report = {
+        "method": "charuco",
+        "session": str(root),
+        "settings": asdict(settings),
+        "cameras": result.report,
+        "board_views": len(result.board_poses),
+        "rms_px": float(np.sqrt(np.mean([r["rms_px"] ** 2 for r in result.report.values()]))),
+    }
     return cameras, report
 
 
@@ -84,7 +96,12 @@ def import_calibration(root: str | os.PathLike) -> tuple[dict[str, Camera], dict
         source = root / "intri.yml"
     else:
         raise CalibrationError(str(root), ["no cameras.json and no intri.yml + extri.yml to import"])
-    return cameras, {"method": "import", "session": str(root), "source": str(source), "cameras": {name: {} for name in cameras}}
+    return cameras, {
+        "method": "import",
+        "session": str(root),
+        "source": str(source),
+        "cameras": {name: {} for name in cameras},
+    }
 
 
 def write_calibration(cameras: dict[str, Camera], report: dict, cameras_json, intri, extri, report_path) -> None:
@@ -105,12 +122,18 @@ def calibrate_to_files(root, settings: CalibrationSettings, cameras_json, intri,
     write_calibration(cameras, report, cameras_json, intri, extri, report_path)
     for name, entry in report["cameras"].items():
         if entry:
-            log.info("camera %s: %d views, %d corners, RMS %.3f px", name, entry["views"], entry["corners"], entry["rms_px"])
+            log.info(
+                "camera %s: %d views, %d corners, RMS %.3f px", name, entry["views"], entry["corners"], entry["rms_px"]
+            )
     return report
 
 
 def _views(folder: Path) -> dict[int, Path]:
-    return {int(match.group(1)): folder / entry for entry in sorted(os.listdir(folder)) if (match := _VIEW_FILE.match(entry))}
+    return {
+        int(match.group(1)): folder / entry
+        for entry in sorted(os.listdir(folder))
+        if (match := _VIEW_FILE.match(entry))
+    }
 
 
 def _grey(path: Path, spec) -> np.ndarray:
@@ -118,13 +141,16 @@ def _grey(path: Path, spec) -> np.ndarray:
     if image is None:
         raise CalibrationError(str(path), [f"camera '{spec.name}': unreadable board image"])
     if image.shape[::-1] != (spec.width, spec.height):
-        raise CalibrationError(str(path), [f"camera '{spec.name}': board image is {image.shape[1]}x{image.shape[0]}, "
-                                           f"rig.yaml says {spec.width}x{spec.height}"])
+        raise CalibrationError(
+            str(path),
+            [
+                f"camera '{spec.name}': board image is {image.shape[1]}x{image.shape[0]}, "
+                f"rig.yaml says {spec.width}x{spec.height}"
+            ],
+        )
     return image
 
 
 def _with_role(camera: Camera, role: str) -> Camera:
     camera.role = role
     return camera
-
-

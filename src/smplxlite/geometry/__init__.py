@@ -7,7 +7,19 @@ from smplxlite.geometry.rays import camera_rays, depth_to_points, pixel_grid
 from smplxlite.geometry.rectify import Rectification, RectificationError, rectify_pair
 
 __all__ = [
-    "UNDISTORT_CRITERIA", "Camera", "Rectification", "RectificationError", "camera_rays", "coefficient_table",
-    "depth_to_points", "distort", "distortion_table", "intrinsics", "look_at", "pixel_grid", "project_many",
-    "rectify_pair", "undistort_pixels",
+    "UNDISTORT_CRITERIA",
+    "Camera",
+    "Rectification",
+    "RectificationError",
+    "camera_rays",
+    "coefficient_table",
+    "depth_to_points",
+    "distort",
+    "distortion_table",
+    "intrinsics",
+    "look_at",
+    "pixel_grid",
+    "project_many",
+    "rectify_pair",
+    "undistort_pixels",
 ]

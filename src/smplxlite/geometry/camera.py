@@ -80,8 +80,9 @@ def distortion_table(cameras: list[Camera]) -> np.ndarray:
     return coefficient_table([camera.dist for camera in cameras])
 
 
-def look_at(position, target, K: np.ndarray, width: int, height: int, up=(0.0, 1.0, 0.0), dist=None,
-            role: str = "rgb") -> Camera:
+def look_at(
+    position, target, K: np.ndarray, width: int, height: int, up=(0.0, 1.0, 0.0), dist=None, role: str = "rgb"
+) -> Camera:
     """A camera at `position` (3,) looking at `target` (3,) (world metres, `up` the world's up direction), with
     intrinsics K (3, 3) and OpenCV distortion `dist` (None: none)."""
     position, target, up = (np.asarray(x, dtype=np.float64) for x in (position, target, up))
@@ -92,8 +93,9 @@ def look_at(position, target, K: np.ndarray, width: int, height: int, up=(0.0, 1
     right /= np.linalg.norm(right)
     down = np.cross(forward, right)
     R = np.stack([right, down, forward])
-    return Camera(K=K, R=R, t=-R @ position, dist=np.zeros(5) if dist is None else dist, width=width, height=height,
-                  role=role)
+    return Camera(
+        K=K, R=R, t=-R @ position, dist=np.zeros(5) if dist is None else dist, width=width, height=height, role=role
+    )
 
 
 def intrinsics(width: int, height: int, horizontal_fov_degrees: float) -> np.ndarray:

@@ -22,8 +22,7 @@ def distort(x, y, coefficients):
     k1, k2, p1, p2, k3, k4, k5, k6 = coefficients
     r2 = x * x + y * y
     radial = (1 + r2 * (k1 + r2 * (k2 + r2 * k3))) / (1 + r2 * (k4 + r2 * (k5 + r2 * k6)))
-    return (x * radial + 2 * p1 * x * y + p2 * (r2 + 2 * x * x),
-            y * radial + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y)
+    return (x * radial + 2 * p1 * x * y + p2 * (r2 + 2 * x * x), y * radial + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y)
 
 
 def coefficient_table(distortions) -> np.ndarray:
@@ -33,9 +32,11 @@ def coefficient_table(distortions) -> np.ndarray:
     table = np.zeros((MAX_COEFFICIENTS, len(distortions)))
     for index, dist in enumerate(distortions):
         if len(dist) > MAX_COEFFICIENTS:
-            raise ValueError(f"lens {index}: {len(dist)} distortion coefficients; up to {MAX_COEFFICIENTS} "
-                             "(k1 k2 p1 p2 k3 k4 k5 k6) are supported")
-        table[:len(dist), index] = dist
+            raise ValueError(
+                f"lens {index}: {len(dist)} distortion coefficients; up to {MAX_COEFFICIENTS} "
+                "(k1 k2 p1 p2 k3 k4 k5 k6) are supported"
+            )
+        table[: len(dist), index] = dist
     return table
 
 
@@ -45,5 +46,6 @@ def undistort_pixels(K: np.ndarray, dist: np.ndarray, pixels: np.ndarray) -> np.
     pixels = np.asarray(pixels, dtype=np.float64).reshape(-1, 2)
     if not np.any(dist):
         return (pixels - K[:2, 2]) @ np.linalg.inv(K[:2, :2]).T
-    return cv2.undistortPoints(pixels.reshape(-1, 1, 2), K, np.asarray(dist, dtype=np.float64), R=None, P=None,
-                               criteria=UNDISTORT_CRITERIA).reshape(-1, 2)
+    return cv2.undistortPoints(
+        pixels.reshape(-1, 1, 2), K, np.asarray(dist, dtype=np.float64), R=None, P=None, criteria=UNDISTORT_CRITERIA
+    ).reshape(-1, 2)

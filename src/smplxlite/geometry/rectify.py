@@ -31,21 +31,40 @@ def rectify_pair(left: Camera, right: Camera, name: str = "pair") -> Rectificati
     translation = right.t - rotation @ left.t
     baseline = float(np.linalg.norm(translation))
     if baseline < 1e-3:
-        raise RectificationError(f"stereo pair {name}: the cameras are {baseline * 1000:.2f} mm apart; not a stereo pair")
+        raise RectificationError(
+            f"stereo pair {name}: the cameras are {baseline * 1000:.2f} mm apart; not a stereo pair"
+        )
     if abs(translation[0]) < 0.7 * baseline:
-        raise RectificationError(f"stereo pair {name}: the baseline does not run along the left camera's x axis "
-                                 f"(t = {np.round(translation, 4).tolist()}); not rectifiable side by side")
+        raise RectificationError(
+            f"stereo pair {name}: the baseline does not run along the left camera's x axis "
+            f"(t = {np.round(translation, 4).tolist()}); not rectifiable side by side"
+        )
     angle = np.degrees(np.arccos(np.clip((np.trace(rotation) - 1) / 2, -1, 1)))
     if angle > 30:
-        raise RectificationError(f"stereo pair {name}: the cameras' axes differ by {angle:.1f} degrees; not rectifiable")
+        raise RectificationError(
+            f"stereo pair {name}: the cameras' axes differ by {angle:.1f} degrees; not rectifiable"
+        )
     if (left.width, left.height) != (right.width, right.height):
-        raise RectificationError(f"stereo pair {name}: image sizes differ ({left.width}x{left.height} vs "
-                                 f"{right.width}x{right.height})")
+        raise RectificationError(
+            f"stereo pair {name}: image sizes differ ({left.width}x{left.height} vs {right.width}x{right.height})"
+        )
     size = (left.width, left.height)
-    r1, r2, p1, p2, *_ = cv2.stereoRectify(left.K, left.dist, right.K, right.dist, size, rotation,
-                                           translation.reshape(3, 1), flags=cv2.CALIB_ZERO_DISPARITY, alpha=0)
-    maps = tuple(cv2.initUndistortRectifyMap(c.K, c.dist, r, p, size, cv2.CV_32FC1)
-                 for c, r, p in ((left, r1, p1), (right, r2, p2)))
-    rectified = Camera(K=p1[:3, :3], R=r1 @ left.R, t=r1 @ left.t, dist=np.zeros(5), width=left.width,
-                       height=left.height, role="ir")
+    r1, r2, p1, p2, *_ = cv2.stereoRectify(
+        left.K,
+        left.dist,
+        right.K,
+        right.dist,
+        size,
+        rotation,
+        translation.reshape(3, 1),
+        flags=cv2.CALIB_ZERO_DISPARITY,
+        alpha=0,
+    )
+    maps = tuple(
+        cv2.initUndistortRectifyMap(c.K, c.dist, r, p, size, cv2.CV_32FC1)
+        for c, r, p in ((left, r1, p1), (right, r2, p2))
+    )
+    rectified = Camera(
+        K=p1[:3, :3], R=r1 @ left.R, t=r1 @ left.t, dist=np.zeros(5), width=left.width, height=left.height, role="ir"
+    )
     return Rectification(rectified, float(-p2[0, 3] / p2[0, 0]), maps)

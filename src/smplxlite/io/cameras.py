@@ -21,7 +21,8 @@ class CameraFileError(ValueError):
 
 
 def read_cameras_json(path: str | os.PathLike) -> dict[str, Camera]:
-    """Read cameras.json (docs/architecture.md): {name: {K, dist, R, t, width, height, role}}; returns cameras by name."""
+    """Read cameras.json (docs/architecture.md): {name: {K, dist, R, t, width, height, role}}; returns cameras by
+    name."""
     path = Path(path)
     try:
         data = json.loads(path.read_text())
@@ -95,7 +96,9 @@ def read_easymocap(
             width, height = sizes[name]
         role_node = intri.getNode(f"role_{name}")
         role = role_node.string() if not role_node.isNone() else "rgb"
-        cameras[name] = Camera(K=K, R=R, t=t, dist=np.zeros(5) if dist is None else dist, width=width, height=height, role=role)
+        cameras[name] = Camera(
+            K=K, R=R, t=t, dist=np.zeros(5) if dist is None else dist, width=width, height=height, role=role
+        )
         _check_camera(cameras[name], f"{intri_path}: camera '{name}'")
     intri.release()
     extri.release()

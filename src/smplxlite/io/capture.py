@@ -1,10 +1,10 @@
 """The capture layout of docs/architecture.md: reading rig.yaml, locating views and checking that a capture is complete.
 
-    <capture>/rig.yaml
-    <capture>/rgb/<cam>/<frame:06d>.png|jpg
-    <capture>/ir/<cam>/<frame:06d>.png
-    <capture>/background/{rgb,ir}/<cam>.png
-    <capture>/annots/<cam>/<frame:06d>.json      (optional)
+<capture>/rig.yaml
+<capture>/rgb/<cam>/<frame:06d>.png|jpg
+<capture>/ir/<cam>/<frame:06d>.png
+<capture>/background/{rgb,ir}/<cam>.png
+<capture>/annots/<cam>/<frame:06d>.json      (optional)
 """
 
 from __future__ import annotations
@@ -113,7 +113,10 @@ def read_rig(path: str | os.PathLike) -> Rig:
     ]
     if problems:
         raise CaptureError(path.parent, problems)
-    cameras = {entry["name"]: CameraSpec(entry["name"], entry["role"], entry["width"], entry["height"]) for entry in data["cameras"]}
+    cameras = {
+        entry["name"]: CameraSpec(entry["name"], entry["role"], entry["width"], entry["height"])
+        for entry in data["cameras"]
+    }
     if len(cameras) != len(data["cameras"]):
         problems.append(f"{path}: cameras: names are not unique")
     pairs = [tuple(pair) for pair in data["stereo_pairs"]]
@@ -169,7 +172,9 @@ def validate_capture(
                 problems.append(f"{capture.root / role / camera}: folder of camera '{camera}' is missing")
                 continue
             for frame in frames:
-                problems += _check_view(capture.view_path(role, camera, frame), spec, decode, f"camera '{camera}' frame {frame}")
+                problems += _check_view(
+                    capture.view_path(role, camera, frame), spec, decode, f"camera '{camera}' frame {frame}"
+                )
             background = capture.background_path(role, camera)
             if background.exists():
                 problems += _check_view(background, spec, decode, f"background of camera '{camera}'")
@@ -203,7 +208,9 @@ def _rig_schema() -> dict:
     return yaml.safe_load(resources.files("smplxlite.io").joinpath("schemas/rig.schema.yaml").read_text())
 
 
-def check_capture_to_file(root: str | os.PathLike, frames: list[int], report_path: str | os.PathLike, decode: bool = False) -> dict:
+def check_capture_to_file(
+    root: str | os.PathLike, frames: list[int], report_path: str | os.PathLike, decode: bool = False
+) -> dict:
     """Validate `frames` of the capture at `root` and write a JSON report (cameras, frames checked).
 
     Raises CaptureError (and writes nothing) when anything is wrong."""

@@ -90,17 +90,26 @@ def annots_json(keypoints: np.ndarray, width: int, height: int, image_name: str,
     found = keypoints[keypoints[:, 2] > 0, :2]
     box = _box(found) if len(found) else np.zeros(4)
     return {
-        "filename": image_name, "height": int(height), "width": int(width),
-        "annots": [{
-            "personID": int(person_id), "bbox": [*np.round(box, 2).tolist(), 1.0 if len(found) else 0.0],
-            "keypoints": _rows(keypoints[BODY]), "handl2d": _rows(keypoints[LEFT_HAND]),
-            "handr2d": _rows(keypoints[RIGHT_HAND]), "face2d": _rows(face70), "isKeyframe": False,
-        }],
+        "filename": image_name,
+        "height": int(height),
+        "width": int(width),
+        "annots": [
+            {
+                "personID": int(person_id),
+                "bbox": [*np.round(box, 2).tolist(), 1.0 if len(found) else 0.0],
+                "keypoints": _rows(keypoints[BODY]),
+                "handl2d": _rows(keypoints[LEFT_HAND]),
+                "handr2d": _rows(keypoints[RIGHT_HAND]),
+                "face2d": _rows(face70),
+                "isKeyframe": False,
+            }
+        ],
     }
 
 
-def write_annots(path: str | os.PathLike, keypoints: np.ndarray, width: int, height: int, image_name: str,
-                 person_id: int = 0) -> None:
+def write_annots(
+    path: str | os.PathLike, keypoints: np.ndarray, width: int, height: int, image_name: str, person_id: int = 0
+) -> None:
     """Write `keypoints` (118, 3) as an EasyMocap annots file (see annots_json), atomically."""
     write_text_atomic(path, json.dumps(annots_json(keypoints, width, height, image_name, person_id)) + "\n")
 
@@ -128,12 +137,19 @@ def openpose_json(keypoints: np.ndarray) -> dict:
     flat = lambda rows: np.round(rows, 3).reshape(-1).tolist()  # noqa: E731
     return {
         "version": 1.3,
-        "people": [{
-            "person_id": [-1],
-            "pose_keypoints_2d": flat(keypoints[BODY]), "face_keypoints_2d": flat(face70),
-            "hand_left_keypoints_2d": flat(keypoints[LEFT_HAND]), "hand_right_keypoints_2d": flat(keypoints[RIGHT_HAND]),
-            "pose_keypoints_3d": [], "face_keypoints_3d": [], "hand_left_keypoints_3d": [], "hand_right_keypoints_3d": [],
-        }],
+        "people": [
+            {
+                "person_id": [-1],
+                "pose_keypoints_2d": flat(keypoints[BODY]),
+                "face_keypoints_2d": flat(face70),
+                "hand_left_keypoints_2d": flat(keypoints[LEFT_HAND]),
+                "hand_right_keypoints_2d": flat(keypoints[RIGHT_HAND]),
+                "pose_keypoints_3d": [],
+                "face_keypoints_3d": [],
+                "hand_left_keypoints_3d": [],
+                "hand_right_keypoints_3d": [],
+            }
+        ],
     }
 
 
@@ -198,7 +214,9 @@ def read_smpl(path: str | os.PathLike, person: int = 0) -> SmplParameters:
         if len(values[key]) != 3:
             raise KeypointsError(f"{path}: '{key}' of person {person} has {len(values[key])} values, expected 3")
     if len(values["poses"]) % 3:
-        raise KeypointsError(f"{path}: 'poses' of person {person} has {len(values['poses'])} values, expected a multiple of 3")
+        raise KeypointsError(
+            f"{path}: 'poses' of person {person} has {len(values['poses'])} values, expected a multiple of 3"
+        )
     return SmplParameters(**values)
 
 
@@ -215,11 +233,14 @@ def read_views(folders: list, frames: list[int]) -> tuple[list[str], np.ndarray]
     in any of the folders). Returns the camera names (sorted) and (F, C, 118, 3); a view whose file holds nobody
     is all missing. Stops with the file named when a camera lacks a frame, and when fewer than 2 cameras exist."""
     folders = [Path(folder) for folder in folders]
-    names = sorted({camera.name for folder in folders if folder.is_dir() for camera in folder.iterdir() if camera.is_dir()})
+    names = sorted(
+        {camera.name for folder in folders if folder.is_dir() for camera in folder.iterdir() if camera.is_dir()}
+    )
     if len(names) < 2:
-        raise KeypointsError(f"{', '.join(map(str, folders))}: 2D keypoints of at least 2 cameras needed, found {len(names)}")
+        raise KeypointsError(
+            f"{', '.join(map(str, folders))}: 2D keypoints of at least 2 cameras needed, found {len(names)}"
+        )
     return names, np.stack([[_view_keypoints(folders, name, frame) for name in names] for frame in frames])
-
 
 
 def _load_json(path: Path):
@@ -242,7 +263,9 @@ def _person_2d(path: Path, entry, index: int, openpose: bool) -> np.ndarray:
     return keypoints
 
 
-def _part(path: Path, value, key: str, count: int, width: int, required: bool, person: int, flat: bool = False) -> np.ndarray:
+def _part(
+    path: Path, value, key: str, count: int, width: int, required: bool, person: int, flat: bool = False
+) -> np.ndarray:
     """(count, width) rows of a part; an absent or empty optional part is all missing."""
     if value is None or (isinstance(value, list) and not value):
         if required:
@@ -254,10 +277,14 @@ def _part(path: Path, value, key: str, count: int, width: int, required: bool, p
         raise KeypointsError(f"{path}: '{key}' of person {person} is not a list of numbers") from error
     if flat:
         if array.ndim != 1 or array.size % width:
-            raise KeypointsError(f"{path}: '{key}' has {array.size} values, expected {count * width} ({count} keypoints x {width})")
+            raise KeypointsError(
+                f"{path}: '{key}' has {array.size} values, expected {count * width} ({count} keypoints x {width})"
+            )
         array = array.reshape(-1, width)
     if array.ndim != 2 or array.shape[1] != width:
-        raise KeypointsError(f"{path}: '{key}' of person {person} has shape {array.shape}, expected rows of {width} values")
+        raise KeypointsError(
+            f"{path}: '{key}' of person {person} has shape {array.shape}, expected rows of {width} values"
+        )
     if len(array) != count:
         raise KeypointsError(f"{path}: '{key}' has {len(array)} keypoints, expected {count}")
     return array
@@ -279,7 +306,9 @@ def _choose(path: Path, people: list[np.ndarray], ids: list, person: int | None,
     if not people:
         raise NoPersonError(f"{path}: no person in the file")
     if person is None:
-        scores = [np.nan_to_num(keypoints[BODY, 2], nan=0.0, posinf=0.0, neginf=0.0).clip(0).mean() for keypoints in people]
+        scores = [
+            np.nan_to_num(keypoints[BODY, 2], nan=0.0, posinf=0.0, neginf=0.0).clip(0).mean() for keypoints in people
+        ]
         return _clean(path, people[int(np.argmax(scores))])
     if person not in ids:
         raise KeypointsError(f"{path}: no person with {what} {person} (present: {ids})")

@@ -41,7 +41,9 @@ class Mesh:
         self.vertices = np.asarray(self.vertices, dtype=np.float64).reshape(-1, 3)
         self.faces = np.asarray(self.faces, dtype=np.int64).reshape(-1, 3)
         if len(self.faces) and (self.faces.min() < 0 or self.faces.max() >= len(self.vertices)):
-            raise MeshFileError(f"face ids must lie in [0, {len(self.vertices)}), found {self.faces.min()}..{self.faces.max()}")
+            raise MeshFileError(
+                f"face ids must lie in [0, {len(self.vertices)}), found {self.faces.min()}..{self.faces.max()}"
+            )
         if (self.uvs is None) != (self.uv_faces is None):
             raise MeshFileError("uvs and uv_faces must be given together")
         if self.uv_faces is not None:
@@ -140,7 +142,9 @@ def _read_obj(path: Path) -> Mesh:
             elif fields[0] == "f":
                 corners = [corner.split("/") for corner in fields[1:]]
                 ids = [_obj_index(corner[0], len(vertices)) for corner in corners]
-                uv_ids = [_obj_index(corner[1], len(uvs)) if len(corner) > 1 and corner[1] else -1 for corner in corners]
+                uv_ids = [
+                    _obj_index(corner[1], len(uvs)) if len(corner) > 1 and corner[1] else -1 for corner in corners
+                ]
                 for k in range(1, len(ids) - 1):  # fan triangulation of polygons
                     faces.append([ids[0], ids[k], ids[k + 1]])
                     uv_faces.append([uv_ids[0], uv_ids[k], uv_ids[k + 1]])

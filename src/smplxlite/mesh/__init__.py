@@ -6,6 +6,14 @@ from smplxlite.mesh.normals import vertex_normals
 from smplxlite.mesh.smoothing import cotangent_adjacency, harmonic, uniform_laplacian
 
 __all__ = [
-    "adjacency", "boundary_edges", "cotangent_adjacency", "face_neighbours", "grow", "half_edges", "harmonic", "holes",
-    "uniform_laplacian", "vertex_normals",
+    "adjacency",
+    "boundary_edges",
+    "cotangent_adjacency",
+    "face_neighbours",
+    "grow",
+    "half_edges",
+    "harmonic",
+    "holes",
+    "uniform_laplacian",
+    "vertex_normals",
 ]

@@ -20,8 +20,9 @@ def cotangent_adjacency(vertices: np.ndarray, faces: np.ndarray, floor: float = 
         rows += [i, j]
         cols += [j, i]
         weights += [0.5 * cotangent] * 2
-    matrix = sparse.coo_matrix((np.concatenate(weights), (np.concatenate(rows), np.concatenate(cols))),
-                               shape=(len(vertices),) * 2).tocsr()
+    matrix = sparse.coo_matrix(
+        (np.concatenate(weights), (np.concatenate(rows), np.concatenate(cols))), shape=(len(vertices),) * 2
+    ).tocsr()
     matrix.data = np.maximum(matrix.data, floor)
     return matrix
 

@@ -8,6 +8,19 @@ from smplxlite.render.renderer import Lighting, Render, TexturedMesh, cast_view,
 from smplxlite.render.shading import lambert, ray_triangle_barycentrics, sample_texture
 
 __all__ = [
-    "Hits", "IRSensor", "Lighting", "Projector", "RayScene", "Render", "TexturedMesh", "cast_view", "dot_pattern",
-    "lambert", "ray_triangle_barycentrics", "render", "render_ir", "sample_texture", "shade_pixels",
+    "Hits",
+    "IRSensor",
+    "Lighting",
+    "Projector",
+    "RayScene",
+    "Render",
+    "TexturedMesh",
+    "cast_view",
+    "dot_pattern",
+    "lambert",
+    "ray_triangle_barycentrics",
+    "render",
+    "render_ir",
+    "sample_texture",
+    "shade_pixels",
 ]

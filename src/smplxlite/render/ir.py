@@ -35,7 +35,9 @@ class IRSensor:
     bits: int
 
 
-def dot_pattern(rng: np.random.Generator, width: int, height: int, density: float = 0.12, blur: float = 0.6) -> np.ndarray:
+def dot_pattern(
+    rng: np.random.Generator, width: int, height: int, density: float = 0.12, blur: float = 0.6
+) -> np.ndarray:
     """(height, width) float32 pattern of random dots in [0, 1]: each pattern pixel is a dot with probability
     `density`, dots blurred by a Gaussian of `blur` pixels (the projector optics) and normalised to peak 1."""
     dots = (rng.random((height, width)) < density).astype(np.float32)
@@ -44,8 +46,15 @@ def dot_pattern(rng: np.random.Generator, width: int, height: int, density: floa
     return dots / max(float(dots.max()), 1e-6)
 
 
-def render_ir(scene: RayScene, albedo: np.ndarray, camera: Camera, projectors: list[Projector], sensor: IRSensor,
-              rng: np.random.Generator, rays: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+def render_ir(
+    scene: RayScene,
+    albedo: np.ndarray,
+    camera: Camera,
+    projectors: list[Projector],
+    sensor: IRSensor,
+    rng: np.random.Generator,
+    rays: tuple[np.ndarray, np.ndarray] | None = None,
+) -> np.ndarray:
     """IR image (H, W) float32 in [0, 1] of `camera`.
 
     scene: the meshes; albedo: (G,) IR reflectance of each geometry of the scene. Each pixel sees
@@ -73,9 +82,13 @@ def render_ir(scene: RayScene, albedo: np.ndarray, camera: Camera, projectors: l
         dots = _bilinear(projector.pattern, pixels) * inside
         irradiance += projector.power * dots * np.clip(cosine, 0, None) / np.maximum(distance, 0.1) ** 2
     radiance[lit] = albedo[hits.geometry[lit]] * irradiance
-    noisy = radiance + rng.normal(size=radiance.shape) * np.hypot(sensor.read_noise, sensor.shot_noise * np.sqrt(np.clip(radiance, 0, None)))
+    noisy = radiance + rng.normal(size=radiance.shape) * np.hypot(
+        sensor.read_noise, sensor.shot_noise * np.sqrt(np.clip(radiance, 0, None))
+    )
     levels = 2**sensor.bits - 1
-    return (np.round(np.clip(noisy, 0.0, 1.0) * levels) / levels).astype(np.float32).reshape(camera.height, camera.width)
+    return (
+        (np.round(np.clip(noisy, 0.0, 1.0) * levels) / levels).astype(np.float32).reshape(camera.height, camera.width)
+    )
 
 
 def _bilinear(image: np.ndarray, pixels: np.ndarray) -> np.ndarray:

@@ -63,8 +63,9 @@ class Render:
     normal: np.ndarray
 
 
-def cast_view(meshes: list, camera: Camera, rays: tuple[np.ndarray, np.ndarray] | None = None,
-              scene: RayScene | None = None) -> tuple[Hits, np.ndarray, np.ndarray]:
+def cast_view(
+    meshes: list, camera: Camera, rays: tuple[np.ndarray, np.ndarray] | None = None, scene: RayScene | None = None
+) -> tuple[Hits, np.ndarray, np.ndarray]:
     """Embree visibility of every pixel: meshes are (vertices (N, 3), faces (F, 3)) pairs or TexturedMesh; rays:
     the camera's (origins, directions) when already computed by `camera_rays`; scene: a RayScene already holding
     these meshes in this order (built here when None), so that many views of one frame share one BVH. Returns (hits
@@ -78,9 +79,14 @@ def cast_view(meshes: list, camera: Camera, rays: tuple[np.ndarray, np.ndarray] 
     return scene.cast(origins, directions), origins, directions
 
 
-def render(meshes: list[TexturedMesh], camera: Camera, lighting: Lighting | None = None,
-           background: torch.Tensor | None = None, rays: tuple[np.ndarray, np.ndarray] | None = None,
-           scene: RayScene | None = None) -> Render:
+def render(
+    meshes: list[TexturedMesh],
+    camera: Camera,
+    lighting: Lighting | None = None,
+    background: torch.Tensor | None = None,
+    rays: tuple[np.ndarray, np.ndarray] | None = None,
+    scene: RayScene | None = None,
+) -> Render:
     """Render textured meshes into `camera` with Lambert shading; background: (H, W, C) image behind them (zeros
     when None); rays: the camera's rays when already computed (`camera_rays`), to save recomputing them per frame;
     scene: a RayScene of the same meshes in the same order, to share one BVH across views (see `cast_view`).
@@ -90,8 +96,11 @@ def render(meshes: list[TexturedMesh], camera: Camera, lighting: Lighting | None
     height, width = camera.height, camera.width
     reference = meshes[0].texture
     channels = reference.shape[2]
-    image = (reference.new_zeros(height * width, channels) if background is None
-             else background.reshape(height * width, channels).to(reference))
+    image = (
+        reference.new_zeros(height * width, channels)
+        if background is None
+        else background.reshape(height * width, channels).to(reference)
+    )
     for index, mesh in enumerate(meshes):
         pixels = np.flatnonzero(hits.geometry == index)
         if len(pixels) == 0:
@@ -111,8 +120,9 @@ def render(meshes: list[TexturedMesh], camera: Camera, lighting: Lighting | None
     )
 
 
-def shade_pixels(mesh: TexturedMesh, triangles: np.ndarray, origins: np.ndarray, directions: np.ndarray,
-                 lighting: Lighting) -> torch.Tensor:
+def shade_pixels(
+    mesh: TexturedMesh, triangles: np.ndarray, origins: np.ndarray, directions: np.ndarray, lighting: Lighting
+) -> torch.Tensor:
     """Colours (P, C) of P rays that hit `triangles` (P,) of `mesh`: barycentrics recomputed in torch, texture
     looked up bilinearly, smooth normals turned towards the viewer, Lambert shading."""
     dtype, device = mesh.vertices.dtype, mesh.vertices.device
@@ -121,7 +131,9 @@ def shade_pixels(mesh: TexturedMesh, triangles: np.ndarray, origins: np.ndarray,
     directions_t = torch.as_tensor(directions, dtype=dtype, device=device)
     corners = mesh.faces[triangles]
     v = mesh.vertices
-    weights, _ = ray_triangle_barycentrics(origins_t, directions_t, v[corners[:, 0]], v[corners[:, 1]], v[corners[:, 2]])
+    weights, _ = ray_triangle_barycentrics(
+        origins_t, directions_t, v[corners[:, 0]], v[corners[:, 1]], v[corners[:, 2]]
+    )
     uv = (mesh.uvs[mesh.uv_faces[triangles]] * weights[..., None]).sum(1)
     albedo = sample_texture(mesh.texture, uv)
     normals = (vertex_normals(v, mesh.faces)[corners] * weights[..., None]).sum(1)
@@ -131,7 +143,9 @@ def shade_pixels(mesh: TexturedMesh, triangles: np.ndarray, origins: np.ndarray,
     if lighting.direction is None:
         light = -directions_t
     else:
-        light = torch.as_tensor(np.asarray(lighting.direction) / np.linalg.norm(lighting.direction), dtype=dtype, device=device)
+        light = torch.as_tensor(
+            np.asarray(lighting.direction) / np.linalg.norm(lighting.direction), dtype=dtype, device=device
+        )
     return lambert(albedo, normals, light, lighting.ambient)
 
 

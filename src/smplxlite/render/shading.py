@@ -1,5 +1,6 @@
 """Differentiable pieces of the renderer, in torch: ray-triangle barycentrics, vertex normals, bilinear texture
-lookup and Lambert shading (vertex normals: `smplxlite.mesh`). Visibility (which triangle a pixel sees) comes from Embree and is not differentiated;
+lookup and Lambert shading (vertex normals: `smplxlite.mesh`). Visibility (which triangle a pixel sees) comes from
+Embree and is not differentiated;
 everything computed from the hit triangle's vertices and the texture is."""
 
 from __future__ import annotations
@@ -7,8 +8,9 @@ from __future__ import annotations
 import torch
 
 
-def ray_triangle_barycentrics(origins: torch.Tensor, directions: torch.Tensor, v0: torch.Tensor, v1: torch.Tensor,
-                              v2: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+def ray_triangle_barycentrics(
+    origins: torch.Tensor, directions: torch.Tensor, v0: torch.Tensor, v1: torch.Tensor, v2: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor]:
     """Möller-Trumbore intersection of rays with the planes of their triangles.
 
     origins, directions: (P, 3); v0, v1, v2: (P, 3) the corners of each ray's triangle, metres. Returns barycentrics

@@ -1,4 +1,5 @@
-"""The synthetic capture with ground truth (docs/architecture.md): rigs from presets, subjects in garments, the paper's 15
+"""The synthetic capture with ground truth (docs/architecture.md): rigs from presets, subjects in garments, the
+paper's 15
 actions, ChArUco calibration sessions, RGB and IR views, simulated 2D detections."""
 
 from smplxlite.synthetic.generate import SyntheticSettings, generate_calibration, generate_capture

@@ -23,7 +23,9 @@ class BoardPose:
 def charuco_board(spec: dict) -> "cv2.aruco.CharucoBoard":
     """The cv2.aruco board of a rig.yaml board spec (squares_x, squares_y, square_length, marker_length, dictionary)."""
     dictionary = cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, spec["dictionary"]))
-    return cv2.aruco.CharucoBoard((spec["squares_x"], spec["squares_y"]), spec["square_length"], spec["marker_length"], dictionary)
+    return cv2.aruco.CharucoBoard(
+        (spec["squares_x"], spec["squares_y"]), spec["square_length"], spec["marker_length"], dictionary
+    )
 
 
 def board_surface(spec: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -31,7 +33,9 @@ def board_surface(spec: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.nd
     image's columns and y down its rows with the top-left corner of the squares at 0 (cv2.aruco's board
     coordinates); faces (2, 3); uvs (4, 2); texture (H, W, 3) with a white margin of one square."""
     px = BOARD_PIXELS_PER_SQUARE
-    image = charuco_board(spec).generateImage(((spec["squares_x"] + 2) * px, (spec["squares_y"] + 2) * px), marginSize=px)
+    image = charuco_board(spec).generateImage(
+        ((spec["squares_x"] + 2) * px, (spec["squares_y"] + 2) * px), marginSize=px
+    )
     texture = np.repeat(image[..., None].astype(np.float32) / 255.0, 3, axis=2)
     uvs = np.array([[0, 1], [1, 1], [1, 0], [0, 0]], dtype=float)  # image top row at y0
     faces = np.array([[0, 1, 2], [0, 2, 3]])
@@ -46,8 +50,9 @@ def _board_quad(spec: dict) -> np.ndarray:
     return np.array([[x0, y0, 0], [x1, y0, 0], [x1, y1, 0], [x0, y1, 0]])
 
 
-def board_poses(cameras: list, count: int, rng: np.random.Generator, distance: tuple[float, float] = (0.9, 1.5),
-                field: float = 0.6) -> list[BoardPose]:
+def board_poses(
+    cameras: list, count: int, rng: np.random.Generator, distance: tuple[float, float] = (0.9, 1.5), field: float = 0.6
+) -> list[BoardPose]:
     """`count` poses as a person walking the board around the rig would hold them. Even poses face camera
     k/2 mod n at `distance` metres, centred anywhere within `field` of its half field of view (so that corners reach
     the image's edges, where the distortion shows); odd poses face the point between that camera and the next
@@ -80,8 +85,12 @@ def board_poses(cameras: list, count: int, rng: np.random.Generator, distance: t
         x_axis = np.cross([0.0, -1.0, 0.0], z_axis)
         x_axis /= np.linalg.norm(x_axis)
         facing = np.stack([x_axis, np.cross(z_axis, x_axis), z_axis], axis=1)
-        limit = 40.0 if k % 2 == 0 else 12.0  # tilts make the focal length observable; views between two cameras are oblique already
-        tilt = Rotation.from_euler("xyz", [*rng.uniform(-limit, limit, 2), rng.uniform(-15, 15)], degrees=True).as_matrix()
+        limit = (
+            40.0 if k % 2 == 0 else 12.0
+        )  # tilts make the focal length observable; views between two cameras are oblique already
+        tilt = Rotation.from_euler(
+            "xyz", [*rng.uniform(-limit, limit, 2), rng.uniform(-15, 15)], degrees=True
+        ).as_matrix()
         poses.append(BoardPose(facing @ tilt, centre))
     return poses
 
@@ -95,7 +104,8 @@ def board_world_vertices(spec: dict, pose: BoardPose) -> np.ndarray:
 
 
 def board_faces_camera(spec: dict, pose: BoardPose, camera, max_angle: float = 35.0) -> bool:
-    """Whether the board's printed face is turned towards the camera within max_angle degrees and lies wholly in view."""
+    """Whether the board's printed face is turned towards the camera within max_angle degrees and lies wholly in
+    view."""
     corners = board_world_vertices(spec, pose)
     front = -pose.rotation[:, 2]
     to_camera = camera.centre - pose.centre

@@ -53,11 +53,15 @@ def keypoint_visibility(scene: RayScene, camera: Camera, points: np.ndarray, tol
     return hits.distance >= distance - tolerance
 
 
-def detect(points: np.ndarray, visible: np.ndarray, camera: Camera, noise: DetectorNoise, rng: np.random.Generator) -> Detections:
+def detect(
+    points: np.ndarray, visible: np.ndarray, camera: Camera, noise: DetectorNoise, rng: np.random.Generator
+) -> Detections:
     """Simulated detections in `camera` of keypoints (118, 3) world, with their visibility (118,)."""
     pixels = camera.project(points)
     count = len(points)
-    in_image = (pixels[:, 0] >= 0) & (pixels[:, 0] < camera.width) & (pixels[:, 1] >= 0) & (pixels[:, 1] < camera.height)
+    in_image = (
+        (pixels[:, 0] >= 0) & (pixels[:, 0] < camera.width) & (pixels[:, 1] >= 0) & (pixels[:, 1] < camera.height)
+    )
     in_front = camera.world_to_camera(points)[:, 2] > 0
     seen = visible & in_image & in_front
     detected = seen & (rng.random(count) >= noise.dropout)
@@ -66,7 +70,11 @@ def detect(points: np.ndarray, visible: np.ndarray, camera: Camera, noise: Detec
     confidence = np.where(detected, rng.beta(8, 2, count), 0.0)
     confidence = np.where(occluded_report, rng.beta(2, 6, count), confidence)
     outlier = (detected | occluded_report) & (rng.random(count) < noise.outlier)
-    box = _box(pixels[in_image & in_front]) if np.any(in_image & in_front) else np.array([0, 0, camera.width, camera.height])
+    box = (
+        _box(pixels[in_image & in_front])
+        if np.any(in_image & in_front)
+        else np.array([0, 0, camera.width, camera.height])
+    )
     observed[outlier] = rng.uniform(box[:2], box[2:], (outlier.sum(), 2))
     confidence[outlier] = rng.beta(4, 3, outlier.sum())
     swapped = bool(rng.random() < noise.swap)

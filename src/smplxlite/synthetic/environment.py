@@ -42,9 +42,13 @@ def studio(rng: np.random.Generator, texture_size: int = 512) -> list[Surface]:
     wall_vertices = np.concatenate([ring, ring + [0, WALL_HEIGHT, 0]])
     bottom, top = np.arange(segments), np.arange(segments) + segments + 1
     wall_faces = np.concatenate([np.stack([bottom, top, bottom + 1], 1), np.stack([bottom + 1, top, top + 1], 1)])
-    wall_uvs = np.concatenate([np.c_[angles / (2 * np.pi), np.zeros_like(angles)], np.c_[angles / (2 * np.pi), np.ones_like(angles)]])
+    wall_uvs = np.concatenate(
+        [np.c_[angles / (2 * np.pi), np.zeros_like(angles)], np.c_[angles / (2 * np.pi), np.ones_like(angles)]]
+    )
     folds = 0.5 + 0.5 * np.sin(2 * np.pi * columns / (texture_size / 60)) ** 2
-    hue = np.array([0.45, 0.5, 0.58]) + 0.15 * np.sin(2 * np.pi * columns[..., None] / texture_size * np.array([3, 5, 7]))
+    hue = np.array([0.45, 0.5, 0.58]) + 0.15 * np.sin(
+        2 * np.pi * columns[..., None] / texture_size * np.array([3, 5, 7])
+    )
     wall = hue * (0.6 + 0.3 * folds)[..., None] + rng.normal(0, 0.02, (texture_size, texture_size, 1))
     return [
         Surface(floor_vertices, floor_faces, floor_uvs, floor_faces, np.clip(floor, 0, 1), 0.45),

@@ -86,8 +86,14 @@ class SyntheticSettings:
         return build_rig(self.preset, np.random.default_rng([self.seed, 1]))
 
 
-def generate_capture(settings: SyntheticSettings, body_model_path: str | os.PathLike, subject_name: str, action: str,
-                     frames: list[int], out_dir: str | os.PathLike) -> None:
+def generate_capture(
+    settings: SyntheticSettings,
+    body_model_path: str | os.PathLike,
+    subject_name: str,
+    action: str,
+    frames: list[int],
+    out_dir: str | os.PathLike,
+) -> None:
     """Render the capture of `subject_name` performing `action` at `frames` into out_dir (replaced atomically)."""
     body = load_body_model(body_model_path)
     with _staging(out_dir) as root:
@@ -111,10 +117,14 @@ def generate_calibration(settings: SyntheticSettings, out_dir: str | os.PathLike
                 # a plain grey room behind the board: only the board's pixels need shading, and only views that
                 # can see the board need rendering
                 if board_in_view(spec, pose, camera):
-                    grey = torch.full((fine[name].height, fine[name].width, 3), _CALIBRATION_ROOM_GREY, dtype=board.texture.dtype)
+                    grey = torch.full(
+                        (fine[name].height, fine[name].width, 3), _CALIBRATION_ROOM_GREY, dtype=board.texture.dtype
+                    )
                     lighting = Lighting(_light_direction(), settings.ambient)
                     image = render([board], fine[name], lighting, background=grey, rays=rays[name]).image.numpy()
-                    image = cv2.resize(image, (camera.width, camera.height), interpolation=cv2.INTER_AREA).reshape(camera.height, camera.width, -1)
+                    image = cv2.resize(image, (camera.width, camera.height), interpolation=cv2.INTER_AREA).reshape(
+                        camera.height, camera.width, -1
+                    )
                 else:
                     image = np.full((camera.height, camera.width, 3), _CALIBRATION_ROOM_GREY, dtype=np.float32)
                 if camera.role == "ir":  # IR calibration views are flood-lit: the board's grey levels, IR noise
@@ -123,14 +133,25 @@ def generate_calibration(settings: SyntheticSettings, out_dir: str | os.PathLike
                 write_image(root / "charuco" / name / f"{k:06d}.png", image)
             progress.step()
         _write_rig(root, rig, settings.preset)
-        write_text_atomic(root / "gt" / "board_poses.json", json.dumps(
-            [{"rotation": p.rotation.tolist(), "centre": p.centre.tolist()} for p in poses], indent=1) + "\n")
+        write_text_atomic(
+            root / "gt" / "board_poses.json",
+            json.dumps([{"rotation": p.rotation.tolist(), "centre": p.centre.tolist()} for p in poses], indent=1)
+            + "\n",
+        )
 
 
 class _Capture:
     """One capture being generated: subject set-up once, then frame by frame."""
 
-    def __init__(self, settings: SyntheticSettings, body: BodyModel, subject_name: str, action: str, frames: list[int], root: Path):
+    def __init__(
+        self,
+        settings: SyntheticSettings,
+        body: BodyModel,
+        subject_name: str,
+        action: str,
+        frames: list[int],
+        root: Path,
+    ):
         self.settings, self.body, self.frames, self.root = settings, body, list(frames), root
         self.rig = settings.rig()
         seed = [settings.seed, 3, *map(ord, subject_name), 0, *map(ord, action)]
@@ -141,21 +162,37 @@ class _Capture:
         self.betas = self.person.betas(body.num_shape)
         rest = self.lbs(betas=torch.as_tensor(self.betas[None]))
         self.rest_vertices = rest.v_shaped[0].numpy()
-        self.rest_joints = (body.J_regressor @ self.rest_vertices)
+        self.rest_joints = body.J_regressor @ self.rest_vertices
         self.rest_normals = vertex_normals(self.rest_vertices, body.f)
         self.garments = dress(body, self.person, self.rest_vertices, self.rest_normals, self.rest_joints)
         self.lift = -self.rest_vertices[:, 1].min() + 0.005  # stand on the floor
         rest_keypoints = self.lbs.keypoints(rest)[0].numpy()
         texture_rng = np.random.default_rng([settings.seed, 4, *map(ord, subject_name)])
-        self.texture = subject_texture(body, self.person, self.garments, self.rest_vertices, self.rest_joints,
-                                       rest_keypoints, settings.preset.texture_size, texture_rng)
+        self.texture = subject_texture(
+            body,
+            self.person,
+            self.garments,
+            self.rest_vertices,
+            self.rest_joints,
+            rest_keypoints,
+            settings.preset.texture_size,
+            texture_rng,
+        )
         self.surfaces = studio(np.random.default_rng([settings.seed, 5]), 512)
-        self.surroundings = [TexturedMesh.from_arrays(s.vertices, s.faces, s.uvs, s.uv_faces, s.texture) for s in self.surfaces]
+        self.surroundings = [
+            TexturedMesh.from_arrays(s.vertices, s.faces, s.uvs, s.uv_faces, s.texture) for s in self.surfaces
+        ]
         self.rays = {name: camera_rays(camera) for name, camera in self.rig.cameras.items()}
         self.tolerance = _keypoint_tolerance(body, self.rest_vertices + self.garments.offsets)
         clip = max(settings.preset.frames_per_action, max(self.frames) + 1)
-        self.motion = action_motion(action, body.joint_names, self.rest_joints, body.meta.get("expression_components", []),
-                                    clip, np.random.default_rng([settings.seed, 6, *map(ord, subject_name)]))
+        self.motion = action_motion(
+            action,
+            body.joint_names,
+            self.rest_joints,
+            body.meta.get("expression_components", []),
+            clip,
+            np.random.default_rng([settings.seed, 6, *map(ord, subject_name)]),
+        )
 
     def run(self) -> None:
         self._write_static()
@@ -171,31 +208,64 @@ class _Capture:
     def _write_static(self) -> None:
         _write_rig(self.root, self.rig, self.settings.preset)
         write_image(self.root / "gt" / "texture.png", self.texture)
-        write_mesh(self.root / "gt" / "clothed_rest.obj", Mesh(self.rest_vertices + self.garments.offsets, self.body.f,
-                                                                 uvs=self.body.vt, uv_faces=self.body.ft, texture=self.texture))
-        info = {"subject": self.person.name, "phenotypes": list(self.person.phenotypes), "betas": self.betas.tolist(),
-                "top": self.person.top, "pattern": self.person.pattern, "bottom": self.person.bottom,
-                "garment_labels": {name: int(np.sum(self.garments.labels == k)) for k, name in enumerate(LABEL_NAMES)},
-                "lift": self.lift, "body_model": self.body.meta.get("source", "")}
+        write_mesh(
+            self.root / "gt" / "clothed_rest.obj",
+            Mesh(
+                self.rest_vertices + self.garments.offsets,
+                self.body.f,
+                uvs=self.body.vt,
+                uv_faces=self.body.ft,
+                texture=self.texture,
+            ),
+        )
+        info = {
+            "subject": self.person.name,
+            "phenotypes": list(self.person.phenotypes),
+            "betas": self.betas.tolist(),
+            "top": self.person.top,
+            "pattern": self.person.pattern,
+            "bottom": self.person.bottom,
+            "garment_labels": {name: int(np.sum(self.garments.labels == k)) for k, name in enumerate(LABEL_NAMES)},
+            "lift": self.lift,
+            "body_model": self.body.meta.get("source", ""),
+        }
         write_text_atomic(self.root / "gt" / "subject.json", json.dumps(info, indent=1) + "\n")
         np.save(self.root / "gt" / "garment_offsets.npy", self.garments.offsets.astype(np.float32))
         rng = np.random.default_rng([self.settings.seed, 7])
         scene, albedo = self._scene(None)
         for name, camera in self.rig.cameras.items():
             if camera.role == "rgb":
-                image = render(self.surroundings, camera, self._lighting(), rays=self.rays[name], scene=scene).image.numpy()
+                image = render(
+                    self.surroundings, camera, self._lighting(), rays=self.rays[name], scene=scene
+                ).image.numpy()
                 write_image(self.root / "background" / "rgb" / f"{name}.png", self._noisy(image, rng))
             else:
-                image = render_ir(scene, albedo, camera, list(self.rig.projectors.values()), self.settings.ir_sensor, rng, self.rays[name])
+                image = render_ir(
+                    scene,
+                    albedo,
+                    camera,
+                    list(self.rig.projectors.values()),
+                    self.settings.ir_sensor,
+                    rng,
+                    self.rays[name],
+                )
                 write_image(self.root / "background" / "ir" / f"{name}.png", image)
 
     def _frame(self, frame: int) -> list[tuple[str, np.ndarray, np.ndarray]]:
         motion = self.motion
         translation = motion.translation[frame] + [0.0, self.lift, 0.0]
-        output = self.lbs(betas=torch.as_tensor(self.betas[None]), expression=torch.as_tensor(motion.expression[frame][None]),
-                          pose=torch.as_tensor(motion.rotations[frame][None]), translation=torch.as_tensor(translation[None]))
-        folds = wrinkles(self.body, self.garments, self.rest_vertices, self.rest_normals, self.rest_joints, motion.rotations[frame])
-        clothed = self.lbs.repose(output.v_shaped + torch.as_tensor(self.garments.offsets + folds)[None], output)[0].numpy()
+        output = self.lbs(
+            betas=torch.as_tensor(self.betas[None]),
+            expression=torch.as_tensor(motion.expression[frame][None]),
+            pose=torch.as_tensor(motion.rotations[frame][None]),
+            translation=torch.as_tensor(translation[None]),
+        )
+        folds = wrinkles(
+            self.body, self.garments, self.rest_vertices, self.rest_normals, self.rest_joints, motion.rotations[frame]
+        )
+        clothed = self.lbs.repose(output.v_shaped + torch.as_tensor(self.garments.offsets + folds)[None], output)[
+            0
+        ].numpy()
         keypoints = self.lbs.keypoints(output)[0].numpy()
         person = TexturedMesh.from_arrays(clothed, self.body.f, self.body.vt, self.body.ft, self.texture)
         scene, albedo = self._scene(clothed)
@@ -212,7 +282,15 @@ class _Capture:
                 detections = detect(keypoints, visible, camera, self.settings.detector, rng)
                 write_annots(self.root / "annots" / name / f"{stem}.json", detections, camera, f"rgb/{name}/{stem}.png")
             else:
-                image = render_ir(scene, albedo, camera, list(self.rig.projectors.values()), self.settings.ir_sensor, rng, self.rays[name])
+                image = render_ir(
+                    scene,
+                    albedo,
+                    camera,
+                    list(self.rig.projectors.values()),
+                    self.settings.ir_sensor,
+                    rng,
+                    self.rays[name],
+                )
                 write_image(self.root / "ir" / name / f"{stem}.png", image)
                 origins, directions = self.rays[name]
                 mask = (scene.cast(origins, directions).geometry == 0).reshape(camera.height, camera.width)
@@ -220,9 +298,14 @@ class _Capture:
             if sum(role == camera.role for role, _, _ in views) < _SHEET_VIEWS[camera.role]:
                 views.append((camera.role, image, mask))
         write_mesh(self.root / "gt" / "meshes" / f"{stem}.ply", Mesh(clothed, self.body.f))
-        write_text_atomic(self.root / "gt" / "keypoints3d" / f"{stem}.json",
-                          json.dumps([{"id": 0, "keypoints3d": np.c_[keypoints, np.ones(len(keypoints))].round(6).tolist()}]) + "\n")
-        write_text_atomic(self.root / "gt" / "body" / f"{stem}.json", json.dumps(self._body_parameters(frame, output, translation)) + "\n")
+        write_text_atomic(
+            self.root / "gt" / "keypoints3d" / f"{stem}.json",
+            json.dumps([{"id": 0, "keypoints3d": np.c_[keypoints, np.ones(len(keypoints))].round(6).tolist()}]) + "\n",
+        )
+        write_text_atomic(
+            self.root / "gt" / "body" / f"{stem}.json",
+            json.dumps(self._body_parameters(frame, output, translation)) + "\n",
+        )
         return views
 
     def _body_parameters(self, frame: int, output, translation: np.ndarray) -> list[dict]:
@@ -234,12 +317,18 @@ class _Capture:
         th = translation + root_joint - rotation @ root_joint
         poses = pose.copy()
         poses[0] = 0.0
-        return [{
-            "id": 0, "Rh": [pose[0].round(8).tolist()], "Th": [th.round(8).tolist()],
-            "poses": [poses.reshape(-1).round(8).tolist()], "shapes": [self.betas.round(8).tolist()],
-            "expression": [self.motion.expression[frame].round(6).tolist()],
-            "pose": pose.round(8).tolist(), "translation": np.asarray(translation).round(8).tolist(),
-        }]
+        return [
+            {
+                "id": 0,
+                "Rh": [pose[0].round(8).tolist()],
+                "Th": [th.round(8).tolist()],
+                "poses": [poses.reshape(-1).round(8).tolist()],
+                "shapes": [self.betas.round(8).tolist()],
+                "expression": [self.motion.expression[frame].round(6).tolist()],
+                "pose": pose.round(8).tolist(),
+                "translation": np.asarray(translation).round(8).tolist(),
+            }
+        ]
 
     def _scene(self, person_vertices: np.ndarray | None) -> tuple[RayScene, np.ndarray]:
         """Embree scene of the person (geometry 0, when given) and the studio, with their IR albedos."""
@@ -267,8 +356,15 @@ def _finer(camera: Camera, factor: int = 2) -> Camera:
     K = camera.K.copy()
     K[:2, :2] *= factor
     K[:2, 2] = (K[:2, 2] + 0.5) * factor - 0.5
-    return Camera(K=K, R=camera.R, t=camera.t, dist=camera.dist, width=camera.width * factor,
-                  height=camera.height * factor, role=camera.role)
+    return Camera(
+        K=K,
+        R=camera.R,
+        t=camera.t,
+        dist=camera.dist,
+        width=camera.width * factor,
+        height=camera.height * factor,
+        role=camera.role,
+    )
 
 
 def _keypoint_tolerance(body: BodyModel, rest_vertices: np.ndarray) -> np.ndarray:
@@ -276,7 +372,7 @@ def _keypoint_tolerance(body: BodyModel, rest_vertices: np.ndarray) -> np.ndarra
     distance to the nearest vertex of the subject's clothed rest mesh (N, 3); surface ones on the skin."""
     from scipy.spatial import cKDTree
 
-    from_joints = np.abs(body.keypoint_regressor[:, body.num_vertices:]).sum(1) > 0
+    from_joints = np.abs(body.keypoint_regressor[:, body.num_vertices :]).sum(1) > 0
     joints = body.J_regressor @ rest_vertices
     keypoints = body.keypoint_regressor @ np.concatenate([rest_vertices, joints])
     depth, _ = cKDTree(rest_vertices).query(keypoints)
@@ -300,7 +396,11 @@ def _contact_sheet(views: list[tuple[str, np.ndarray, np.ndarray]], height: int 
 
     tiles_top, tiles_bottom = [], []
     for _, image, mask in views:
-        colour = image if image.ndim == 3 and image.shape[2] == 3 else np.repeat(image.reshape(*image.shape[:2], 1), 3, axis=2)
+        colour = (
+            image
+            if image.ndim == 3 and image.shape[2] == 3
+            else np.repeat(image.reshape(*image.shape[:2], 1), 3, axis=2)
+        )
         width = int(round(colour.shape[1] * height / colour.shape[0]))
         tiles_top.append(cv2.resize(colour.astype(np.float32), (width, height), interpolation=cv2.INTER_AREA))
         tiles_bottom.append(np.repeat(cv2.resize(mask.astype(np.float32), (width, height))[..., None], 3, axis=2))

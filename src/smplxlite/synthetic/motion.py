@@ -17,8 +17,21 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 ACTIONS = (
-    "discussion", "debating", "presentation", "eating", "directions", "greeting", "purchasing", "posing", "waiting",
-    "walking", "walking_dog", "phoning", "taking_photo", "turning_around", "stretching",
+    "discussion",
+    "debating",
+    "presentation",
+    "eating",
+    "directions",
+    "greeting",
+    "purchasing",
+    "posing",
+    "waiting",
+    "walking",
+    "walking_dog",
+    "phoning",
+    "taking_photo",
+    "turning_around",
+    "stretching",
 )
 _AXES = {"x": 0, "y": 1, "z": 2}
 
@@ -57,72 +70,167 @@ _BASE = {("upperarm01.L", "z"): Term(-38.0), ("lowerarm01.L", "x"): Term(-10.0)}
 def _gait(cycles: float, swing: float) -> dict[tuple[str, str], Term]:
     """Alternating leg and arm swing of walking (left leg forward at phase 0)."""
     return {
-        ("upperleg01.L", "x"): Term(-5.0, -swing, cycles), ("upperleg01.R", "x"): Term(-5.0, -swing, cycles, 0.5),
-        ("lowerleg01.L", "x"): Term(20.0, 18.0, cycles, 0.25), ("lowerleg01.R", "x"): Term(20.0, 18.0, cycles, 0.75),
-        ("upperarm01.L", "x"): Term(0.0, 0.7 * swing, cycles), ("upperarm01.R", "x"): Term(0.0, 0.7 * swing, cycles, 0.5),
+        ("upperleg01.L", "x"): Term(-5.0, -swing, cycles),
+        ("upperleg01.R", "x"): Term(-5.0, -swing, cycles, 0.5),
+        ("lowerleg01.L", "x"): Term(20.0, 18.0, cycles, 0.25),
+        ("lowerleg01.R", "x"): Term(20.0, 18.0, cycles, 0.75),
+        ("upperarm01.L", "x"): Term(0.0, 0.7 * swing, cycles),
+        ("upperarm01.R", "x"): Term(0.0, 0.7 * swing, cycles, 0.5),
         ("spine01", "y"): Term(0.0, 5.0, cycles),
     }
 
 
 LIBRARY: dict[str, Action] = {
     "discussion": Action(
-        joints={("upperarm01.L", "x"): Term(-20, 15, 2), ("lowerarm01.L", "x"): Term(-50, 20, 2),
-                ("upperarm01.R", "x"): Term(-20, 15, 2, 0.5), ("lowerarm01.R", "x"): Term(-50, 20, 2, 0.5),
-                ("head", "y"): Term(0, 15, 1), ("spine01", "y"): Term(0, 8, 1, 0.25)},
-        fingers={"L": Term(0.3, 0.2, 2), "R": Term(0.3, 0.2, 2, 0.5)}, face=_TALK),
+        joints={
+            ("upperarm01.L", "x"): Term(-20, 15, 2),
+            ("lowerarm01.L", "x"): Term(-50, 20, 2),
+            ("upperarm01.R", "x"): Term(-20, 15, 2, 0.5),
+            ("lowerarm01.R", "x"): Term(-50, 20, 2, 0.5),
+            ("head", "y"): Term(0, 15, 1),
+            ("spine01", "y"): Term(0, 8, 1, 0.25),
+        },
+        fingers={"L": Term(0.3, 0.2, 2), "R": Term(0.3, 0.2, 2, 0.5)},
+        face=_TALK,
+    ),
     "debating": Action(
-        joints={("upperarm01.R", "x"): Term(-60, 20, 3), ("lowerarm01.R", "x"): Term(-30, 20, 3),
-                ("upperarm01.L", "z"): Term(-20), ("lowerarm01.L", "x"): Term(-85), ("head", "x"): Term(-5, 8, 3)},
+        joints={
+            ("upperarm01.R", "x"): Term(-60, 20, 3),
+            ("lowerarm01.R", "x"): Term(-30, 20, 3),
+            ("upperarm01.L", "z"): Term(-20),
+            ("lowerarm01.L", "x"): Term(-85),
+            ("head", "x"): Term(-5, 8, 3),
+        },
         fingers={"L": Term(0.8), "R": Term(0.2, 0.2, 3)},
-        face={"jawOpen": Term(0.25, 0.25, 8), "browDownLeft": Term(0.6), "browDownRight": Term(0.6)}, mirror=False),
+        face={"jawOpen": Term(0.25, 0.25, 8), "browDownLeft": Term(0.6), "browDownRight": Term(0.6)},
+        mirror=False,
+    ),
     "presentation": Action(
-        joints={("upperarm01.L", "z"): Term(25, 10, 1), ("lowerarm01.L", "x"): Term(-5), ("lowerarm01.R", "x"): Term(-70),
-                ("spine01", "y"): Term(15, 10, 1), ("head", "y"): Term(20, 10, 1)},
-        fingers={"L": Term(0.1), "R": Term(0.7)}, face=_TALK, mirror=False),
+        joints={
+            ("upperarm01.L", "z"): Term(25, 10, 1),
+            ("lowerarm01.L", "x"): Term(-5),
+            ("lowerarm01.R", "x"): Term(-70),
+            ("spine01", "y"): Term(15, 10, 1),
+            ("head", "y"): Term(20, 10, 1),
+        },
+        fingers={"L": Term(0.1), "R": Term(0.7)},
+        face=_TALK,
+        mirror=False,
+    ),
     "eating": Action(
-        joints={("upperarm01.R", "x"): Term(-40, 5, 3), ("lowerarm01.R", "x"): Term(-105, 20, 3),
-                ("lowerarm01.L", "x"): Term(-80), ("head", "x"): Term(8)},
-        fingers={"L": Term(0.5), "R": Term(0.7)}, face={"jawOpen": Term(0.3, 0.3, 3, 0.25)}, mirror=False),
+        joints={
+            ("upperarm01.R", "x"): Term(-40, 5, 3),
+            ("lowerarm01.R", "x"): Term(-105, 20, 3),
+            ("lowerarm01.L", "x"): Term(-80),
+            ("head", "x"): Term(8),
+        },
+        fingers={"L": Term(0.5), "R": Term(0.7)},
+        face={"jawOpen": Term(0.3, 0.3, 3, 0.25)},
+        mirror=False,
+    ),
     "directions": Action(
-        joints={("upperarm01.R", "x"): Term(-75, 5, 1), ("upperarm01.R", "z"): Term(-20), ("lowerarm01.R", "x"): Term(-5),
-                ("head", "y"): Term(-15, 20, 1)},
-        fingers={"L": Term(0.3), "R": Term(0.9)}, face=_TALK, mirror=False),
+        joints={
+            ("upperarm01.R", "x"): Term(-75, 5, 1),
+            ("upperarm01.R", "z"): Term(-20),
+            ("lowerarm01.R", "x"): Term(-5),
+            ("head", "y"): Term(-15, 20, 1),
+        },
+        fingers={"L": Term(0.3), "R": Term(0.9)},
+        face=_TALK,
+        mirror=False,
+    ),
     "greeting": Action(
-        joints={("upperarm01.R", "z"): Term(115), ("lowerarm01.R", "z"): Term(0, 25, 3), ("lowerarm01.R", "x"): Term(-30),
-                ("head", "x"): Term(5, 5, 2)},
-        fingers={"L": Term(0.3), "R": Term(0.05)}, face={"mouthSmileLeft": Term(0.7), "mouthSmileRight": Term(0.7)}, mirror=False),
+        joints={
+            ("upperarm01.R", "z"): Term(115),
+            ("lowerarm01.R", "z"): Term(0, 25, 3),
+            ("lowerarm01.R", "x"): Term(-30),
+            ("head", "x"): Term(5, 5, 2),
+        },
+        fingers={"L": Term(0.3), "R": Term(0.05)},
+        face={"mouthSmileLeft": Term(0.7), "mouthSmileRight": Term(0.7)},
+        mirror=False,
+    ),
     "purchasing": Action(
-        joints={("upperarm01.L", "x"): Term(-45, 10, 1), ("lowerarm01.L", "x"): Term(-60, 10, 1),
-                ("spine01", "x"): Term(15), ("head", "x"): Term(20, 5, 1)},
-        fingers={"L": Term(0.6, 0.2, 1), "R": Term(0.6, 0.2, 1, 0.5)}),
+        joints={
+            ("upperarm01.L", "x"): Term(-45, 10, 1),
+            ("lowerarm01.L", "x"): Term(-60, 10, 1),
+            ("spine01", "x"): Term(15),
+            ("head", "x"): Term(20, 5, 1),
+        },
+        fingers={"L": Term(0.6, 0.2, 1), "R": Term(0.6, 0.2, 1, 0.5)},
+    ),
     "posing": Action(
-        joints={("upperarm01.L", "z"): Term(15), ("lowerarm01.L", "x"): Term(-100), ("spine01", "y"): Term(0, 10, 1),
-                ("head", "y"): Term(0, 15, 1, 0.25)},
-        fingers={"L": Term(0.5), "R": Term(0.5)}, face={"mouthSmileLeft": Term(0.5), "mouthSmileRight": Term(0.5)}),
+        joints={
+            ("upperarm01.L", "z"): Term(15),
+            ("lowerarm01.L", "x"): Term(-100),
+            ("spine01", "y"): Term(0, 10, 1),
+            ("head", "y"): Term(0, 15, 1, 0.25),
+        },
+        fingers={"L": Term(0.5), "R": Term(0.5)},
+        face={"mouthSmileLeft": Term(0.5), "mouthSmileRight": Term(0.5)},
+    ),
     "waiting": Action(
-        joints={("upperarm01.L", "x"): Term(-20), ("lowerarm01.L", "x"): Term(-90), ("spine01", "z"): Term(0, 3, 1),
-                ("head", "y"): Term(0, 25, 1)},
-        fingers={"L": Term(0.4), "R": Term(0.4)}, face={"eyeBlinkLeft": Term(0.0, 1.0, 2), "eyeBlinkRight": Term(0.0, 1.0, 2)}),
+        joints={
+            ("upperarm01.L", "x"): Term(-20),
+            ("lowerarm01.L", "x"): Term(-90),
+            ("spine01", "z"): Term(0, 3, 1),
+            ("head", "y"): Term(0, 25, 1),
+        },
+        fingers={"L": Term(0.4), "R": Term(0.4)},
+        face={"eyeBlinkLeft": Term(0.0, 1.0, 2), "eyeBlinkRight": Term(0.0, 1.0, 2)},
+    ),
     "walking": Action(joints=_gait(2, 25), fingers={"L": Term(0.3), "R": Term(0.3)}, walk=1.4, mirror=False),
     "walking_dog": Action(
-        joints={**_gait(2, 18), ("upperarm01.R", "x"): Term(-30), ("lowerarm01.R", "x"): Term(-40), ("head", "x"): Term(15)},
-        fingers={"L": Term(0.3), "R": Term(1.0)}, walk=0.9, mirror=False),
+        joints={
+            **_gait(2, 18),
+            ("upperarm01.R", "x"): Term(-30),
+            ("lowerarm01.R", "x"): Term(-40),
+            ("head", "x"): Term(15),
+        },
+        fingers={"L": Term(0.3), "R": Term(1.0)},
+        walk=0.9,
+        mirror=False,
+    ),
     "phoning": Action(
-        joints={("upperarm01.R", "x"): Term(-65), ("upperarm01.R", "z"): Term(60), ("upperarm01.R", "y"): Term(-30),
-                ("lowerarm01.R", "x"): Term(-110),
-                ("head", "z"): Term(-10), ("upperarm01.L", "x"): Term(-15, 10, 2), ("lowerarm01.L", "x"): Term(-40, 15, 2)},
-        fingers={"L": Term(0.3, 0.2, 2), "R": Term(0.8)}, face=_TALK, mirror=False),
+        joints={
+            ("upperarm01.R", "x"): Term(-65),
+            ("upperarm01.R", "z"): Term(60),
+            ("upperarm01.R", "y"): Term(-30),
+            ("lowerarm01.R", "x"): Term(-110),
+            ("head", "z"): Term(-10),
+            ("upperarm01.L", "x"): Term(-15, 10, 2),
+            ("lowerarm01.L", "x"): Term(-40, 15, 2),
+        },
+        fingers={"L": Term(0.3, 0.2, 2), "R": Term(0.8)},
+        face=_TALK,
+        mirror=False,
+    ),
     "taking_photo": Action(
-        joints={("upperarm01.L", "x"): Term(-65, 5, 1), ("upperarm01.L", "y"): Term(-20), ("lowerarm01.L", "x"): Term(-95),
-                ("head", "x"): Term(-5)},
-        fingers={"L": Term(0.6), "R": Term(0.6)}, face={"eyeSquintLeft": Term(0.6), "eyeSquintRight": Term(0.2)}),
+        joints={
+            ("upperarm01.L", "x"): Term(-65, 5, 1),
+            ("upperarm01.L", "y"): Term(-20),
+            ("lowerarm01.L", "x"): Term(-95),
+            ("head", "x"): Term(-5),
+        },
+        fingers={"L": Term(0.6), "R": Term(0.6)},
+        face={"eyeSquintLeft": Term(0.6), "eyeSquintRight": Term(0.2)},
+    ),
     "turning_around": Action(
         joints={**_gait(3, 12), ("upperarm01.L", "x"): Term(0, 8, 3), ("upperarm01.R", "x"): Term(0, 8, 3, 0.5)},
-        fingers={"L": Term(0.3), "R": Term(0.3)}, turn=360.0, mirror=False),
+        fingers={"L": Term(0.3), "R": Term(0.3)},
+        turn=360.0,
+        mirror=False,
+    ),
     "stretching": Action(
-        joints={("upperarm01.L", "z"): Term(115, 10, 1), ("lowerarm01.L", "x"): Term(0), ("spine01", "x"): Term(-8, 8, 1),
-                ("head", "x"): Term(-15, 5, 1)},
-        fingers={"L": Term(0.1, 0.1, 1), "R": Term(0.1, 0.1, 1)}, face={"jawOpen": Term(0.3, 0.3, 1, -0.25)}),
+        joints={
+            ("upperarm01.L", "z"): Term(115, 10, 1),
+            ("lowerarm01.L", "x"): Term(0),
+            ("spine01", "x"): Term(-8, 8, 1),
+            ("head", "x"): Term(-15, 5, 1),
+        },
+        fingers={"L": Term(0.1, 0.1, 1), "R": Term(0.1, 0.1, 1)},
+        face={"jawOpen": Term(0.3, 0.3, 1, -0.25)},
+    ),
 }
 
 
@@ -136,8 +244,9 @@ class Motion:
     expression: np.ndarray
 
 
-def action_motion(action: str, joint_names, joints_rest: np.ndarray, expression_names, frames: int,
-                  rng: np.random.Generator) -> Motion:
+def action_motion(
+    action: str, joint_names, joints_rest: np.ndarray, expression_names, frames: int, rng: np.random.Generator
+) -> Motion:
     """The motion of `action` over `frames` frames for a body with rest joints (K, 3) in the body frame.
 
     A subject-specific variation (amplitudes within +-15 %, phases within +-0.05 of the clip) comes from `rng`."""
@@ -151,7 +260,9 @@ def action_motion(action: str, joint_names, joints_rest: np.ndarray, expression_
     for (joint, axis), term in _with_mirror({**_BASE, **spec.joints}, spec.mirror).items():
         varied = Term(term.offset, term.amplitude * scale, term.cycles, term.phase + shift)
         euler[:, names.index(joint), _AXES[axis]] += varied.at(t) * (-1.0 if _mirrored_axis(joint, axis) else 1.0)
-    rotations = Rotation.from_euler("XYZ", euler.reshape(-1, 3), degrees=True).as_matrix().reshape(frames, len(names), 3, 3)
+    rotations = (
+        Rotation.from_euler("XYZ", euler.reshape(-1, 3), degrees=True).as_matrix().reshape(frames, len(names), 3, 3)
+    )
     for side in ("L", "R"):
         # the elbow's local rotation acts before the upper arm's, in the A-pose where the upper arm hangs out at an
         # angle: turn the terms' axes with it, so that x is the elbow's flexion axis
@@ -188,14 +299,17 @@ def _with_mirror(joints: dict, mirror: bool) -> dict:
 
 
 def _mirrored_axis(joint: str, axis: str) -> bool:
-    """A right-side joint's y and z angles flip sign: mirroring x -> -x maps a rotation vector (a, b, c) to (a, -b, -c)."""
+    """A right-side joint's y and z angles flip sign: mirroring x -> -x maps a rotation vector (a, b, c) to (a, -b,
+    -c)."""
     return joint.endswith(".R") and axis in ("y", "z")
 
 
 _FINGER_MAX = {"finger1": (25.0, 30.0, 40.0), "default": (60.0, 75.0, 55.0)}  # degrees at a full fist, per bone
 
 
-def _curl_fingers(rotations: np.ndarray, names: list[str], joints: np.ndarray, side: str, curl: np.ndarray) -> np.ndarray:
+def _curl_fingers(
+    rotations: np.ndarray, names: list[str], joints: np.ndarray, side: str, curl: np.ndarray
+) -> np.ndarray:
     """Flex each finger of one hand by `curl` (T,) of its full-fist angles, about the axis across the finger that
     turns the fingertip towards the palm (the side of the thumb's base)."""
     rotations = rotations.copy()

@@ -1,4 +1,5 @@
-"""Presets of the synthetic capture (docs/architecture.md): rig, clip length and image sizes for CI, the demo and paper scale.
+"""Presets of the synthetic capture (docs/architecture.md): rig, clip length and image sizes for CI, the demo and
+paper scale.
 
 `tiny` keeps CI fast, `demo` is what `make demo` renders in a few minutes on 2 cores, and `paper` has the paper's
 rig (24 standard and 8 telephoto RGB cameras, 24 IR stereo pairs with a projector each; 5 subjects x 15 actions x 200
@@ -51,27 +52,78 @@ class Preset:
     calibration_views: int = 12
     texture_size: int = 512
     subjects: int = 1
-    board: dict = field(default_factory=lambda: {
-        "squares_x": 5, "squares_y": 4, "square_length": 0.14, "marker_length": 0.09, "dictionary": "DICT_4X4_50"})
+    board: dict = field(
+        default_factory=lambda: {
+            "squares_x": 5,
+            "squares_y": 4,
+            "square_length": 0.14,
+            "marker_length": 0.09,
+            "dictionary": "DICT_4X4_50",
+        }
+    )
 
 
 PRESETS: dict[str, Preset] = {
     "tiny": Preset(
-        name="tiny", rgb_rings=(Ring(4, 1.2, 2.9, -60.0, 120.0),), telephoto_rings=(), ir_rings=(Ring(2, 1.3, 2.4, -40.0, 80.0),),
-        rgb_size=(400, 300), rgb_fov=56.0, telephoto_fov=30.0, ir_size=(400, 300), ir_fov=56.0, target_height=1.0,
-        frames_per_action=3, calibration_views=48, texture_size=256),
+        name="tiny",
+        rgb_rings=(Ring(4, 1.2, 2.9, -60.0, 120.0),),
+        telephoto_rings=(),
+        ir_rings=(Ring(2, 1.3, 2.4, -40.0, 80.0),),
+        rgb_size=(400, 300),
+        rgb_fov=56.0,
+        telephoto_fov=30.0,
+        ir_size=(400, 300),
+        ir_fov=56.0,
+        target_height=1.0,
+        frames_per_action=3,
+        calibration_views=48,
+        texture_size=256,
+    ),
     "demo": Preset(
-        name="demo", rgb_rings=(Ring(6, 1.1, 2.8), Ring(2, 2.0, 2.6, 90.0)), telephoto_rings=(Ring(2, 1.6, 3.0, 30.0),),
-        ir_rings=(Ring(4, 1.3, 2.5, 45.0),), rgb_size=(400, 300), rgb_fov=56.0, telephoto_fov=24.0,
-        ir_size=(800, 600), ir_fov=56.0, baseline=0.3, projector_size=(800, 600), frames_per_action=4,
-        calibration_views=96, texture_size=512,
-        board={"squares_x": 7, "squares_y": 5, "square_length": 0.12, "marker_length": 0.075, "dictionary": "DICT_4X4_50"}),
+        name="demo",
+        rgb_rings=(Ring(6, 1.1, 2.8), Ring(2, 2.0, 2.6, 90.0)),
+        telephoto_rings=(Ring(2, 1.6, 3.0, 30.0),),
+        ir_rings=(Ring(4, 1.3, 2.5, 45.0),),
+        rgb_size=(400, 300),
+        rgb_fov=56.0,
+        telephoto_fov=24.0,
+        ir_size=(800, 600),
+        ir_fov=56.0,
+        baseline=0.3,
+        projector_size=(800, 600),
+        frames_per_action=4,
+        calibration_views=96,
+        texture_size=512,
+        board={
+            "squares_x": 7,
+            "squares_y": 5,
+            "square_length": 0.12,
+            "marker_length": 0.075,
+            "dictionary": "DICT_4X4_50",
+        },
+    ),
     "paper": Preset(
-        name="paper", rgb_rings=(Ring(8, 0.6, 3.0), Ring(8, 1.3, 3.0, 22.5), Ring(8, 2.1, 2.8)),
-        telephoto_rings=(Ring(8, 1.6, 3.2, 11.25),), ir_rings=(Ring(12, 1.0, 2.6, 15.0), Ring(12, 1.8, 2.6)),
-        rgb_size=(2048, 1536), rgb_fov=50.0, telephoto_fov=20.0, ir_size=(1280, 1024), ir_fov=55.0,
-        frames_per_action=200, calibration_views=256, texture_size=2048, subjects=5,
-        board={"squares_x": 7, "squares_y": 5, "square_length": 0.12, "marker_length": 0.075, "dictionary": "DICT_5X5_100"}),
+        name="paper",
+        rgb_rings=(Ring(8, 0.6, 3.0), Ring(8, 1.3, 3.0, 22.5), Ring(8, 2.1, 2.8)),
+        telephoto_rings=(Ring(8, 1.6, 3.2, 11.25),),
+        ir_rings=(Ring(12, 1.0, 2.6, 15.0), Ring(12, 1.8, 2.6)),
+        rgb_size=(2048, 1536),
+        rgb_fov=50.0,
+        telephoto_fov=20.0,
+        ir_size=(1280, 1024),
+        ir_fov=55.0,
+        frames_per_action=200,
+        calibration_views=256,
+        texture_size=2048,
+        subjects=5,
+        board={
+            "squares_x": 7,
+            "squares_y": 5,
+            "square_length": 0.12,
+            "marker_length": 0.075,
+            "dictionary": "DICT_5X5_100",
+        },
+    ),
 }
 
 

@@ -26,11 +26,21 @@ class SyntheticRig:
         return {
             "name": f"synthetic-{preset.name}",
             "frame_rate": preset.frame_rate,
-            "cameras": [{"name": name, "role": camera.role, "width": camera.width, "height": camera.height,
-                         "lens": self.lens[name]} for name, camera in self.cameras.items()],
+            "cameras": [
+                {
+                    "name": name,
+                    "role": camera.role,
+                    "width": camera.width,
+                    "height": camera.height,
+                    "lens": self.lens[name],
+                }
+                for name, camera in self.cameras.items()
+            ],
             "stereo_pairs": [list(pair) for pair in self.stereo_pairs],
-            "projectors": [{"name": name, "position": projector.camera.centre.round(6).tolist()}
-                           for name, projector in self.projectors.items()],
+            "projectors": [
+                {"name": name, "position": projector.camera.centre.round(6).tolist()}
+                for name, projector in self.projectors.items()
+            ],
             "board": dict(preset.board),
         }
 
@@ -40,14 +50,24 @@ def build_rig(preset: Preset, rng: np.random.Generator) -> SyntheticRig:
     rig for every capture and calibration session)."""
     target = np.array([0.0, preset.target_height, 0.0])
     cameras, lens = {}, {}
-    for prefix, rings, fov, kind in (("rgb", preset.rgb_rings, preset.rgb_fov, "standard"),
-                                     ("tele", preset.telephoto_rings, preset.telephoto_fov, "telephoto")):
+    for prefix, rings, fov, kind in (
+        ("rgb", preset.rgb_rings, preset.rgb_fov, "standard"),
+        ("tele", preset.telephoto_rings, preset.telephoto_fov, "telephoto"),
+    ):
         width, height = preset.rgb_size
         for k, position in enumerate(_ring_positions(rings)):
-            aim = target + (np.array([0.0, 0.55, 0.0]) if kind == "telephoto" else 0.0)  # telephotos frame the upper body
-            cameras[f"{prefix}{k:02d}"] = look_at(position + rng.normal(0, 0.01, 3), aim + rng.normal(0, 0.03, 3),
-                                                  intrinsics(width, height, fov), width, height,
-                                                  dist=_distortion(rng, preset.distortion), role="rgb")
+            aim = target + (
+                np.array([0.0, 0.55, 0.0]) if kind == "telephoto" else 0.0
+            )  # telephotos frame the upper body
+            cameras[f"{prefix}{k:02d}"] = look_at(
+                position + rng.normal(0, 0.01, 3),
+                aim + rng.normal(0, 0.03, 3),
+                intrinsics(width, height, fov),
+                width,
+                height,
+                dist=_distortion(rng, preset.distortion),
+                role="rgb",
+            )
             lens[f"{prefix}{k:02d}"] = kind
     stereo_pairs, projectors = [], {}
     width, height = preset.ir_size
@@ -57,13 +77,25 @@ def build_rig(preset: Preset, rng: np.random.Generator) -> SyntheticRig:
         names = (f"ir{k:02d}a", f"ir{k:02d}b")
         for name, side in zip(names, (-0.5, 0.5)):
             position = centre + side * preset.baseline * right_axis
-            cameras[name] = Camera(K=pair.K, R=pair.R, t=-pair.R @ position, dist=_distortion(rng, preset.distortion / 2),
-                                   width=width, height=height, role="ir")
+            cameras[name] = Camera(
+                K=pair.K,
+                R=pair.R,
+                t=-pair.R @ position,
+                dist=_distortion(rng, preset.distortion / 2),
+                width=width,
+                height=height,
+                role="ir",
+            )
             lens[name] = "ir"
         stereo_pairs.append(names)
         pattern_width, pattern_height = preset.projector_size
-        projector_camera = look_at(centre - 0.06 * pair.R[1], target, intrinsics(pattern_width, pattern_height, preset.projector_fov),
-                                   pattern_width, pattern_height)
+        projector_camera = look_at(
+            centre - 0.06 * pair.R[1],
+            target,
+            intrinsics(pattern_width, pattern_height, preset.projector_fov),
+            pattern_width,
+            pattern_height,
+        )
         projectors[f"projector{k:02d}"] = Projector(projector_camera, dot_pattern(rng, pattern_width, pattern_height))
     return SyntheticRig(cameras, stereo_pairs, projectors, lens)
 
@@ -80,4 +112,6 @@ def _ring_positions(rings: tuple[Ring, ...]) -> list[np.ndarray]:
 
 def _distortion(rng: np.random.Generator, strength: float) -> np.ndarray:
     """OpenCV (k1, k2, p1, p2, k3) of a modest lens: barrel k1 within -strength..0."""
-    return np.array([-rng.uniform(0, strength), rng.uniform(-0.2, 0.2) * strength, rng.normal(0, 2e-4), rng.normal(0, 2e-4), 0.0])
+    return np.array(
+        [-rng.uniform(0, strength), rng.uniform(-0.2, 0.2) * strength, rng.normal(0, 2e-4), rng.normal(0, 2e-4), 0.0]
+    )

@@ -45,16 +45,61 @@ class Subject:
 
 
 SUBJECTS = (
-    Subject("s01", (0.15, 0.55, 0.5, 0.45, 0.55, 0.5), (0.86, 0.67, 0.55), (0.20, 0.12, 0.07), "shirt", "stripes",
-            ((0.80, 0.22, 0.18), (0.95, 0.92, 0.85)), "trousers", (0.16, 0.24, 0.45)),
-    Subject("s02", (0.9, 0.6, 0.65, 0.55, 0.6, 0.55), (0.62, 0.44, 0.32), (0.06, 0.05, 0.05), "long_shirt", "checks",
-            ((0.15, 0.45, 0.30), (0.85, 0.85, 0.80)), "trousers", (0.25, 0.22, 0.20)),
-    Subject("s03", (0.05, 0.45, 0.4, 0.6, 0.4, 0.45), (0.95, 0.80, 0.70), (0.55, 0.35, 0.15), "shirt", "dots",
-            ((0.95, 0.85, 0.30), (0.20, 0.20, 0.35)), "skirt", (0.55, 0.12, 0.25)),
-    Subject("s04", (0.8, 0.75, 0.45, 0.7, 0.45, 0.5), (0.45, 0.30, 0.22), (0.30, 0.30, 0.30), "long_shirt", "stripes",
-            ((0.20, 0.30, 0.70), (0.90, 0.90, 0.95)), "trousers", (0.35, 0.30, 0.22)),
-    Subject("s05", (0.35, 0.5, 0.55, 0.4, 0.7, 0.6), (0.78, 0.58, 0.45), (0.10, 0.08, 0.06), "shirt", "checks",
-            ((0.60, 0.20, 0.55), (0.95, 0.95, 0.95)), "skirt", (0.10, 0.10, 0.12)),
+    Subject(
+        "s01",
+        (0.15, 0.55, 0.5, 0.45, 0.55, 0.5),
+        (0.86, 0.67, 0.55),
+        (0.20, 0.12, 0.07),
+        "shirt",
+        "stripes",
+        ((0.80, 0.22, 0.18), (0.95, 0.92, 0.85)),
+        "trousers",
+        (0.16, 0.24, 0.45),
+    ),
+    Subject(
+        "s02",
+        (0.9, 0.6, 0.65, 0.55, 0.6, 0.55),
+        (0.62, 0.44, 0.32),
+        (0.06, 0.05, 0.05),
+        "long_shirt",
+        "checks",
+        ((0.15, 0.45, 0.30), (0.85, 0.85, 0.80)),
+        "trousers",
+        (0.25, 0.22, 0.20),
+    ),
+    Subject(
+        "s03",
+        (0.05, 0.45, 0.4, 0.6, 0.4, 0.45),
+        (0.95, 0.80, 0.70),
+        (0.55, 0.35, 0.15),
+        "shirt",
+        "dots",
+        ((0.95, 0.85, 0.30), (0.20, 0.20, 0.35)),
+        "skirt",
+        (0.55, 0.12, 0.25),
+    ),
+    Subject(
+        "s04",
+        (0.8, 0.75, 0.45, 0.7, 0.45, 0.5),
+        (0.45, 0.30, 0.22),
+        (0.30, 0.30, 0.30),
+        "long_shirt",
+        "stripes",
+        ((0.20, 0.30, 0.70), (0.90, 0.90, 0.95)),
+        "trousers",
+        (0.35, 0.30, 0.22),
+    ),
+    Subject(
+        "s05",
+        (0.35, 0.5, 0.55, 0.4, 0.7, 0.6),
+        (0.78, 0.58, 0.45),
+        (0.10, 0.08, 0.06),
+        "shirt",
+        "checks",
+        ((0.60, 0.20, 0.55), (0.95, 0.95, 0.95)),
+        "skirt",
+        (0.10, 0.10, 0.12),
+    ),
 )
 
 
@@ -110,8 +155,16 @@ def dress(body: BodyModel, person: Subject, vertices: np.ndarray, normals: np.nd
     return Garments(labels, offsets)
 
 
-def wrinkles(body: BodyModel, garments: Garments, vertices: np.ndarray, normals: np.ndarray, joints: np.ndarray,
-             rotations: np.ndarray, amplitude: float = 0.004, wavelength: float = 0.025) -> np.ndarray:
+def wrinkles(
+    body: BodyModel,
+    garments: Garments,
+    vertices: np.ndarray,
+    normals: np.ndarray,
+    joints: np.ndarray,
+    rotations: np.ndarray,
+    amplitude: float = 0.004,
+    wavelength: float = 0.025,
+) -> np.ndarray:
     """Pose-dependent rest-pose offsets (N, 3) of the cloth near elbows, knees and hips: folds across the limb whose
     depth grows with the joint's bend. rotations: (K, 3, 3) local joint rotations of the frame."""
     names = [str(n) for n in body.joint_names]
@@ -125,8 +178,10 @@ def wrinkles(body: BodyModel, garments: Garments, vertices: np.ndarray, normals:
             axis /= np.linalg.norm(axis)
             along = (vertices - joints[k]) @ axis
             radial = np.linalg.norm(vertices - joints[k] - along[:, None] * axis, axis=1)
-            near = np.exp(-(along / 0.08) ** 2) * (radial < 0.12) * dressed
-            offsets += normals * (amplitude * bend * near * (0.5 + 0.5 * np.sin(2 * np.pi * along / wavelength)))[:, None]
+            near = np.exp(-((along / 0.08) ** 2)) * (radial < 0.12) * dressed
+            offsets += (
+                normals * (amplitude * bend * near * (0.5 + 0.5 * np.sin(2 * np.pi * along / wavelength)))[:, None]
+            )
     return offsets
 
 

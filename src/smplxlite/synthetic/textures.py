@@ -23,8 +23,16 @@ def texel_surface(vt: np.ndarray, ft: np.ndarray, size: int) -> tuple[np.ndarray
     return hits.triangle.reshape(size, size), hits.barycentrics.reshape(size, size, 3)
 
 
-def subject_texture(body: BodyModel, person: Subject, garments: Garments, vertices: np.ndarray, joints: np.ndarray,
-                    keypoints: np.ndarray, size: int, rng: np.random.Generator) -> np.ndarray:
+def subject_texture(
+    body: BodyModel,
+    person: Subject,
+    garments: Garments,
+    vertices: np.ndarray,
+    joints: np.ndarray,
+    keypoints: np.ndarray,
+    size: int,
+    rng: np.random.Generator,
+) -> np.ndarray:
     """(size, size, 3) float32 texture of `person` in the body's UV layout: skin with face detail (brows, lips, eyes,
     hair), garment fabrics with patterns. vertices: (N, 3) shaped rest mesh; joints: (K, 3); keypoints: (118, 3) of the
     rest pose, metres."""
@@ -37,9 +45,13 @@ def subject_texture(body: BodyModel, person: Subject, garments: Garments, vertic
     region_names = [str(n) for n in body.region_names]
     colour = np.zeros((len(points), 3))
 
-    skin = np.array(person.skin) * (1 + 0.05 * _noise(points, 0.03, rng)[:, None] + 0.03 * _noise(points, 0.006, rng)[:, None])
+    skin = np.array(person.skin) * (
+        1 + 0.05 * _noise(points, 0.03, rng)[:, None] + 0.03 * _noise(points, 0.006, rng)[:, None]
+    )
     colour[:] = skin
-    _face_detail(colour, points, person, keypoints, joints, [str(n) for n in body.joint_names], body, region, region_names, rng)
+    _face_detail(
+        colour, points, person, keypoints, joints, [str(n) for n in body.joint_names], body, region, region_names, rng
+    )
     top = label == TOP
     colour[top] = _fabric(points[top], person.pattern, person.top_colours, rng)
     bottom = label == BOTTOM
@@ -64,7 +76,10 @@ def _face_detail(colour, points, person: Subject, keypoints, joints, joint_names
     brow_y = max(b[:, 1].max() for b in brows)
     ears = keypoints[[index["left_ear"], index["right_ear"]]]
     on_head = np.linalg.norm(points - (head + [0, 0.06, 0]), axis=1) < 0.14
-    hair = on_head & ((points[:, 1] > brow_y + 0.03) | ((points[:, 2] < ears[:, 2].mean() + 0.01) & (points[:, 1] > ears[:, 1].mean() - 0.04)))
+    hair = on_head & (
+        (points[:, 1] > brow_y + 0.03)
+        | ((points[:, 2] < ears[:, 2].mean() + 0.01) & (points[:, 1] > ears[:, 1].mean() - 0.04))
+    )
     hair &= region == 0
     strands = 1 + 0.15 * np.sin(2 * np.pi * points[:, 0] / 0.003) * _noise(points, 0.02, rng)
     colour[hair] = np.array(person.hair) * strands[hair, None]
@@ -83,7 +98,11 @@ def _face_detail(colour, points, person: Subject, keypoints, joints, joint_names
         colour[mine] = [0.93, 0.92, 0.90]
         colour[mine & (direction[:, 2] > np.cos(np.radians(24)))] = np.array(person.hair) * 0.8 + 0.1
         colour[mine & (direction[:, 2] > np.cos(np.radians(10)))] = [0.03, 0.03, 0.03]
-    for name, value in (("mouth_cavity", (0.45, 0.12, 0.12)), ("tongue", (0.75, 0.35, 0.35)), ("eye_sockets", (0.35, 0.2, 0.18))):
+    for name, value in (
+        ("mouth_cavity", (0.45, 0.12, 0.12)),
+        ("tongue", (0.75, 0.35, 0.35)),
+        ("eye_sockets", (0.35, 0.2, 0.18)),
+    ):
         if name in region_names:
             colour[region == region_names.index(name)] = value
 
@@ -149,4 +168,3 @@ def _fill_empty(texture: np.ndarray, covered: np.ndarray) -> np.ndarray:
 
     _, (rows, columns) = distance_transform_edt(~covered, return_indices=True)
     return texture[rows, columns]
-

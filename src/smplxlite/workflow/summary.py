@@ -22,8 +22,11 @@ def summarise(root: Path) -> list[str]:
         lines.append(f"  capture          {capture.parent}" + (f" (look: {sheet})" if sheet.is_file() else ""))
     for report in sorted(root.glob("results/calibration/*/report.json")):
         lines.append(f"  calibrated       {report.parent}: {_calibration_line(report)}")
-    for results in sorted(path for path in root.glob("results/*/*")
-                          if path.is_dir() and path.parent.name not in ("benchmarks", "calibration")):
+    for results in sorted(
+        path
+        for path in root.glob("results/*/*")
+        if path.is_dir() and path.parent.name not in ("benchmarks", "calibration")
+    ):
         stages = sorted(child.name for child in results.iterdir() if child.is_dir())
         lines.append(f"  results          {results}: {', '.join(stages)}")
         fit = results / "body_fit" / "summary.tsv"
@@ -55,7 +58,8 @@ def _fit_line(path: Path) -> str:
 
     table = pd.read_csv(path, sep="\t")
     parts = [f"{len(table)} frames"] + [
-        f"{part} {table[f'{part}_distance_mm'].mean():.1f} mm" for part in ("body", "hands", "face")
+        f"{part} {table[f'{part}_distance_mm'].mean():.1f} mm"
+        for part in ("body", "hands", "face")
         if f"{part}_distance_mm" in table
     ]
     return ", ".join(parts) + " from the 3D keypoints (mean)"
@@ -68,8 +72,11 @@ def _lited_line(paths: list[Path]) -> str:
     fitted = table[table.fitted.astype(bool)] if "fitted" in table else table
     if fitted.empty:
         return f"{len(table)} frames, none with a scan"
-    return (f"{len(fitted)} of {len(table)} frames fitted, chamfer to the scan {fitted.chamfer_mm.mean():.2f} mm "
-            f"(from {fitted.start_chamfer_mm.mean():.2f} mm at the body fit), {fitted.matched.mean():.0%} of vertices matched")
+    return (
+        f"{len(fitted)} of {len(table)} frames fitted, chamfer to the scan {fitted.chamfer_mm.mean():.2f} mm "
+        f"(from {fitted.start_chamfer_mm.mean():.2f} mm at the body fit), "
+        f"{fitted.matched.mean():.0%} of vertices matched"
+    )
 
 
 def _conversion_line(path: Path) -> str:
@@ -77,8 +84,10 @@ def _conversion_line(path: Path) -> str:
     regressor = data.get("joint_regressor", {})
     parts = []
     if "held_out_median_mm" in regressor:
-        parts.append(f"joint regressor median {regressor['held_out_median_mm']:.3f} mm, "
-                     f"worst {regressor['held_out_max_mm']:.3f} mm on held-out phenotypes")
+        parts.append(
+            f"joint regressor median {regressor['held_out_median_mm']:.3f} mm, "
+            f"worst {regressor['held_out_max_mm']:.3f} mm on held-out phenotypes"
+        )
     shape = data.get("shape_space", {}).get("full")
     if shape:
         parts.append(f"shape space mean {shape['mean_mm']:.2f} mm")
