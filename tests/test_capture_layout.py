@@ -57,6 +57,19 @@ def test_complete_capture_passes_and_reports(tmp_path):
     assert report["cameras"] == {"rgb": ["rgb_00", "rgb_01"], "ir": ["ir_00", "ir_01"]} and report["frames"] == [1, 2]
 
 
+def test_easymocaps_images_folder_serves_as_the_rgb_views(tmp_path):
+    root = make_capture(tmp_path / "cap")
+    (root / "rgb").rename(root / "images")
+    capture = read_capture(root)
+    assert (
+        capture.frames == [0, 1, 2]
+        and capture.view_path("rgb", "rgb_01", 2) == root / "images" / "rgb_01" / "000002.png"
+    )
+    validate_capture(capture)
+    (root / "images" / "rgb_01" / "000002.png").unlink()
+    assert problems_of(capture) == [f"{root}/images/rgb_01/000002.png: camera 'rgb_01' frame 2 is missing"]
+
+
 def test_missing_frame_and_missing_camera_are_named(tmp_path):
     root = make_capture(tmp_path / "cap")
     (root / "rgb" / "rgb_01" / "000001.png").unlink()

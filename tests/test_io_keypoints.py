@@ -254,7 +254,9 @@ def test_missing_unreadable_and_empty_files_are_errors(tmp_path):
     with pytest.raises(KeypointsError, match="broken.json: not valid JSON"):
         read_annots(tmp_path / "broken.json")
     (tmp_path / "other.json").write_text('{"people": []}')
-    with pytest.raises(KeypointsError, match="other.json: expected an EasyMocap annots object with an 'annots' list"):
+    with pytest.raises(
+        KeypointsError, match="other.json: expected an EasyMocap annots object with an 'annots' list, or"
+    ):
         read_annots(tmp_path / "other.json")
     with pytest.raises(NoPersonError, match="other.json: no person in the file"):
         read_openpose(tmp_path / "other.json")
@@ -266,16 +268,45 @@ def test_missing_unreadable_and_empty_files_are_errors(tmp_path):
         read_keypoints3d(tmp_path / "k3d.json")
 
 
+def test_keypoints3d_files_as_easymocap_writes_them_read_into_our_order(tmp_path):
+    """EasyMocap writes body25 alone, body and hands (67) or body, hands and 70 face points (137), with or without a
+    confidence column, under "id" or "personID"."""
+    rng = np.random.default_rng(3)
+    ours = np.c_[rng.normal(size=(NUM_KEYPOINTS, 3)), rng.uniform(0.5, 1.0, NUM_KEYPOINTS)]
+    face70 = np.zeros((70, 4))
+    face70[17:68] = ours[67:]
+    for rows, written in ((25, ours[:25]), (67, ours[:67]), (137, np.r_[ours[:67], face70])):
+        path = tmp_path / f"{rows}.json"
+        path.write_text(json.dumps([{"personID": 4, "keypoints3d": written.tolist()}]))
+        read = read_keypoints3d(path, person=4)
+        np.testing.assert_allclose(read[: rows if rows < 118 else 118], ours[: min(rows, 118)], atol=1e-12)
+        assert not read[min(rows, 118) :].any()  # parts the file lacks are missing
+    (tmp_path / "xyz.json").write_text(json.dumps([{"id": 0, "keypoints3d": ours[:, :3].tolist()}]))
+    np.testing.assert_allclose(read_keypoints3d(tmp_path / "xyz.json"), np.c_[ours[:, :3], np.ones(NUM_KEYPOINTS)])
+
+
+def test_annots_as_easymocap_writes_them(tmp_path):
+    """A bare list of people, "id" instead of "personID", "keypoints2d" instead of "keypoints"."""
+    data = annots_json(random_keypoints(5), 640, 480, "x.png")
+    (tmp_path / "ours.json").write_text(json.dumps(data))
+    entry = dict(data["annots"][0])
+    entry["id"] = entry.pop("personID") + 2
+    entry["keypoints2d"] = entry.pop("keypoints")
+    (tmp_path / "bare.json").write_text(json.dumps([entry]))
+    np.testing.assert_array_equal(read_annots(tmp_path / "bare.json", person=2), read_annots(tmp_path / "ours.json"))
+
+
 def test_bad_3d_and_smpl_files_are_errors(tmp_path):
     points = np.ones((NUM_KEYPOINTS, 4))
     (tmp_path / "short.json").write_text(json.dumps([{"id": 0, "keypoints3d": points[:117].tolist()}]))
-    with pytest.raises(KeypointsError, match="short.json: 'keypoints3d' has 117 keypoints, expected 118"):
-        read_keypoints3d(tmp_path / "short.json")
-    (tmp_path / "xyz.json").write_text(json.dumps([{"id": 0, "keypoints3d": points[:, :3].tolist()}]))
     with pytest.raises(
-        KeypointsError, match=r"xyz.json: 'keypoints3d' of person 0 has shape \(118, 3\), expected rows of 4 values"
+        KeypointsError,
+        match=r"short.json: 'keypoints3d' of person 0 has shape \(117, 4\), expected rows of .* for 25, 67",
     ):
-        read_keypoints3d(tmp_path / "xyz.json")
+        read_keypoints3d(tmp_path / "short.json")
+    (tmp_path / "flat.json").write_text(json.dumps([{"id": 0, "keypoints3d": points[:, :2].tolist()}]))
+    with pytest.raises(KeypointsError, match=r"flat.json: 'keypoints3d' of person 0 has shape \(118, 2\)"):
+        read_keypoints3d(tmp_path / "flat.json")
     with pytest.raises(KeypointsError, match=r"short.json: no person with id 2 \(present: \[0\]\)"):
         read_keypoints3d(tmp_path / "short.json", person=2)
     entry = {"id": 0, "Rh": [[0.0, 0.1]], "Th": [[0, 0, 0]], "poses": [[0.0] * 9], "shapes": [[0.0] * 10]}

@@ -1,7 +1,7 @@
 """The capture layout of docs/architecture.md: reading rig.yaml, locating views and checking that a capture is complete.
 
 <capture>/rig.yaml
-<capture>/rgb/<cam>/<frame:06d>.png|jpg
+<capture>/rgb/<cam>/<frame:06d>.png|jpg        (or images/<cam>/..., EasyMocap's name, when rgb/ does not exist)
 <capture>/ir/<cam>/<frame:06d>.png
 <capture>/background/{rgb,ir}/<cam>.png
 <capture>/annots/<cam>/<frame:06d>.json      (optional)
@@ -83,7 +83,7 @@ class Capture:
 
     def view_path(self, role: str, camera: str, frame: int) -> Path:
         """Path of the image of `camera` ('rgb' or 'ir' role) at `frame` (PNG, or JPEG for RGB when that exists)."""
-        folder = self.root / role / camera
+        folder = views_folder(self.root, role) / camera
         for suffix in IMAGE_SUFFIXES[role]:
             candidate = folder / f"{frame:06d}{suffix}"
             if candidate.exists():
@@ -95,6 +95,15 @@ class Capture:
 
     def annots_path(self, camera: str, frame: int) -> Path:
         return self.root / "annots" / camera / f"{frame:06d}.json"
+
+
+def views_folder(root: str | os.PathLike, role: str) -> Path:
+    """The folder of a capture's views of `role`: <root>/rgb or <root>/ir; for RGB, EasyMocap's <root>/images when
+    the capture has no rgb/ folder."""
+    root = Path(root)
+    if role == "rgb" and not (root / "rgb").is_dir() and (root / "images").is_dir():
+        return root / "images"
+    return root / role
 
 
 def read_rig(path: str | os.PathLike) -> Rig:
@@ -142,7 +151,7 @@ def read_capture(root: str | os.PathLike) -> Capture:
         raise CaptureError(root, [f"{root}: capture folder not found"])
     rig = read_rig(root / "rig.yaml")
     reference = (rig.cameras_with_role("rgb") or list(rig.cameras))[0]
-    folder = root / rig.cameras[reference].role / reference
+    folder = views_folder(root, rig.cameras[reference].role) / reference
     frames = sorted(int(match.group(1)) for entry in _listdir(folder) if (match := _FRAME_FILE.match(entry)))
     return Capture(root=root, rig=rig, frames=frames)
 
@@ -163,13 +172,14 @@ def validate_capture(
         problems.append(f"{capture.root}: no frames found")
     for role in roles:
         declared = capture.rig.cameras_with_role(role)
-        present = set(_listdir(capture.root / role))
+        folder = views_folder(capture.root, role)
+        present = set(_listdir(folder))
         for extra in sorted(present - set(declared)):
-            problems.append(f"{capture.root / role / extra}: camera '{extra}' is not declared in rig.yaml")
+            problems.append(f"{folder / extra}: camera '{extra}' is not declared in rig.yaml")
         for camera in declared:
             spec = capture.rig.cameras[camera]
             if camera not in present:
-                problems.append(f"{capture.root / role / camera}: folder of camera '{camera}' is missing")
+                problems.append(f"{folder / camera}: folder of camera '{camera}' is missing")
                 continue
             for frame in frames:
                 problems += _check_view(

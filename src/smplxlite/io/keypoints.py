@@ -3,13 +3,18 @@
 Every reader returns (118, 3) arrays of (x, y) pixels and confidence, or (118, 4) of (x, y, z) metres and
 confidence; confidence 0 means missing, and a missing keypoint has zero coordinates. Layouts:
 
-    annots/<cam>/<frame:06d>.json       EasyMocap: {"filename", "height", "width", "annots": [{"personID",
+    annots/<cam>/<frame:06d>.json       EasyMocap (read also as a bare list of people, with "id" for "personID"
+                                        and "keypoints2d" for "keypoints"):
+                                        {"filename", "height", "width", "annots": [{"personID",
                                         "bbox", "keypoints" (25 x 3), "handl2d", "handr2d" (21 x 3 each),
                                         "face2d" (OpenPose's 70 x 3)}]}
     <name>_keypoints.json               OpenPose: {"version": 1.3, "people": [{"pose_keypoints_2d" (75),
                                         "hand_left_keypoints_2d", "hand_right_keypoints_2d" (63 each),
                                         "face_keypoints_2d" (210)}]}, flat lists of x, y, confidence
-    keypoints3d/<frame:06d>.json        EasyMocap: [{"id": 0, "keypoints3d": [[x, y, z, c], ... 118]}]
+    keypoints3d/<frame:06d>.json        EasyMocap: [{"id": 0, "keypoints3d": [[x, y, z, c], ... 118]}]; read also
+                                        as EasyMocap writes it: body25 alone (25 rows), body and hands (67),
+                                        with OpenPose's 70 face points (137), x, y, z without confidence
+                                        (taken as 1), "personID" for "id"
     smpl/<frame:06d>.json               EasyMocap: [{"id": 0, "Rh": [[3]], "Th": [[3]], "poses": [[P]],
                                         "shapes": [[B]], "expression": [[E]]}]
 
@@ -55,6 +60,21 @@ _PARTS = (
     ("handr2d", "hand_right_keypoints_2d", RIGHT_HAND, 21),
     ("face2d", "face_keypoints_2d", FACE, FACE70),
 )
+
+
+# keypoints3d files by their row count: (slice of our order, rows of the file) per part. EasyMocap writes body25
+# alone (25), body and hands (67), ours (118), or body, hands and OpenPose's 70 face points (137).
+_KEYPOINTS3D_LAYOUTS = {
+    25: ((BODY, slice(0, 25)),),
+    67: ((BODY, slice(0, 25)), (LEFT_HAND, slice(25, 46)), (RIGHT_HAND, slice(46, 67))),
+    NUM_KEYPOINTS: ((slice(0, NUM_KEYPOINTS), slice(0, NUM_KEYPOINTS)),),
+    137: (
+        (BODY, slice(0, 25)),
+        (LEFT_HAND, slice(25, 46)),
+        (RIGHT_HAND, slice(46, 67)),
+        (FACE, slice(67 + 17, 67 + 68)),
+    ),
+}
 
 
 class KeypointsError(ValueError):
@@ -120,11 +140,12 @@ def read_annots(path: str | os.PathLike, person: int | None = None) -> np.ndarra
     person: the personID to read, or None for the person with the highest mean body25 confidence."""
     path = Path(path)
     data = _load_json(path)
-    people = data.get("annots") if isinstance(data, dict) else None
+    people = data if isinstance(data, list) else data.get("annots") if isinstance(data, dict) else None
     if not isinstance(people, list):
-        raise KeypointsError(f"{path}: expected an EasyMocap annots object with an 'annots' list")
+        raise KeypointsError(f"{path}: expected an EasyMocap annots object with an 'annots' list, or a bare list")
+    people = [_with_aliases(entry, {"keypoints2d": "keypoints"}) for entry in people]
     parsed = [_person_2d(path, entry, index, openpose=False) for index, entry in enumerate(people)]
-    ids = [entry.get("personID", index) if isinstance(entry, dict) else index for index, entry in enumerate(people)]
+    ids = [_person_id(entry, index) for index, entry in enumerate(people)]
     return _choose(path, parsed, ids, person, "personID")
 
 
@@ -176,7 +197,23 @@ def read_keypoints3d(path: str | os.PathLike, person: int = 0) -> np.ndarray:
     keypoints3d file."""
     path = Path(path)
     entry = _entry_with_id(path, _load_json(path), person, "keypoints3d")
-    rows = _part(path, entry.get("keypoints3d"), "keypoints3d", NUM_KEYPOINTS, 4, required=True, person=person)
+    value = entry.get("keypoints3d")
+    if value is None or (isinstance(value, list) and not value):
+        raise KeypointsError(f"{path}: person {person} has no 'keypoints3d'")
+    try:
+        array = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as error:
+        raise KeypointsError(f"{path}: 'keypoints3d' of person {person} is not a list of numbers") from error
+    if array.ndim != 2 or array.shape[1] not in (3, 4) or len(array) not in _KEYPOINTS3D_LAYOUTS:
+        raise KeypointsError(
+            f"{path}: 'keypoints3d' of person {person} has shape {array.shape}, expected rows of "
+            f"(x, y, z[, confidence]) for {', '.join(map(str, sorted(_KEYPOINTS3D_LAYOUTS)))} keypoints"
+        )
+    if array.shape[1] == 3:  # EasyMocap writes x, y, z alone for points that carry no confidence
+        array = np.c_[array, np.ones(len(array))]
+    rows = np.zeros((NUM_KEYPOINTS, 4))
+    for part, source in _KEYPOINTS3D_LAYOUTS[len(array)]:
+        rows[part] = array[source]
     return _clean(path, rows)
 
 
@@ -320,10 +357,28 @@ def _entry_with_id(path: Path, data, person: int, layout: str) -> dict:
         raise KeypointsError(f"{path}: expected an EasyMocap {layout} list of people")
     if not data:
         raise NoPersonError(f"{path}: no person in the file")
-    ids = [entry.get("id") if isinstance(entry, dict) else None for entry in data]
+    ids = [_person_id(entry, None) for entry in data]
     if person not in ids:
         raise KeypointsError(f"{path}: no person with id {person} (present: {ids})")
     return data[ids.index(person)]
+
+
+def _person_id(entry, default):
+    """A person's id: EasyMocap writes "id" in some files and "personID" in others, and reads both."""
+    if not isinstance(entry, dict):
+        return default
+    return entry.get("id", entry.get("personID", default))
+
+
+def _with_aliases(entry, aliases: dict[str, str]):
+    """`entry` with each alias key (as other EasyMocap versions write it) under its canonical name."""
+    if not isinstance(entry, dict):
+        return entry
+    entry = dict(entry)
+    for alias, key in aliases.items():
+        if alias in entry and key not in entry:
+            entry[key] = entry.pop(alias)
+    return entry
 
 
 def _checked_array(keypoints: np.ndarray, width: int, what: str) -> np.ndarray:
