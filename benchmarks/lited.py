@@ -73,7 +73,7 @@ def main() -> None:
         chosen = [cameras[name] for name in names]
         ideal_fit = fit_sequence(source, triangulate(views, chosen).points, BodyFitSettings(), views, chosen)
         scans = {"ideal": (Mesh(truth.vertices, truth.faces[~inner[truth.faces].any(1)]), _parameters(ideal_fit, 0))}
-        pipeline_scan = Path(arguments.results) / subject / action / "scans" / "000000" / "000000.ply"
+        pipeline_scan = Path(arguments.results) / subject / action / "scan" / "000000" / "000000.ply"
         pipeline_fit = Path(arguments.results) / subject / action / "body_fit" / "fit.npz"
         if pipeline_scan.is_file() and pipeline_fit.is_file():
             with np.load(pipeline_fit) as data:

@@ -195,7 +195,7 @@ def main():
 def _pipeline_scan(results: Path, capture_root: Path, frame: int, alignment):
     """The pipeline's scan of `frame` (results/<subject>/<action>/scans/<chunk>/<frame>.ply) moved into the truth's
     frame by `alignment`, or None when it or the alignment is missing."""
-    found = sorted((results / capture_root.parent.name / capture_root.name / "scans").glob(f"*/{frame:06d}.ply"))
+    found = sorted((results / capture_root.parent.name / capture_root.name / "scan").glob(f"*/{frame:06d}.ply"))
     if alignment is None or not found:
         return None
     mesh = read_mesh(found[0])
