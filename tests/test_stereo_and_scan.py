@@ -184,13 +184,12 @@ def test_a_learned_matcher_given_as_onnx_replaces_sgbm(tmp_path):
 
 
 def test_an_empty_frame_gives_no_scan_and_says_so(caplog, tmp_path):
-    from smplxlite.io.cameras import write_cameras_json
-    from smplxlite.io.images import write_image
+    from smplxlite.io.depth import write_depth, write_rectified_cameras
     from smplxlite.scan import scan_chunk
 
     K = np.array([[300.0, 0, 159.5], [0, 300, 119.5], [0, 0, 1]])
-    write_cameras_json(tmp_path / "depth" / "rectified.json", {"ir00a": Camera(K=K, width=320, height=240, role="ir")})
-    write_image(tmp_path / "depth" / "ir00a" / "000000_depth.exr", np.zeros((240, 320, 1), dtype=np.float32))
+    write_rectified_cameras(tmp_path / "depth", {"ir00a": Camera(K=K, width=320, height=240, role="ir")})
+    write_depth(tmp_path / "depth", "ir00a", 0, np.zeros((240, 320)), np.zeros((240, 320)))
     scan_chunk(tmp_path / "depth", [0], ScanSettings(), tmp_path / "scans")
     assert not (tmp_path / "scans" / "000000.ply").exists()
     assert "frame 0: only 0 points fused" in caplog.text

@@ -105,7 +105,8 @@ def _pymeshlab_poisson(cloud, settings: ScanSettings):
 
 
 def scan_chunk(depth_dir, frames: list[int], settings: ScanSettings, out_dir) -> None:
-    """Scans of `frames` from a depth folder of `smplxlite.stereo.depth_chunk`: out_dir/<frame>.ply, and
+    """Scans of `frames` from a depth folder of `smplxlite.stereo.depth_chunk` (read by `smplxlite.io.depth`; the
+    scan uses the depth, whose invalid pixels are 0, and not the confidence): out_dir/<frame>.ply, and
     out_dir/summary.tsv (frame, points, vertices, faces, holes, largest_hole_mm, holes_over_max, status). A frame
     with too few points is reported as empty; holes larger than settings.max_hole are reported in the log."""
     from pathlib import Path
@@ -113,19 +114,15 @@ def scan_chunk(depth_dir, frames: list[int], settings: ScanSettings, out_dir) ->
     import pandas as pd
 
     from smplxlite.io.atomic import write_text_atomic
-    from smplxlite.io.cameras import read_cameras_json
-    from smplxlite.io.images import read_image
+    from smplxlite.io.depth import read_depth, read_rectified_cameras
     from smplxlite.io.meshes import write_mesh
 
     depth_dir, out_dir = Path(depth_dir), Path(out_dir)
-    cameras = read_cameras_json(depth_dir / "rectified.json")
+    cameras = read_rectified_cameras(depth_dir)
     rows = []
     out_dir.mkdir(parents=True, exist_ok=True)
     for frame in frames:
-        views = [
-            (read_image(depth_dir / name / f"{frame:06d}_depth.exr")[..., 0], camera)
-            for name, camera in cameras.items()
-        ]
+        views = [(read_depth(depth_dir, name, frame)[0], camera) for name, camera in cameras.items()]
         cloud = fuse(views, settings)
         row = {
             "frame": frame,

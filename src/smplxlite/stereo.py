@@ -169,14 +169,16 @@ def _onnx_disparity(model_path: str, left: np.ndarray, right: np.ndarray) -> np.
 
 
 def depth_chunk(capture_root, masks_dir, cameras_json, frames: list[int], settings: StereoSettings, out_dir) -> None:
-    """Depth of every stereo pair of the capture at `frames`: out_dir/<left>/<frame>_depth.exr and
-    _confidence.exr (rectified left camera), and out_dir/rectified.json with the rectified left cameras by pair
-    (cameras.json format, named after the left camera)."""
+    """Depth of every stereo pair of the capture at `frames`, written as the depth folder of `smplxlite.io.depth`:
+    out_dir/<left>/<frame:06d>_depth.exr (channels `Z`, metres in the rectified left camera, and `confidence`) and
+    out_dir/rectified.json with the rectified left cameras by pair (cameras.json format, named after the left
+    camera)."""
     from pathlib import Path
 
-    from smplxlite.io.cameras import read_cameras_json, select_cameras, write_cameras_json
+    from smplxlite.io.cameras import read_cameras_json, select_cameras
     from smplxlite.io.capture import read_capture
-    from smplxlite.io.images import read_image, write_image
+    from smplxlite.io.depth import write_depth, write_rectified_cameras
+    from smplxlite.io.images import read_image
     from smplxlite.logs import Progress
 
     capture = read_capture(capture_root)
@@ -198,7 +200,6 @@ def depth_chunk(capture_root, masks_dir, cameras_json, frames: list[int], settin
                 rectification,
                 settings,
             )
-            write_image(out_dir / left / f"{frame:06d}_depth.exr", depth[..., None])
-            write_image(out_dir / left / f"{frame:06d}_confidence.exr", confidence[..., None])
+            write_depth(out_dir, left, frame, depth, confidence)
             progress.step()
-    write_cameras_json(out_dir / "rectified.json", rectified)
+    write_rectified_cameras(out_dir, rectified)

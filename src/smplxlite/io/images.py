@@ -45,18 +45,26 @@ def read_image(path: str | os.PathLike) -> np.ndarray:
     return image
 
 
-def write_image(path: str | os.PathLike, image: np.ndarray, bits: int = 8) -> None:
+def write_image(
+    path: str | os.PathLike, image: np.ndarray, bits: int = 8, channel_names: tuple[str, ...] | None = None
+) -> None:
     """Write (H, W, C) or (H, W) image atomically. PNG/JPEG: values in [0, 1], `bits` 8 or 16 (PNG only);
-    EXR: float32 values as they are (half precision is not used, depth needs the mantissa)."""
+    EXR: float32 values as they are (half precision is not used, depth needs the mantissa), the channels named
+    `channel_names` (one name per channel; None: OpenImageIO's defaults, R, G, B, A)."""
     path = Path(path)
     image = np.asarray(image)
     if image.ndim == 2:
         image = image[:, :, None]
     if image.ndim != 3 or image.shape[2] not in (1, 2, 3, 4):
         raise ImageFileError(f"{path}: expected (H, W, C) with C in 1..4, got shape {image.shape}")
+    if channel_names is not None and (path.suffix.lower() != ".exr" or len(channel_names) != image.shape[2]):
+        raise ImageFileError(
+            f"{path}: channel names {list(channel_names)} need an EXR file of {len(channel_names)} channels, "
+            f"got {image.shape[2]} channels"
+        )
     with atomic_path(path) as temporary:
         if path.suffix.lower() == ".exr":
-            _write_exr(temporary, image.astype(np.float32))
+            _write_exr(temporary, image.astype(np.float32), channel_names)
             return
         if bits not in (8, 16) or (bits == 16 and path.suffix.lower() != ".png"):
             raise ImageFileError(f"{path}: {bits}-bit output is not supported for {path.suffix}")
@@ -102,26 +110,44 @@ def check_image_complete(path: str | os.PathLike) -> None:
             raise ImageFileError(f"{path}: truncated JPEG (no end-of-image marker)")
 
 
+def read_exr_channels(path: str | os.PathLike) -> dict[str, np.ndarray]:
+    """The channels of an EXR file by name, each (H, W) float32 as stored."""
+    path = Path(path)
+    if not path.is_file():
+        raise ImageFileError(f"{path}: file not found")
+    names, pixels = _read_exr_named(path)
+    return {name: np.ascontiguousarray(pixels[:, :, index]) for index, name in enumerate(names)}
+
+
 def _read_exr(path: Path) -> np.ndarray:
+    return _read_exr_named(path)[1]
+
+
+def _read_exr_named(path: Path) -> tuple[list[str], np.ndarray]:
     reader = oiio.ImageInput.open(str(path))
     if reader is None:
         raise ImageFileError(f"{path}: not a readable EXR ({oiio.geterror()})")
+    names = list(reader.spec().channelnames)
     pixels = reader.read_image(format="float")
     error = reader.geterror()
     reader.close()
     if pixels is None or error:
         raise ImageFileError(f"{path}: cannot read EXR pixels ({error})")
     pixels = np.asarray(pixels, dtype=np.float32)
-    return pixels[:, :, None] if pixels.ndim == 2 else pixels
+    return names, pixels[:, :, None] if pixels.ndim == 2 else pixels
 
 
-def _write_exr(path: Path, image: np.ndarray) -> None:
+def _write_exr(path: Path, image: np.ndarray, channel_names: tuple[str, ...] | None = None) -> None:
     # OpenImageIO 3.2 crashes on 2-D arrays: always pass H x W x C (docs/architecture.md).
     height, width, channels = image.shape
     writer = oiio.ImageOutput.create(str(path))
     if writer is None:
         raise ImageFileError(f"{path}: cannot create EXR writer ({oiio.geterror()})")
     spec = oiio.ImageSpec(width, height, channels, "float")
+    if channel_names is not None:
+        spec.channelnames = tuple(channel_names)
+        if "Z" in channel_names:
+            spec.z_channel = list(channel_names).index("Z")
     spec.attribute("compression", "zip")
     if not writer.open(str(path), spec) or not writer.write_image(np.ascontiguousarray(image)):
         error = writer.geterror()
