@@ -31,6 +31,7 @@ from smplxlite.body.lbs import LBS
 from smplxlite.body.lite import DEFAULT_REGIONS
 from smplxlite.body.model import load_body_model
 from smplxlite.body_fit.fit import BodyFitSettings, fit_sequence
+from smplxlite.io.body_fit import read_body_fit
 from smplxlite.io.cameras import read_cameras_json
 from smplxlite.io.meshes import Mesh, read_mesh
 from smplxlite.lited import LitedSettings, embedded_graph, fit_lited, part_masks, surface_changes
@@ -73,17 +74,20 @@ def main() -> None:
         chosen = [cameras[name] for name in names]
         ideal_fit = fit_sequence(source, triangulate(views, chosen).points, BodyFitSettings(), views, chosen)
         scans = {"ideal": (Mesh(truth.vertices, truth.faces[~inner[truth.faces].any(1)]), _parameters(ideal_fit, 0))}
-        pipeline_scan = Path(arguments.results) / subject / action / "scans" / "000000" / "000000.ply"
+        pipeline_scan = Path(arguments.results) / subject / action / "scan" / "000000" / "000000.ply"
         pipeline_fit = Path(arguments.results) / subject / action / "body_fit" / "fit.npz"
         if pipeline_scan.is_file() and pipeline_fit.is_file():
-            with np.load(pipeline_fit) as data:
-                scans["pipeline"] = (
-                    read_mesh(pipeline_scan),
-                    {
-                        key: data[key][0] if key != "betas" else data[key]
-                        for key in ("betas", "pose", "translation", "expression")
-                    },
-                )
+            fitted = read_body_fit(pipeline_fit)
+            at = fitted.index(0, str(pipeline_fit))
+            scans["pipeline"] = (
+                read_mesh(pipeline_scan),
+                {
+                    "betas": fitted.betas,
+                    "pose": fitted.pose[at],
+                    "translation": fitted.transl[at],
+                    "expression": fitted.expression[at],
+                },
+            )
         for label, (scan, parameters) in scans.items():
             _compare(f"{subject}/{action}:{label}", scan, parameters, source, lite, areas, arguments)
 

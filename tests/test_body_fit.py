@@ -16,6 +16,7 @@ from smplxlite.body_fit.fit import BodyFitError, BodyFitSettings, fit_action, fi
 from smplxlite.body_fit.keypoint_model import joint_groups, keypoint_body_model
 from smplxlite.body_fit.losses import Projection
 from smplxlite.geometry import intrinsics, look_at
+from smplxlite.io.body_fit import read_body_fit
 from smplxlite.io.cameras import read_cameras_json
 from smplxlite.io.keypoints import read_keypoints3d, read_smpl
 from tests.conftest import TINY_FIT_FRAMES as FRAMES  # the frames of the tiny_fit fixture
@@ -127,8 +128,11 @@ def test_fit_files_follow_easymocaps_layout(tiny_fit, anny_model_file):
             translation=torch.tensor(fit.translation[index])[None],
         )
         np.testing.assert_allclose(vertices, direct.vertices[0].numpy(), atol=1e-5)
-    with np.load(out / "fit.npz") as data:
-        assert list(data["frames"]) == FRAMES and data["pose"].shape == (len(FRAMES), model.num_joints, 3)
+    written = read_body_fit(out / "fit.npz")
+    assert list(written.frames) == FRAMES and written.pose.shape == (len(FRAMES), model.num_joints, 3)
+    assert written.model == model.meta["source"] and list(written.joint_names) == list(model.joint_names)
+    assert not written.is_smplx
+    np.testing.assert_allclose(written.pose, fit.pose, atol=1e-6)  # float32 in the file
     summary = (out / "summary.tsv").read_text().splitlines()
     assert summary[0].startswith("frame\tbody_keypoints") and len(summary) == len(FRAMES) + 1
 

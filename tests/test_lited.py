@@ -11,6 +11,7 @@ import torch
 
 from smplxlite.body.lbs import LBS
 from smplxlite.body.model import load_body_model
+from smplxlite.io.body_fit import read_body_fit
 from smplxlite.io.meshes import Mesh, read_mesh
 from smplxlite.lited import (
     LitedError,
@@ -104,15 +105,14 @@ def test_the_stage_writes_meshes_offsets_and_a_summary(tiny_fit, anny_lite_file,
     offsets = np.load(tmp_path / "out" / "000000_offsets.npy")
     assert offsets.shape == (lite.num_vertices, 3) and offsets.dtype == np.float32
     # D of Eq. 4: the Lite-D mesh is LBS of v_shaped + D
-    with np.load(body_fit / "fit.npz") as data:
-        fitted = {key: data[key] for key in ("betas", "pose", "translation", "expression")}
+    fitted = read_body_fit(body_fit / "fit.npz")
     lbs = LBS(lite, torch.float64)
     tensor = lambda array: torch.tensor(np.asarray(array)[None], dtype=torch.float64)  # noqa: E731
     output = lbs(
-        betas=tensor(fitted["betas"]),
-        expression=tensor(fitted["expression"][0]),
-        pose=tensor(fitted["pose"][0]),
-        translation=tensor(fitted["translation"][0]),
+        betas=tensor(fitted.betas),
+        expression=tensor(fitted.expression[0]),
+        pose=tensor(fitted.pose[0]),
+        translation=tensor(fitted.transl[0]),
     )
     reposed = lbs.repose(output.v_shaped + torch.tensor(offsets, dtype=torch.float64)[None], output)[0].numpy()
     np.testing.assert_allclose(reposed, read_mesh(tmp_path / "out" / "000000.ply").vertices, atol=1e-4)  # float32 files

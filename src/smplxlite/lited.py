@@ -505,20 +505,26 @@ def lited_chunk(
     from smplxlite.body.lbs import LBS
     from smplxlite.body.model import load_body_model
     from smplxlite.io.atomic import atomic_path, write_text_atomic
+    from smplxlite.io.body_fit import read_body_fit
     from smplxlite.io.meshes import Mesh, read_mesh, write_mesh
     from smplxlite.metrics import chamfer
 
     model = load_body_model(lite_model_path)
     faces = np.asarray(model.f, dtype=np.int64)
-    with np.load(Path(body_fit_dir) / "fit.npz") as data:
-        fitted = {key: data[key] for key in ("frames", "betas", "pose", "translation", "expression")}
-    index = {int(frame): position for position, frame in enumerate(fitted["frames"])}
+    fit_path = Path(body_fit_dir) / "fit.npz"
+    fitted = read_body_fit(fit_path)
+    index = {int(frame): position for position, frame in enumerate(fitted.frames)}
     missing = [frame for frame in frames if frame not in index]
     if missing:
-        raise LitedError(f"{body_fit_dir}/fit.npz has no body fit for frame(s) {missing}")
+        raise LitedError(f"{fit_path} has no body fit for frame(s) {missing}")
+    if [str(name) for name in fitted.joint_names] != [str(name) for name in model.joint_names]:
+        raise LitedError(
+            f"{fit_path} is a fit of {fitted.model} ({len(fitted.joint_names)} joints), not of the joints of the Lite "
+            f"model {lite_model_path} ({model.meta.get('source', '?')}, {model.num_joints} joints)"
+        )
     lbs = LBS(model, torch.float64)
     tensor = lambda array: torch.as_tensor(np.asarray(array)[None], dtype=torch.float64)  # noqa: E731
-    rest = lbs(betas=tensor(fitted["betas"]))
+    rest = lbs(betas=tensor(fitted.betas))
     graph = embedded_graph(rest.v_shaped[0].numpy(), faces, settings.node_rings, settings.alpha, settings.seed)
     masks = part_masks(model)
     log.info(
@@ -536,10 +542,10 @@ def lited_chunk(
         scan = read_mesh(scan_path)
         at = index[frame]
         posed = lbs(
-            betas=tensor(fitted["betas"]),
-            expression=tensor(fitted["expression"][at]),
-            pose=tensor(fitted["pose"][at]),
-            translation=tensor(fitted["translation"][at]),
+            betas=tensor(fitted.betas),
+            expression=tensor(fitted.expression[at]),
+            pose=tensor(fitted.pose[at]),
+            translation=tensor(fitted.transl[at]),
         )
         start = posed.vertices[0].numpy()
         try:

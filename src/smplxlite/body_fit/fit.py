@@ -488,13 +488,15 @@ def fit_action(
     keypoints3d_dirs (chunk folders of <frame:06d>.json, EasyMocap keypoints3d), 2D keypoints from
     keypoints2d_dirs (chunk folders of <cam>/<frame:06d>.json, EasyMocap annots) seen by the cameras of
     cameras_path. Writes out_dir/smpl/<frame:06d>.json (EasyMocap smpl layout: Rh, Th, poses with the root's
-    three zeros first, shapes, expression), out_dir/fit.npz (frames, betas, pose, translation, expression,
-    keypoints) and out_dir/summary.tsv (per frame: keypoints used and the mean distance of the fit to them, mm,
+    three zeros first, shapes, expression), out_dir/fit.npz (`smplxlite.io.body_fit`: frames, model,
+    joint_names, pose, global_orient, transl, betas, expression, keypoints, and smplx's per-part pose arrays for
+    SMPL-X) and out_dir/summary.tsv (per frame: keypoints used and the mean distance of the fit to them, mm,
     per part) and out_dir/stages.tsv (objective and seconds per stage)."""
     import pandas as pd
 
     from smplxlite.body.model import load_body_model
-    from smplxlite.io.atomic import atomic_path, write_text_atomic
+    from smplxlite.io.atomic import write_text_atomic
+    from smplxlite.io.body_fit import BodyFitFile, write_body_fit
     from smplxlite.io.cameras import read_cameras_json, select_cameras
     from smplxlite.io.keypoints import SmplParameters, read_keypoints3d, read_views, write_smpl
 
@@ -530,17 +532,19 @@ def fit_action(
         if not seen.any():
             log.warning("frame %d: no 3D keypoint; its fit rests on its neighbours and the priors", frame)
         rows.append(row)
-    with atomic_path(out_dir / "fit.npz") as temporary:
-        np.savez(
-            temporary,
+    write_body_fit(
+        out_dir / "fit.npz",
+        BodyFitFile(
             frames=np.asarray(frames),
             betas=fit.betas,
             pose=fit.pose,
-            translation=fit.translation,
+            transl=fit.translation,
             expression=fit.expression,
             keypoints=fit.keypoints,
-            body_model=np.array(str(model.meta.get("source", Path(body_model_path).name))),
-        )
+            model=str(model.meta.get("source", Path(body_model_path).name)),
+            joint_names=model.joint_names,
+        ),
+    )
     write_text_atomic(out_dir / "summary.tsv", pd.DataFrame(rows).to_csv(sep="\t", index=False))
     write_text_atomic(out_dir / "stages.tsv", pd.DataFrame(fit.stages).to_csv(sep="\t", index=False))
     elapsed = time.perf_counter() - started
