@@ -34,6 +34,7 @@ from smplxlite.body_fit.fit import BodyFitSettings, fit_sequence
 from smplxlite.io.body_fit import read_body_fit
 from smplxlite.io.cameras import read_cameras_json
 from smplxlite.io.meshes import Mesh, read_mesh
+from smplxlite.io.scans import has_scan, read_scan
 from smplxlite.lited import LitedSettings, embedded_graph, fit_lited, part_masks, surface_changes
 from smplxlite.metrics import chamfer
 from smplxlite.triangulation import read_views, triangulate
@@ -74,13 +75,13 @@ def main() -> None:
         chosen = [cameras[name] for name in names]
         ideal_fit = fit_sequence(source, triangulate(views, chosen).points, BodyFitSettings(), views, chosen)
         scans = {"ideal": (Mesh(truth.vertices, truth.faces[~inner[truth.faces].any(1)]), _parameters(ideal_fit, 0))}
-        pipeline_scan = Path(arguments.results) / subject / action / "scan" / "000000" / "000000.ply"
+        pipeline_scans = Path(arguments.results) / subject / action / "scan" / "000000"
         pipeline_fit = Path(arguments.results) / subject / action / "body_fit" / "fit.npz"
-        if pipeline_scan.is_file() and pipeline_fit.is_file():
+        if has_scan(pipeline_scans, 0) and pipeline_fit.is_file():
             fitted = read_body_fit(pipeline_fit)
             at = fitted.index(0, str(pipeline_fit))
             scans["pipeline"] = (
-                read_mesh(pipeline_scan),
+                read_scan(pipeline_scans, 0),
                 {
                     "betas": fitted.betas,
                     "pose": fitted.pose[at],

@@ -23,6 +23,7 @@ from smplxlite.io.cameras import read_cameras_json
 from smplxlite.io.capture import read_capture
 from smplxlite.io.images import read_image
 from smplxlite.io.meshes import read_mesh
+from smplxlite.io.scans import has_scan, read_scan
 from smplxlite.mesh import holes
 from smplxlite.metrics import chamfer, rigid_alignment, sample_surface
 from smplxlite.render import RayScene
@@ -193,12 +194,13 @@ def main():
 
 
 def _pipeline_scan(results: Path, capture_root: Path, frame: int, alignment):
-    """The pipeline's scan of `frame` (results/<subject>/<action>/scans/<chunk>/<frame>.ply) moved into the truth's
+    """The pipeline's scan of `frame` (results/<subject>/<action>/scan/<chunk>/<frame>.ply) moved into the truth's
     frame by `alignment`, or None when it or the alignment is missing."""
-    found = sorted((results / capture_root.parent.name / capture_root.name / "scans").glob(f"*/{frame:06d}.ply"))
+    chunks = sorted((results / capture_root.parent.name / capture_root.name / "scan").glob("*"))
+    found = [chunk for chunk in chunks if has_scan(chunk, frame)]
     if alignment is None or not found:
         return None
-    mesh = read_mesh(found[0])
+    mesh = read_scan(found[0], frame)
     rotation, translation = alignment
     mesh.vertices = mesh.vertices @ rotation.T + translation
     return mesh

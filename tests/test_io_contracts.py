@@ -1,4 +1,4 @@
-"""The file contracts between stages (docs/architecture.md): each writer's output read back by its reader and
+"""The file contracts between stages (docs/architecture.md, 7.9): each writer's output read back by its reader and
 by the tools of the field that the layout is meant for."""
 
 from __future__ import annotations
@@ -20,6 +20,10 @@ from smplxlite.io.depth import (
     write_rectified_cameras,
 )
 from smplxlite.io.images import write_image
+from smplxlite.io.lited import LitedFileError, read_lited, write_lited
+from smplxlite.io.meshes import Mesh
+from smplxlite.io.scans import ScanFileError, has_scan, read_scan, scan_path, write_scan
+from smplxlite.io.tables import TABLES, TableFileError, read_summary, summary_path, write_summary
 
 # -- depth folders (stereo -> scan) ------------------------------------------------------------------------------
 
@@ -165,3 +169,191 @@ def test_an_smplx_fit_poses_smplx_SMPLX_like_our_lbs(tmp_path, smplx_file, smplx
     assert (output.vertices - ours.vertices).abs().max() < 1e-5
     # the root joint (pelvis) is where both rotate the body: the same point after posing
     assert (output.joints[:, 0] - ours.joints[:, 0]).abs().max() < 1e-5
+
+
+# -- Lite-D folders (lited) ----------------------------------------------------------------------------------------
+
+
+def lited_mesh(seed=0):
+    """A small mesh with UV wedges that differ from its vertices (a seam): 6 vertices, 4 faces, 8 texture vertices."""
+    rng = np.random.default_rng(seed)
+    vertices = rng.normal(size=(6, 3))
+    faces = np.array([[0, 1, 2], [0, 2, 3], [0, 3, 4], [0, 4, 5]])
+    uvs = rng.random((8, 2))
+    uv_faces = np.array([[0, 1, 2], [0, 2, 3], [4, 5, 6], [4, 6, 7]])
+    return Mesh(vertices, faces, uvs=uvs, uv_faces=uv_faces)
+
+
+def test_lited_round_trip_keeps_vertices_uv_wedges_and_offsets(tmp_path):
+    mesh = lited_mesh()
+    offsets = np.random.default_rng(1).normal(scale=0.01, size=(6, 3))
+    write_lited(tmp_path, 7, mesh, offsets)
+    assert sorted(path.name for path in tmp_path.iterdir()) == ["000007.obj", "000007_offsets.npy"]
+    read, read_offsets = read_lited(tmp_path, 7)
+    np.testing.assert_allclose(read.vertices, mesh.vertices, rtol=1e-6, atol=1e-7)  # 7 significant digits
+    np.testing.assert_array_equal(read.faces, mesh.faces)
+    np.testing.assert_allclose(read.uvs, mesh.uvs, atol=1e-7)
+    np.testing.assert_array_equal(read.uv_faces, mesh.uv_faces)
+    assert read_offsets.dtype == np.float32 and np.allclose(read_offsets, offsets, atol=1e-8)
+    lines = (tmp_path / "000007.obj").read_text().splitlines()
+    assert sum(line.startswith("v ") for line in lines) == 6 and sum(line.startswith("vt ") for line in lines) == 8
+    assert "f 1/5 4/6 5/7" in lines  # 1-based vertex/texture-vertex ids per corner
+
+
+def test_lited_obj_is_read_with_its_uvs_by_trimesh_and_open3d(tmp_path):
+    import open3d as o3d
+    import trimesh
+
+    mesh = lited_mesh()
+    write_lited(tmp_path, 0, mesh, np.zeros((6, 3)))
+    path = str(tmp_path / "000000.obj")
+    wedge_uvs = mesh.uvs[mesh.uv_faces]  # (F, 3, 2)
+    # trimesh splits vertices where a vertex has several UVs: compare per face corner
+    loaded = trimesh.load(path, process=False)
+    assert len(loaded.faces) == 4 and loaded.visual.uv is not None
+    np.testing.assert_allclose(loaded.vertices[loaded.faces], mesh.vertices[mesh.faces], atol=1e-6)
+    np.testing.assert_allclose(loaded.visual.uv[loaded.faces], wedge_uvs, atol=1e-6)
+    legacy = o3d.io.read_triangle_mesh(path)
+    assert legacy.has_triangle_uvs() and len(legacy.triangles) == 4
+    triangles = np.asarray(legacy.triangles)
+    np.testing.assert_allclose(np.asarray(legacy.vertices)[triangles], mesh.vertices[mesh.faces], atol=1e-6)
+    np.testing.assert_allclose(np.asarray(legacy.triangle_uvs).reshape(4, 3, 2), wedge_uvs, atol=1e-6)
+
+
+def test_lited_errors_name_the_file_and_frame(tmp_path):
+    mesh = lited_mesh()
+    with pytest.raises(LitedFileError, match="000003_offsets.npy: frame 3: offsets"):
+        write_lited(tmp_path, 3, mesh, np.zeros((5, 3)))
+    with pytest.raises(LitedFileError, match="000003.obj: frame 3: the Lite-D mesh needs the Lite model's UVs"):
+        write_lited(tmp_path, 3, Mesh(mesh.vertices, mesh.faces), np.zeros((6, 3)))
+    with pytest.raises(LitedFileError, match="frame 3: .*000003.obj: file not found"):
+        read_lited(tmp_path, 3)
+
+
+# -- scan folders (scan -> lited, benchmarks) ----------------------------------------------------------------------
+
+
+def test_scan_round_trip_keeps_vertices_faces_and_normals_in_a_binary_ply(tmp_path):
+    rng = np.random.default_rng(2)
+    normals = rng.normal(size=(6, 3))
+    normals /= np.linalg.norm(normals, axis=1)[:, None]
+    mesh = Mesh(rng.normal(size=(6, 3)), lited_mesh().faces, vertex_normals=normals)
+    path = write_scan(tmp_path, 5, mesh)
+    assert path == scan_path(tmp_path, 5) == tmp_path / "000005.ply" and has_scan(tmp_path, 5)
+    assert not has_scan(tmp_path, 6)
+    header = path.read_bytes().split(b"end_header")[0].decode()
+    assert "format binary_little_endian 1.0" in header and "property double nx" in header
+    assert "property list uchar uint vertex_indices" in header
+    read = read_scan(tmp_path, 5)
+    np.testing.assert_array_equal(read.vertices, mesh.vertices)  # doubles, lossless
+    np.testing.assert_array_equal(read.faces, mesh.faces)
+    np.testing.assert_allclose(read.vertex_normals, mesh.vertex_normals, atol=1e-12)
+    with pytest.raises(ScanFileError, match="frame 6: .*000006.ply: file not found"):
+        read_scan(tmp_path, 6)
+    with pytest.raises(ScanFileError, match="000007.ply: frame 7: a scan carries vertex normals"):
+        write_scan(tmp_path, 7, Mesh(mesh.vertices, mesh.faces))
+
+
+# -- the stages' tables (every stage -> the run summary) ------------------------------------------------------------
+
+TABLE_ROWS = {
+    "segmentation": [
+        {"role": "rgb", "camera": "001", "frame": 0, "foreground": 0.25, "empty": False},
+        {"role": "ir", "camera": "NA", "frame": 0, "foreground": 0.0, "empty": True},
+    ],
+    "scan": [
+        {
+            "frame": 0,
+            "points": 51234,
+            "vertices": 20001,
+            "faces": 40000,
+            "holes": 2,
+            "largest_hole_mm": 61.5,
+            "holes_over_max": 1,
+            "status": "ok",
+        },
+        {
+            "frame": 1,
+            "points": 3,
+            "vertices": 0,
+            "faces": 0,
+            "holes": 0,
+            "largest_hole_mm": 0.0,
+            "holes_over_max": 0,
+            "status": "empty",
+        },
+    ],
+    "triangulation": [
+        {
+            "frame": 4,
+            "body_found": 25,
+            "left_hand_found": 21,
+            "right_hand_found": 20,
+            "face_found": 51,
+            "mean_inlier_views": 3.25,
+            "mean_error_px": 0.8123456789,
+            "hypotheses": 1180,
+        },
+    ],
+    "body_fit": [
+        {
+            "frame": 4,
+            "body_keypoints": 25,
+            "body_distance_mm": 9.5,
+            "hands_keypoints": 42,
+            "hands_distance_mm": 7.25,
+            "face_keypoints": 0,
+            "face_distance_mm": float("nan"),
+        },
+    ],
+    "body_fit_stages": [
+        {"stage": "shape", "start": 1.5, "end": 0.25, "evaluations": 31, "seconds": 0.125},
+        {"stage": "refine", "start": 0.2, "end": 0.1, "evaluations": 12, "seconds": 2.5},
+    ],
+    "lited": [
+        {
+            "frame": 0,
+            "fitted": True,
+            "chamfer_mm": 2.5,
+            "accuracy_mm": 2.0,
+            "completeness_mm": 3.0,
+            "fscore_5mm": 0.95,
+            "start_chamfer_mm": 9.0,
+            "matched": 0.875,
+            "stage1_s": 12.5,
+            "stage2_s": 3.25,
+        }
+        | {f"{part}_flipped": 1 for part in ("face", "hands", "feet", "body")}
+        | {f"{part}_distortion": 0.0625 for part in ("face", "hands", "feet", "body")},
+        {"frame": 1, "fitted": False},
+    ],
+}
+
+
+@pytest.mark.parametrize("table", sorted(TABLES))
+def test_every_table_reads_back_what_was_written(tmp_path, table):
+    import pandas as pd
+
+    assert set(TABLE_ROWS) == set(TABLES)
+    written = write_summary(tmp_path, table, TABLE_ROWS[table])
+    path = summary_path(tmp_path, table)
+    assert path.name == ("stages.tsv" if table == "body_fit_stages" else "summary.tsv")
+    assert path.read_text().splitlines()[0].split("\t") == list(TABLES[table].columns)
+    read = read_summary(tmp_path, table)
+    assert list(read.columns) == list(TABLES[table].columns) and len(read) == len(TABLE_ROWS[table])
+    pd.testing.assert_frame_equal(read, written, check_dtype=False)
+    if table == "lited":  # booleans as True / False, a value a row lacks as an empty field
+        assert path.read_text().splitlines()[2].startswith("1\tFalse\t\t\t")
+
+
+def test_tables_keep_text_as_text_and_name_bad_columns(tmp_path):
+    write_summary(tmp_path, "segmentation", TABLE_ROWS["segmentation"])
+    read = read_summary(tmp_path, "segmentation")
+    assert list(read["camera"]) == ["001", "NA"] and list(read["empty"]) == [False, True]
+    with pytest.raises(TableFileError, match="summary.tsv: columns colour are not in the scan table"):
+        write_summary(tmp_path, "scan", [{"frame": 0, "colour": "red"}])
+    (tmp_path / "summary.tsv").write_text("frame\tpoints\n0\t12\n")
+    with pytest.raises(TableFileError, match="summary.tsv: the scan table lacks columns vertices, faces"):
+        read_summary(tmp_path, "scan")
+    with pytest.raises(TableFileError, match="stages.tsv: body_fit_stages table not found"):
+        read_summary(tmp_path, "body_fit_stages")

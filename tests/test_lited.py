@@ -12,6 +12,7 @@ import torch
 from smplxlite.body.lbs import LBS
 from smplxlite.body.model import load_body_model
 from smplxlite.io.body_fit import read_body_fit
+from smplxlite.io.lited import read_lited
 from smplxlite.io.meshes import Mesh, read_mesh
 from smplxlite.lited import (
     LitedError,
@@ -100,10 +101,15 @@ def test_the_stage_writes_meshes_offsets_and_a_summary(tiny_fit, anny_lite_file,
         scans, body_fit, anny_lite_file, TINY_FIT_FRAMES[:2], LitedSettings(correspondence_updates=3), tmp_path / "out"
     )
     assert list(table.fitted) == [True, False]
-    assert (tmp_path / "out" / "000000.ply").is_file() and not (tmp_path / "out" / "000001.ply").exists()
+    assert (tmp_path / "out" / "000000.obj").is_file() and not (tmp_path / "out" / "000001.obj").exists()
+    assert not (tmp_path / "out" / "000001_offsets.npy").exists()
     lite = load_body_model(anny_lite_file)
-    offsets = np.load(tmp_path / "out" / "000000_offsets.npy")
+    mesh, offsets = read_lited(tmp_path / "out", 0)
     assert offsets.shape == (lite.num_vertices, 3) and offsets.dtype == np.float32
+    # the Lite model's topology and UV layout, so that its textures attach
+    np.testing.assert_array_equal(mesh.faces, lite.f)
+    np.testing.assert_array_equal(mesh.uv_faces, lite.ft)
+    np.testing.assert_allclose(mesh.uvs, lite.vt, atol=1e-6)
     # D of Eq. 4: the Lite-D mesh is LBS of v_shaped + D
     fitted = read_body_fit(body_fit / "fit.npz")
     lbs = LBS(lite, torch.float64)
@@ -115,7 +121,7 @@ def test_the_stage_writes_meshes_offsets_and_a_summary(tiny_fit, anny_lite_file,
         translation=tensor(fitted.transl[0]),
     )
     reposed = lbs.repose(output.v_shaped + torch.tensor(offsets, dtype=torch.float64)[None], output)[0].numpy()
-    np.testing.assert_allclose(reposed, read_mesh(tmp_path / "out" / "000000.ply").vertices, atol=1e-4)  # float32 files
+    np.testing.assert_allclose(reposed, mesh.vertices, atol=1e-4)  # float32 offsets
 
 
 def test_a_scan_of_another_frame_stops_with_the_frame_named(tiny_fit, anny_lite_file, tmp_path):

@@ -12,6 +12,8 @@ from pathlib import Path
 import pytest
 import yaml
 
+from smplxlite.io.lited import read_lited
+from smplxlite.io.tables import write_summary
 from tests.test_capture_layout import make_capture
 
 REPO = Path(__file__).resolve().parents[1]
@@ -117,8 +119,9 @@ def test_tiny_config_runs_from_captures_to_lited_fits_then_reruns_nothing(workdi
         ]
         assert (fit / "fit.npz").is_file() and (fit / "summary.tsv").is_file()
         lited = workdir / "results" / "s01" / action / "lited" / "000000"
-        assert sorted(path.name for path in lited.glob("*.ply")) == ["000000.ply", "000001.ply", "000002.ply"]
+        assert sorted(path.name for path in lited.glob("*.obj")) == ["000000.obj", "000001.obj", "000002.obj"]
         assert len(list(lited.glob("*_offsets.npy"))) == 3
+        assert read_lited(lited, 2)[0].uvs is not None
     assert (workdir / "resources" / "body_models" / "anny_lite" / "lite.json").is_file()
     calibration = json.loads((workdir / "results" / "calibration" / "tiny_calibration" / "report.json").read_text())
     assert calibration["method"] == "charuco" and calibration["rms_px"] < 0.3
@@ -228,13 +231,18 @@ def test_the_run_summary_names_fits_and_lited_results(tmp_path):
     from smplxlite.workflow.summary import summarise
 
     results = tmp_path / "results" / "s1" / "jump"
-    (results / "body_fit").mkdir(parents=True)
-    (results / "body_fit" / "summary.tsv").write_text(
-        "frame\tbody_distance_mm\thands_distance_mm\tface_distance_mm\n0\t9.0\t11.0\t8.0\n"
+    write_summary(
+        results / "body_fit",
+        "body_fit",
+        [{"frame": 0, "body_distance_mm": 9, "hands_distance_mm": 11, "face_distance_mm": 8}],
     )
-    (results / "lited" / "000000").mkdir(parents=True)
-    (results / "lited" / "000000" / "summary.tsv").write_text(
-        "frame\tfitted\tchamfer_mm\tstart_chamfer_mm\tmatched\n0\tTrue\t4.0\t9.0\t0.6\n1\tFalse\t\t\t\n"
+    write_summary(
+        results / "lited" / "000000",
+        "lited",
+        [
+            {"frame": 0, "fitted": True, "chamfer_mm": 4, "start_chamfer_mm": 9, "matched": 0.6},
+            {"frame": 1, "fitted": False},
+        ],
     )
     lines = "\n".join(summarise(tmp_path))
     assert "1 frames, body 9.0 mm, hands 11.0 mm, face 8.0 mm" in lines

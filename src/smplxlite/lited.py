@@ -491,22 +491,24 @@ def lited_chunk(
     scans_dir, body_fit_dir, lite_model_path, frames: list[int], settings: LitedSettings, out_dir
 ) -> "pandas.DataFrame":
     """Lite-D fits of `frames`: scans from scans_dir/<frame:06d>.ply (stage 4), the body fit's parameters from
-    body_fit_dir/fit.npz (stage 8), the Lite model file (stage 9). Writes out_dir/<frame:06d>.ply (the Lite-D mesh,
-    posed), out_dir/<frame:06d>_offsets.npy (D of Eq. 4: (N, 3) float32 rest-pose offsets, so that
-    LBS(v_shaped + D) is the Lite-D mesh) and out_dir/summary.tsv (per frame: chamfer to the scan, matched
+    body_fit_dir/fit.npz (stage 8), the Lite model file (stage 9). Writes, through `smplxlite.io.lited`,
+    out_dir/<frame:06d>.obj (the Lite-D mesh, posed, world metres, with the Lite model's UVs),
+    out_dir/<frame:06d>_offsets.npy (D of Eq. 4: (N, 3) float32 rest-pose offsets, so that LBS(v_shaped + D) is the
+    Lite-D mesh) and out_dir/summary.tsv (per frame: chamfer to the scan, matched
     fraction, seconds per stage, flipped faces and edge distortion per part). A frame without a scan (nobody in
     view) is reported in the log and the table and gets no mesh; a scan that does not match the fit stops the job
     with the frame named."""
     from pathlib import Path
 
-    import pandas as pd
     import torch
 
     from smplxlite.body.lbs import LBS
     from smplxlite.body.model import load_body_model
-    from smplxlite.io.atomic import atomic_path, write_text_atomic
     from smplxlite.io.body_fit import read_body_fit
-    from smplxlite.io.meshes import Mesh, read_mesh, write_mesh
+    from smplxlite.io.lited import write_lited
+    from smplxlite.io.meshes import Mesh
+    from smplxlite.io.scans import has_scan, read_scan, scan_path
+    from smplxlite.io.tables import write_summary
     from smplxlite.metrics import chamfer
 
     model = load_body_model(lite_model_path)
@@ -533,13 +535,11 @@ def lited_chunk(
     out_dir = Path(out_dir)
     rows = []
     for count, frame in enumerate(frames, start=1):
-        stem = f"{frame:06d}"
-        scan_path = Path(scans_dir) / f"{stem}.ply"
-        if not scan_path.is_file():
-            log.warning("frame %d: no scan (%s); no Lite-D fit", frame, scan_path)
+        if not has_scan(scans_dir, frame):
+            log.warning("frame %d: no scan (%s); no Lite-D fit", frame, scan_path(scans_dir, frame))
             rows.append({"frame": frame, "fitted": False})
             continue
-        scan = read_mesh(scan_path)
+        scan = read_scan(scans_dir, frame)
         at = index[frame]
         posed = lbs(
             betas=tensor(fitted.betas),
@@ -551,11 +551,9 @@ def lited_chunk(
         try:
             result = fit_lited(start, faces, graph, scan.vertices, scan.faces, settings)
         except LitedError as error:
-            raise LitedError(f"frame {frame} ({scan_path}): {error}") from error
+            raise LitedError(f"frame {frame} ({scan_path(scans_dir, frame)}): {error}") from error
         offsets = (lbs.inverse(torch.as_tensor(result.vertices[None]), posed) - posed.v_shaped)[0].numpy()
-        write_mesh(out_dir / f"{stem}.ply", Mesh(result.vertices, faces))
-        with atomic_path(out_dir / f"{stem}_offsets.npy") as temporary:
-            np.save(temporary, offsets.astype(np.float32))
+        write_lited(out_dir, frame, Mesh(result.vertices, faces, uvs=model.vt, uv_faces=model.ft), offsets)
         distance = chamfer(Mesh(result.vertices, faces), scan)
         row = {
             "frame": frame,
@@ -582,6 +580,4 @@ def lited_chunk(
             result.seconds["stage1"],
             result.seconds["stage2"],
         )
-    table = pd.DataFrame(rows)
-    write_text_atomic(out_dir / "summary.tsv", table.to_csv(sep="\t", index=False))
-    return table
+    return write_summary(out_dir, "lited", rows)

@@ -106,16 +106,15 @@ def _pymeshlab_poisson(cloud, settings: ScanSettings):
 
 def scan_chunk(depth_dir, frames: list[int], settings: ScanSettings, out_dir) -> None:
     """Scans of `frames` from a depth folder of `smplxlite.stereo.depth_chunk` (read by `smplxlite.io.depth`; the
-    scan uses the depth, whose invalid pixels are 0, and not the confidence): out_dir/<frame>.ply, and
-    out_dir/summary.tsv (frame, points, vertices, faces, holes, largest_hole_mm, holes_over_max, status). A frame
-    with too few points is reported as empty; holes larger than settings.max_hole are reported in the log."""
+    scan uses the depth, whose invalid pixels are 0, and not the confidence): out_dir/<frame>.ply
+    (`smplxlite.io.scans`) and out_dir/summary.tsv (`smplxlite.io.tables`, table 'scan': frame, points, vertices,
+    faces, holes, largest_hole_mm, holes_over_max, status). A frame with too few points is reported as empty; holes
+    larger than settings.max_hole are reported in the log."""
     from pathlib import Path
 
-    import pandas as pd
-
-    from smplxlite.io.atomic import write_text_atomic
     from smplxlite.io.depth import read_depth, read_rectified_cameras
-    from smplxlite.io.meshes import write_mesh
+    from smplxlite.io.scans import write_scan
+    from smplxlite.io.tables import write_summary
 
     depth_dir, out_dir = Path(depth_dir), Path(out_dir)
     cameras = read_rectified_cameras(depth_dir)
@@ -136,7 +135,7 @@ def scan_chunk(depth_dir, frames: list[int], settings: ScanSettings, out_dir) ->
         }
         if len(cloud.points) >= settings.min_points:
             mesh = reconstruct(cloud, settings)
-            write_mesh(out_dir / f"{frame:06d}.ply", mesh)
+            write_scan(out_dir, frame, mesh)
             radii = holes(mesh.vertices, mesh.faces)
             over = int(np.sum(radii > settings.max_hole))
             row.update(
@@ -164,4 +163,4 @@ def scan_chunk(depth_dir, frames: list[int], settings: ScanSettings, out_dir) ->
                 settings.min_points,
             )
         rows.append(row)
-    write_text_atomic(out_dir / "summary.tsv", pd.DataFrame(rows).to_csv(sep="\t", index=False))
+    write_summary(out_dir, "scan", rows)

@@ -141,9 +141,9 @@ def segment_chunk(capture_root, frames: list[int], settings: SegmentationSetting
 
     import pandas as pd
 
-    from smplxlite.io.atomic import write_text_atomic
     from smplxlite.io.capture import read_capture, validate_capture
     from smplxlite.io.images import read_image, write_image
+    from smplxlite.io.tables import write_summary
 
     capture = read_capture(capture_root)
     validate_capture(capture, frames=frames)
@@ -168,5 +168,4 @@ def segment_chunk(capture_root, frames: list[int], settings: SegmentationSetting
     for frame, group in table[table.role == "rgb"].groupby("frame"):
         if group["empty"].all():
             log.warning("frame %d: nobody in view of any RGB camera; its later stages skip it", frame)
-    write_text_atomic(out_dir / "summary.tsv", table.to_csv(sep="\t", index=False))
-    return table
+    return write_summary(out_dir, "segmentation", table)

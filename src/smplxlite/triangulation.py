@@ -34,9 +34,9 @@ import numpy as np
 
 from smplxlite.body.keypoints import BODY, FACE, LEFT_HAND, RIGHT_HAND
 from smplxlite.geometry import Camera, project_many
-from smplxlite.io.atomic import write_text_atomic
 from smplxlite.io.cameras import read_cameras_json, select_cameras
 from smplxlite.io.keypoints import read_views, write_annots, write_keypoints3d
+from smplxlite.io.tables import write_summary
 from smplxlite.settings import schema_settings
 
 if TYPE_CHECKING:
@@ -156,8 +156,6 @@ def triangulate_chunk(
     (EasyMocap keypoints3d), out_dir/repro/<cam>/<frame:06d>.json (the reprojections, EasyMocap annots) and
     out_dir/summary.tsv: per frame the keypoints found per part, their mean inlier views, mean reprojection error
     (px) and hypotheses. A frame with no keypoint found is reported in the log and the table."""
-    import pandas as pd
-
     names, keypoints2d = read_views([keypoints2d_dir], frames)
     cameras = select_cameras(read_cameras_json(cameras_path), names, f"{cameras_path} for {keypoints2d_dir}")
     started = time.perf_counter()
@@ -189,8 +187,7 @@ def triangulate_chunk(
                 settings.min_inliers,
             )
         rows.append(row)
-    table = pd.DataFrame(rows)
-    write_text_atomic(out_dir / "summary.tsv", table.to_csv(sep="\t", index=False))
+    table = write_summary(out_dir, "triangulation", rows)
     elapsed = time.perf_counter() - started
     log.info(
         "triangulated %d frames x %d keypoints from %d views in %.2f s (%.1f ms per frame)",

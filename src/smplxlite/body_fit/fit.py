@@ -492,13 +492,11 @@ def fit_action(
     joint_names, pose, global_orient, transl, betas, expression, keypoints, and smplx's per-part pose arrays for
     SMPL-X) and out_dir/summary.tsv (per frame: keypoints used and the mean distance of the fit to them, mm,
     per part) and out_dir/stages.tsv (objective and seconds per stage)."""
-    import pandas as pd
-
     from smplxlite.body.model import load_body_model
-    from smplxlite.io.atomic import write_text_atomic
     from smplxlite.io.body_fit import BodyFitFile, write_body_fit
     from smplxlite.io.cameras import read_cameras_json, select_cameras
     from smplxlite.io.keypoints import SmplParameters, read_keypoints3d, read_views, write_smpl
+    from smplxlite.io.tables import write_summary
 
     started = time.perf_counter()
     model = load_body_model(body_model_path)
@@ -545,8 +543,8 @@ def fit_action(
             joint_names=model.joint_names,
         ),
     )
-    write_text_atomic(out_dir / "summary.tsv", pd.DataFrame(rows).to_csv(sep="\t", index=False))
-    write_text_atomic(out_dir / "stages.tsv", pd.DataFrame(fit.stages).to_csv(sep="\t", index=False))
+    write_summary(out_dir, "body_fit", rows)
+    write_summary(out_dir, "body_fit_stages", fit.stages)
     elapsed = time.perf_counter() - started
     log.info("fitted %d frames in %.1f s (%.2f s per frame)", len(frames), elapsed, elapsed / len(frames))
     return fit

@@ -6,6 +6,8 @@ import json
 import sys
 from pathlib import Path
 
+from smplxlite.io.tables import read_summary, summary_path
+
 
 def summarise(root: Path) -> list[str]:
     """Lines naming the body models, per-capture results, report and logs found under `root`."""
@@ -29,10 +31,10 @@ def summarise(root: Path) -> list[str]:
     ):
         stages = sorted(child.name for child in results.iterdir() if child.is_dir())
         lines.append(f"  results          {results}: {', '.join(stages)}")
-        fit = results / "body_fit" / "summary.tsv"
-        if fit.is_file():
-            lines.append(f"  body fit         {fit.parent}: {_fit_line(fit)}")
-        lited = sorted((results / "lited").glob("*/summary.tsv"))
+        fit = results / "body_fit"
+        if summary_path(fit, "body_fit").is_file():
+            lines.append(f"  body fit         {fit}: {_fit_line(fit)}")
+        lited = sorted(path.parent for path in (results / "lited").glob(f"*/{summary_path('', 'lited')}"))
         if lited:
             lines.append(f"  Lite-D           {results / 'lited'}: {_lited_line(lited)}")
     report = root / "results" / "report.html"
@@ -53,23 +55,19 @@ def _calibration_line(path: Path) -> str:
     return f"{len(rms)} cameras, RMS reprojection error at most {max(rms):.3f} px"
 
 
-def _fit_line(path: Path) -> str:
-    import pandas as pd
-
-    table = pd.read_csv(path, sep="\t")
+def _fit_line(folder: Path) -> str:
+    table = read_summary(folder, "body_fit")
     parts = [f"{len(table)} frames"] + [
-        f"{part} {table[f'{part}_distance_mm'].mean():.1f} mm"
-        for part in ("body", "hands", "face")
-        if f"{part}_distance_mm" in table
+        f"{part} {table[f'{part}_distance_mm'].mean():.1f} mm" for part in ("body", "hands", "face")
     ]
     return ", ".join(parts) + " from the 3D keypoints (mean)"
 
 
-def _lited_line(paths: list[Path]) -> str:
+def _lited_line(folders: list[Path]) -> str:
     import pandas as pd
 
-    table = pd.concat([pd.read_csv(path, sep="\t") for path in paths])
-    fitted = table[table.fitted.astype(bool)] if "fitted" in table else table
+    table = pd.concat([read_summary(folder, "lited") for folder in folders])
+    fitted = table[table.fitted.astype(bool)]
     if fitted.empty:
         return f"{len(table)} frames, none with a scan"
     return (
