@@ -114,6 +114,7 @@ def test_fit_files_follow_easymocaps_layout(tiny_fit, anny_model_file):
     for index, frame in enumerate(FRAMES):
         parameters = read_smpl(out / "smpl" / f"{frame:06d}.json")
         assert parameters.poses.shape == (3 * model.num_joints,) and np.all(parameters.poses[:3] == 0)
+        assert parameters.model == model.meta["source"]
         # EasyMocap's convention: vertices = R(Rh) body(poses, shapes) + Th, the body without its global rotation
         pose = torch.tensor(parameters.poses.reshape(-1, 3))[None]
         body = lbs(

@@ -77,11 +77,13 @@ def test_keypoints3d_and_smpl_round_trips(tmp_path):
         poses=rng.normal(size=63),
         shapes=rng.normal(size=10),
         expression=rng.normal(size=5),
+        model="anny",
     )
     write_smpl(tmp_path / "smpl" / "000007.json", parameters)
     read = read_smpl(tmp_path / "smpl" / "000007.json")
     for key in ("Rh", "Th", "poses", "shapes", "expression"):
         np.testing.assert_allclose(getattr(read, key), getattr(parameters, key), atol=5e-9)
+    assert read.model == "anny"  # the file says which model its poses follow
     entry = json.loads((tmp_path / "smpl" / "000007.json").read_text())[0]
     assert entry["id"] == 0 and len(entry["Rh"]) == 1 and len(entry["Rh"][0]) == 3  # EasyMocap's [[...]] nesting
 

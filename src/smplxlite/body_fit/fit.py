@@ -507,6 +507,7 @@ def fit_action(
     fit = fit_sequence(model, keypoints3d, settings, keypoints2d, cameras)
     out_dir = Path(out_dir)
     rows = []
+    model_name = str(model.meta.get("source", Path(body_model_path).name))
     root_rest = model.J_regressor[0] @ (model.v_template + model.shapedirs @ fit.betas)
     for index, frame in enumerate(frames):
         rotation = axis_angle_to_matrix(torch.as_tensor(fit.pose[index, 0])).numpy()
@@ -518,6 +519,7 @@ def fit_action(
             poses=poses.reshape(-1),
             shapes=fit.betas,
             expression=fit.expression[index],
+            model=model_name,
         )
         write_smpl(out_dir / "smpl" / f"{frame:06d}.json", parameters)
         seen = keypoints3d[index, :, 3] > 0
@@ -539,7 +541,7 @@ def fit_action(
             transl=fit.translation,
             expression=fit.expression,
             keypoints=fit.keypoints,
-            model=str(model.meta.get("source", Path(body_model_path).name)),
+            model=model_name,
             joint_names=model.joint_names,
         ),
     )

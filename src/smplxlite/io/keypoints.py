@@ -16,7 +16,8 @@ confidence; confidence 0 means missing, and a missing keypoint has zero coordina
                                         with OpenPose's 70 face points (137), x, y, z without confidence
                                         (taken as 1), "personID" for "id"
     smpl/<frame:06d>.json               EasyMocap: [{"id": 0, "Rh": [[3]], "Th": [[3]], "poses": [[P]],
-                                        "shapes": [[B]], "expression": [[E]]}]
+                                        "shapes": [[B]], "expression": [[E]], "model": name}] ("model", ours:
+                                        the body model that made it; EasyMocap ignores the key)
 
 The face parts hold OpenPose's 70 points: the 17 contour points, our 51, then the 2 pupils; readers keep the 51,
 writers put zeros (missing) in the other 19.
@@ -90,13 +91,16 @@ class SmplParameters:
     """One person's parameters in EasyMocap's smpl layout: Rh (3,) axis-angle root rotation (radians) about the
     body frame's origin; Th (3,) translation (metres); poses (P,) axis-angle of the joints (radians, 3 per joint,
     as the body model orders them); shapes (B,) shape coefficients; expression (E,) expression coefficients
-    (empty when the file has none)."""
+    (empty when the file has none); model: the body model whose joints `poses` follows ('SMPL-X', 'anny', ...; empty
+    when the file does not say). EasyMocap's SMPL-X loader reads the first 10 shapes and expressions and 55 joints,
+    so a file of another model says which model made it."""
 
     Rh: np.ndarray
     Th: np.ndarray
     poses: np.ndarray
     shapes: np.ndarray
     expression: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    model: str = ""
 
 
 def annots_json(keypoints: np.ndarray, width: int, height: int, image_name: str, person_id: int = 0) -> dict:
@@ -254,7 +258,10 @@ def read_smpl(path: str | os.PathLike, person: int = 0) -> SmplParameters:
         raise KeypointsError(
             f"{path}: 'poses' of person {person} has {len(values['poses'])} values, expected a multiple of 3"
         )
-    return SmplParameters(**values)
+    model = entry.get("model", "")
+    if not isinstance(model, str):
+        raise KeypointsError(f"{path}: 'model' of person {person} is not a string")
+    return SmplParameters(**values, model=model)
 
 
 def write_smpl(path: str | os.PathLike, parameters: SmplParameters, person: int = 0) -> None:
@@ -262,6 +269,8 @@ def write_smpl(path: str | os.PathLike, parameters: SmplParameters, person: int 
     entry = {"id": int(person)}
     for key in ("Rh", "Th", "poses", "shapes", "expression"):
         entry[key] = [np.round(np.asarray(getattr(parameters, key), dtype=float).reshape(-1), 8).tolist()]
+    if parameters.model:
+        entry["model"] = parameters.model
     write_text_atomic(path, json.dumps([entry]) + "\n")
 
 
