@@ -10,7 +10,18 @@ from smplxlite.io.cameras import (
     write_cameras_json,
     write_easymocap,
 )
-from smplxlite.io.capture import Board, CameraSpec, Capture, CaptureError, Rig, read_capture, read_rig, validate_capture
+from smplxlite.io.capture import (
+    Board,
+    CameraSpec,
+    Capture,
+    CaptureError,
+    Floor,
+    Rig,
+    read_capture,
+    read_floor,
+    read_rig,
+    validate_capture,
+)
 from smplxlite.io.images import ImageFileError, check_image_complete, image_size, read_image, write_image
 from smplxlite.io.meshes import Mesh, MeshFileError, read_mesh, write_mesh
 
@@ -20,6 +31,7 @@ __all__ = [
     "CameraSpec",
     "Capture",
     "CaptureError",
+    "Floor",
     "ImageFileError",
     "Mesh",
     "MeshFileError",
@@ -30,6 +42,7 @@ __all__ = [
     "read_cameras_json",
     "read_capture",
     "read_easymocap",
+    "read_floor",
     "read_image",
     "read_mesh",
     "read_rig",

@@ -106,7 +106,7 @@ def read_rig(path: str | os.PathLike) -> Rig:
         data = yaml.safe_load(path.read_text())
     except yaml.YAMLError as error:
         raise CaptureError(path.parent, [f"{path}: not valid YAML: {error}"]) from error
-    validator = jsonschema.Draft202012Validator(_rig_schema())
+    validator = jsonschema.Draft202012Validator(_schema("rig"))
     problems = [
         f"{path}: {'/'.join(str(p) for p in error.absolute_path) or 'top level'}: {error.message}"
         for error in validator.iter_errors(data if data is not None else {})
@@ -133,6 +133,35 @@ def read_rig(path: str | os.PathLike) -> Rig:
         projectors=data.get("projectors", []),
         name=data.get("name", path.parent.name),
     )
+
+
+@dataclass
+class Floor:
+    """The contents of a calibration session's floor.yaml: `view`, the board view k (charuco/<cam>/<k>.png) with a
+    board lying flat on the floor, printed face up; `board`, that board (rig.yaml's unless floor.yaml names one)."""
+
+    view: int
+    board: Board
+
+
+def read_floor(path: str | os.PathLike, board: Board) -> Floor:
+    """Read and validate a calibration session's floor.yaml; `board` is the rig's board, taken when the file names
+    none. Raises CaptureError naming the file and each missing or wrong key."""
+    path = Path(path)
+    if not path.is_file():
+        raise CaptureError(path.parent, [f"{path}: floor.yaml not found"])
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as error:
+        raise CaptureError(path.parent, [f"{path}: not valid YAML: {error}"]) from error
+    validator = jsonschema.Draft202012Validator(_schema("floor"))
+    problems = [
+        f"{path}: {'/'.join(str(p) for p in error.absolute_path) or 'top level'}: {error.message}"
+        for error in validator.iter_errors(data if data is not None else {})
+    ]
+    if problems:
+        raise CaptureError(path.parent, problems)
+    return Floor(view=data["view"], board=Board(**data["board"]) if "board" in data else board)
 
 
 def read_capture(root: str | os.PathLike) -> Capture:
@@ -204,8 +233,8 @@ def _listdir(folder: Path) -> list[str]:
     return sorted(os.listdir(folder)) if folder.is_dir() else []
 
 
-def _rig_schema() -> dict:
-    return yaml.safe_load(resources.files("smplxlite.io").joinpath("schemas/rig.schema.yaml").read_text())
+def _schema(name: str) -> dict:
+    return yaml.safe_load(resources.files("smplxlite.io").joinpath(f"schemas/{name}.schema.yaml").read_text())
 
 
 def check_capture_to_file(
