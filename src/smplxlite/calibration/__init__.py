@@ -5,6 +5,7 @@ from smplxlite.calibration.charuco import (
     CalibrationError,
     CalibrationResult,
     CalibrationSettings,
+    FloorView,
     calibrate_rig,
     detect_corners,
 )
@@ -14,6 +15,7 @@ __all__ = [
     "CalibrationError",
     "CalibrationResult",
     "CalibrationSettings",
+    "FloorView",
     "calibrate_rig",
     "calibrate_session",
     "calibrate_to_files",

@@ -2,7 +2,11 @@
 and a joint bundle adjustment of every camera and board pose over all board observations.
 
 Board frame (cv2.aruco): x along the squares' columns, y down their rows, z = 0 on the board, metres, so the board's
-printed lengths give the metric scale. Cameras follow docs/architecture.md (x_cam = R x_world + t).
+printed lengths give the metric scale; z points into the board, away from its printed face. Cameras follow
+docs/architecture.md (x_cam = R x_world + t).
+
+World frames (settings.anchor): 'floor' is a floor-aligned, y-up world from a board lying flat on the floor, printed
+face up (FLOOR_AXES); 'camera' the reference camera's frame; 'board' the board's frame at one view.
 """
 
 from __future__ import annotations
@@ -24,6 +28,11 @@ from smplxlite.settings import schema_settings
 log = logging.getLogger(__name__)
 # OpenCV distortion models by name: which of (k1, k2, p1, p2, k3) are estimated
 DISTORTION_MODELS = {"none": 0, "k1": 1, "k1k2": 2, "k1k2p1p2": 4, "k1k2p1p2k3": 5}
+# the floor world's axes in the floor board's frame, rows x, y, z: x along the board's columns, y up along its
+# printed normal (-z: the board's z points into the floor), z along its rows; det = +1, so right-handed
+FLOOR_AXES = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
+# corners a camera needs in the floor view to give the floor board's first pose (cv2.solvePnP, planar IPPE)
+_PNP_CORNERS = 4
 
 
 class CalibrationError(ValueError):
@@ -41,8 +50,10 @@ class CalibrationSettings:
     views;
     min_views: views of the board a camera needs; min_view_corners: corners for a view to count (they must not lie on
     one line, see `usable_views`); max_rms: largest
-    RMS reprojection error (pixels) accepted per camera; anchor: 'camera' (the world is `reference_camera`'s frame,
-    the first camera when None) or 'board' (the world is the board's frame at view `board_view`); robust_scale:
+    RMS reprojection error (pixels) accepted per camera, and by the floor view; anchor: 'floor' (the world is the
+    floor board's, turned y up: see `floor_pose` and `reframe_to_floor`), 'camera' (the world is
+    `reference_camera`'s frame, the first camera when None) or 'board' (the world is the board's frame at view
+    `board_view`); robust_scale:
     pixels beyond which the bundle adjustment's Huber loss turns linear; max_iterations: its iteration limit."""
 
     method: str
@@ -67,13 +78,25 @@ class Observation:
 
 
 @dataclass
+class FloorView:
+    """The view of a board lying flat on the floor, printed face up: `view` its number in the session, `board` that
+    board, `observations` its corners by camera (the cameras that found none left out)."""
+
+    view: int
+    board: Board
+    observations: dict[str, Observation]
+
+
+@dataclass
 class CalibrationResult:
     """cameras by name; board_poses: {view: (R (3, 3), t (3,)) board-to-world}; report: per camera views, corners
-    and RMS / max reprojection error in pixels."""
+    and RMS / max reprojection error in pixels; floor: with anchor 'floor', the floor view's view, corners per
+    camera, rms_px and max_px (empty otherwise)."""
 
     cameras: dict[str, Camera]
     board_poses: dict[int, tuple[np.ndarray, np.ndarray]]
     report: dict[str, dict] = field(default_factory=dict)
+    floor: dict = field(default_factory=dict)
 
 
 def charuco_board(board: Board) -> "cv2.aruco.CharucoBoard":
@@ -104,10 +127,12 @@ def calibrate_rig(
     sizes: dict[str, tuple[int, int]],
     board: Board,
     settings: CalibrationSettings,
+    floor: FloorView | None = None,
 ) -> CalibrationResult:
     """Calibrate every camera of `sizes` ({name: (width, height)}) from its board observations
-    ({camera: {view: Observation}}). Raises CalibrationError naming the cameras that lack views or corners, do not
-    connect to the others, or end above settings.max_rms."""
+    ({camera: {view: Observation}}); with settings.anchor 'floor', `floor` (a view not among `observations`) gives
+    the world frame. Raises CalibrationError naming the cameras that lack views or corners, do not connect to the
+    others, or end above settings.max_rms, and a floor view that is missing, too sparse or above max_rms."""
     cv_board = charuco_board(board)
     object_points = cv_board.getChessboardCorners().astype(np.float64)
     usable = {
@@ -122,6 +147,8 @@ def calibrate_rig(
                 f"camera '{name}': {len(views)} usable board views with {corners} corners "
                 f"(needs {settings.min_views} views and {settings.min_corners} corners)"
             )
+    if settings.anchor == "floor" and floor is None:
+        problems.append("calibration.anchor 'floor' needs a view of a board lying on the floor, and none was given")
     if problems:
         raise CalibrationError("ChArUco calibration", problems)
     nonzero = DISTORTION_MODELS[settings.distortion]
@@ -156,8 +183,26 @@ def calibrate_rig(
         settings.robust_scale,
         settings.max_iterations,
     )
+    floor_report = {}
     if settings.anchor == "board":
         cameras, board_poses = _anchor_to_board(cameras, board_poses, settings.board_view)
+    elif settings.anchor == "floor":
+        R_wb, t_wb, floor_errors = floor_pose(cameras, floor, settings)
+        cameras, board_poses = reframe_to_floor(cameras, board_poses, R_wb, t_wb, floor.board)
+        everything = np.concatenate(list(floor_errors.values()))
+        floor_report = {
+            "view": floor.view,
+            "corners": {name: int(len(errors)) for name, errors in floor_errors.items()},
+            "rms_px": float(np.sqrt(np.mean(everything**2))),
+            "max_px": float(everything.max()),
+        }
+        if floor_report["rms_px"] > settings.max_rms:
+            problems.append(
+                f"floor view {floor.view}: RMS reprojection error {floor_report['rms_px']:.3f} px exceeds "
+                f"calibration.max_rms = {settings.max_rms} px"
+            )
+    elif settings.anchor != "camera":
+        raise ValueError(f"calibration.anchor must be 'floor', 'camera' or 'board', got '{settings.anchor}'")
     report = {}
     for name in sizes:
         errors = residuals[name]
@@ -174,7 +219,7 @@ def calibrate_rig(
             )
     if problems:
         raise CalibrationError("ChArUco calibration", problems)
-    return CalibrationResult(cameras, board_poses, report)
+    return CalibrationResult(cameras, board_poses, report, floor_report)
 
 
 def usable_views(
@@ -410,21 +455,100 @@ def _distort_project(local: np.ndarray, intrinsics: np.ndarray, dist: np.ndarray
     return np.stack([intrinsics[:, 0] * xd + intrinsics[:, 2], intrinsics[:, 1] * yd + intrinsics[:, 3]], axis=1)
 
 
+def floor_pose(
+    cameras: dict[str, Camera], floor: FloorView, settings: CalibrationSettings
+) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
+    """The floor board's pose in the world of `cameras` (held fixed): least squares over its corners in every camera
+    that found them (Huber beyond settings.robust_scale pixels), started from each planar PnP solution (both of
+    IPPE's) of each camera with at least _PNP_CORNERS corners, keeping the lowest cost. Returns (R (3, 3), t (3,))
+    board-to-world in metres and {camera: (M,) reprojection errors in pixels}. Raises CalibrationError naming the
+    view and the corners per camera when they are fewer than settings.min_view_corners, lie on one line, or no camera
+    has enough to start from."""
+    points = charuco_board(floor.board).getChessboardCorners().astype(np.float64)
+    seen = {name: obs for name, obs in floor.observations.items() if name in cameras and len(obs.ids)}
+    found = ", ".join(f"{name} {len(obs.ids)}" for name, obs in seen.items()) or "none"
+    merged = Observation(
+        np.concatenate([obs.ids for obs in seen.values()]) if seen else np.zeros(0, dtype=np.int64),
+        np.zeros((sum(len(obs.ids) for obs in seen.values()), 2)),
+    )
+    starts = [name for name, obs in seen.items() if len(obs.ids) >= _PNP_CORNERS]
+    spread = usable_views({0: merged}, points, floor.board.square_length, settings.min_view_corners)
+    if not spread or not starts:
+        raise CalibrationError(
+            "ChArUco calibration",
+            [
+                f"floor view {floor.view}: too few floor board corners to place the floor (corners per camera: {found};"
+                f" needs {settings.min_view_corners} over all cameras, not on one line, and {_PNP_CORNERS} in one"
+                " camera)"
+            ],
+        )
+    names = list(seen)
+    ids = np.concatenate([seen[name].ids for name in names])
+    pixels = np.concatenate([seen[name].pixels for name in names])
+    which = np.concatenate([np.full(len(seen[name].ids), c) for c, name in enumerate(names)])
+    rotations = np.stack([cameras[name].R for name in names])
+    translations = np.stack([cameras[name].t for name in names])
+    lens = np.stack([[cameras[name].K[0, 0], cameras[name].K[1, 1], *cameras[name].K[:2, 2]] for name in names])
+    dist = np.stack([np.asarray(cameras[name].dist, dtype=float) for name in names])
+
+    def residuals(params):
+        world = Rotation.from_rotvec(params[:3]).apply(points[ids]) + params[3:]
+        local = np.einsum("pij,pj->pi", rotations[which], world) + translations[which]
+        return (_distort_project(local, lens[which], dist[which]) - pixels).ravel()
+
+    best = None
+    for name in starts:
+        camera, obs = cameras[name], seen[name]
+        _, rvecs, tvecs, _ = cv2.solvePnPGeneric(
+            points[obs.ids], obs.pixels, camera.K, np.asarray(camera.dist, dtype=float), flags=cv2.SOLVEPNP_IPPE
+        )
+        for rvec, tvec in zip(rvecs, tvecs):
+            R_cb = cv2.Rodrigues(rvec)[0]  # board-to-camera, then board-to-world
+            R_wb, t_wb = camera.R.T @ R_cb, camera.R.T @ (tvec.reshape(3) - camera.t)
+            start = np.concatenate([Rotation.from_matrix(R_wb).as_rotvec(), t_wb])
+            solution = least_squares(residuals, start, loss="huber", f_scale=settings.robust_scale, method="trf")
+            if best is None or solution.cost < best.cost:
+                best = solution
+    errors = np.linalg.norm(residuals(best.x).reshape(-1, 2), axis=1)
+    log.info("floor view %d: %d corners (%s), RMS %.3f px", floor.view, len(ids), found, np.sqrt(np.mean(errors**2)))
+    per_camera = {name: errors[which == c] for c, name in enumerate(names)}
+    return Rotation.from_rotvec(best.x[:3]).as_matrix(), best.x[3:], per_camera
+
+
+def reframe_to_floor(
+    cameras: dict[str, Camera], boards: dict, R_wb: np.ndarray, t_wb: np.ndarray, board: Board
+) -> tuple[dict[str, Camera], dict]:
+    """Re-express cameras and board poses ({view: (R, t) board-to-world}) in the floor world of a board lying at
+    pose (R_wb (3, 3), t_wb (3,), board-to-world, metres) with its printed face up: origin at the centre of its
+    squares, x along its columns, y up along its printed normal (the board plane is y = 0), z along its rows
+    (FLOOR_AXES); metres, right-handed."""
+    centre = np.array([board.squares_x, board.squares_y, 0.0]) * board.square_length / 2
+    rotation = FLOOR_AXES @ R_wb.T  # world to floor world: x_floor = rotation x + shift
+    shift = -rotation @ t_wb - FLOOR_AXES @ centre
+    return _reframe(cameras, boards, rotation, shift)
+
+
 def _anchor_to_board(cameras: dict[str, Camera], boards: dict, view: int):
     """Re-express everything in the frame of the board at `view` (its origin the first chessboard corner)."""
     if view not in boards:
         raise CalibrationError("ChArUco calibration", [f"calibration.board_view {view} was not seen by any camera"])
     R_wb, t_wb = boards[view]
+    return _reframe(cameras, boards, R_wb.T, -R_wb.T @ t_wb)
+
+
+def _reframe(cameras: dict[str, Camera], boards: dict, rotation: np.ndarray, shift: np.ndarray):
+    """Cameras and board poses in the world x_new = rotation (3, 3) x_old + shift (3,), metres."""
     moved = {}
     for name, camera in cameras.items():
+        R = camera.R @ rotation.T
         moved[name] = Camera(
             K=camera.K,
-            R=camera.R @ R_wb,
-            t=camera.R @ t_wb + camera.t,
+            R=R,
+            t=camera.t - R @ shift,
             dist=camera.dist,
             width=camera.width,
             height=camera.height,
             role=camera.role,
         )
-    poses = {v: (R_wb.T @ R, R_wb.T @ (t - t_wb)) for v, (R, t) in boards.items()}
+    poses = {v: (rotation @ R, rotation @ t + shift) for v, (R, t) in boards.items()}
     return moved, poses

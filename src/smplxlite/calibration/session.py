@@ -17,6 +17,7 @@ from smplxlite.calibration.charuco import (
     DISTORTION_MODELS,
     CalibrationError,
     CalibrationSettings,
+    FloorView,
     calibrate_rig,
     camera_intrinsics,
     charuco_board,
@@ -26,7 +27,7 @@ from smplxlite.calibration.charuco import (
 from smplxlite.geometry import Camera
 from smplxlite.io.atomic import write_text_atomic
 from smplxlite.io.cameras import read_cameras_json, read_easymocap, write_cameras_json, write_easymocap
-from smplxlite.io.capture import read_rig
+from smplxlite.io.capture import read_floor, read_rig
 from smplxlite.logs import Progress
 
 log = logging.getLogger(__name__)
@@ -34,18 +35,37 @@ _VIEW_FILE = re.compile(r"^(\d+)\.(png|jpg|jpeg)$", re.IGNORECASE)
 
 
 def calibrate_session(root: str | os.PathLike, settings: CalibrationSettings) -> tuple[dict[str, Camera], dict]:
-    """Calibrate the rig of a ChArUco session folder (rig.yaml, charuco/<cam>/<k>.png): detect the board, estimate
-    each camera's intrinsics, detect again with them, then adjust all cameras and board poses jointly.
-    Returns (cameras by name with their roles, report)."""
+    """Calibrate the rig of a ChArUco session folder (rig.yaml, charuco/<cam>/<k>.png, and floor.yaml naming the
+    view of a board lying on the floor): detect the board, estimate each camera's intrinsics, detect again with them,
+    then adjust all cameras and board poses jointly and put the world where settings.anchor says (the floor view
+    takes no part in the adjustment: its board may differ from rig.yaml's). Returns (cameras by name with their
+    roles, report). Stops before detecting anything when settings.anchor is 'floor' and the session has no
+    floor.yaml."""
     root = Path(root)
     rig = read_rig(root / "rig.yaml")
     board = charuco_board(rig.board)
+    floor_file = root / "floor.yaml"
+    if settings.anchor == "floor" and not floor_file.is_file():
+        raise CalibrationError(
+            str(root),
+            [
+                f"no {floor_file}: calibration.anchor 'floor' puts the world on a board lying on the floor, and the"
+                " session must name that board view (floor.yaml with 'view: <k>', docs/calibration.md); or set"
+                " calibration.anchor to 'camera' or 'board'"
+            ],
+        )
+    floor = read_floor(floor_file, rig.board) if floor_file.is_file() else None
+    floor_board = charuco_board(floor.board) if floor else None
     missing = [name for name in rig.cameras if not (root / "charuco" / name).is_dir()]
     if missing:
         raise CalibrationError(str(root), [f"camera '{name}': no folder {root / 'charuco' / name}" for name in missing])
     images = {name: _views(root / "charuco" / name) for name in rig.cameras}
+    floor_images = {name: views.pop(floor.view) for name, views in images.items() if floor and floor.view in views}
+    if floor and not floor_images:
+        raise CalibrationError(str(root), [f"{floor_file}: no camera has the floor view charuco/<cam>/{floor.view}"])
     progress = Progress("cameras detected", len(images), log)
-    observations, object_points = {}, board.getChessboardCorners().astype(np.float64)
+    observations, floor_observations = {}, {}
+    object_points = board.getChessboardCorners().astype(np.float64)
     nonzero = DISTORTION_MODELS[settings.distortion]
     for name, views in images.items():
         spec = rig.cameras[name]
@@ -53,21 +73,29 @@ def calibrate_session(root: str | os.PathLike, settings: CalibrationSettings) ->
             view: obs for view, path in views.items() if (obs := detect_corners(_grey(path, spec), board)) is not None
         }
         usable = usable_views(first, object_points, rig.board.square_length, settings.min_view_corners)
+        lens = (None, None)
         if len(usable) >= settings.min_views:  # second pass with this camera's lens model
             # at least k1 k2 p1 p2 here, whatever the model calibrated: this lens only guides OpenCV's corner
             # refinement, and from k1 k2 alone it misplaced corners (0.25 against 0.10 px) in a tiny-rig camera
             K, dist, _ = camera_intrinsics(
                 usable, object_points, (spec.width, spec.height), max(nonzero, DISTORTION_MODELS["k1k2p1p2"])
             )
+            lens = (K, dist)
             first = {
                 view: obs
                 for view, path in views.items()
                 if (obs := detect_corners(_grey(path, spec), board, K, dist)) is not None
             }
         observations[name] = first
+        if name in floor_images and (obs := detect_corners(_grey(floor_images[name], spec), floor_board, *lens)):
+            floor_observations[name] = obs
         progress.step()
     sizes = {name: (spec.width, spec.height) for name, spec in rig.cameras.items()}
-    result = calibrate_rig(observations, sizes, rig.board, settings)
+    floor_view = FloorView(floor.view, floor.board, floor_observations) if floor else None
+    try:
+        result = calibrate_rig(observations, sizes, rig.board, settings, floor_view)
+    except CalibrationError as error:
+        raise CalibrationError(str(root), error.problems) from error
     cameras = {name: _with_role(camera, rig.cameras[name].role) for name, camera in result.cameras.items()}
     report = {
         "method": "charuco",
@@ -77,6 +105,8 @@ def calibrate_session(root: str | os.PathLike, settings: CalibrationSettings) ->
         "board_views": len(result.board_poses),
         "rms_px": float(np.sqrt(np.mean([r["rms_px"] ** 2 for r in result.report.values()]))),
     }
+    if result.floor:
+        report["floor"] = result.floor
     return cameras, report
 
 
