@@ -1,5 +1,5 @@
 """Calibration sessions of the synthetic rig: a ChArUco board (cv2.aruco's own board image on a plane) held at many
-poses in the capture volume and seen by every camera."""
+poses in the capture volume and seen by every camera, and a floor board lying at the studio's origin."""
 
 from __future__ import annotations
 
@@ -93,6 +93,14 @@ def board_poses(
         ).as_matrix()
         poses.append(BoardPose(facing @ tilt, centre))
     return poses
+
+
+def floor_pose() -> BoardPose:
+    """The floor board's pose: lying flat on the studio floor (y = 0), printed face up, its centre at the studio's
+    origin, its columns (board x) along the studio's +x and its rows (board y) along +z, so that the board's z axis
+    (into the board) points down, -y."""
+    rotation = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])  # columns: board x, y, z in the studio
+    return BoardPose(rotation, np.zeros(3))
 
 
 def board_world_vertices(spec: dict, pose: BoardPose) -> np.ndarray:

@@ -5,7 +5,8 @@ Capture folder: rig.yaml; rgb/<cam>/<frame>.png; ir/<cam>/<frame>.png; backgroun
 annots/<cam>/<frame>.json (simulated detector, RGB cameras); contact_sheet.png; gt/cameras.json,
 gt/meshes/<frame>.ply (posed clothed surface), gt/body/<frame>.json (body parameters), gt/keypoints3d/<frame>.json,
 gt/masks/<cam>/<frame>.png, gt/texture.png, gt/clothed_rest.obj (the clothed rest mesh with its texture),
-gt/subject.json. Calibration folder: rig.yaml, charuco/<cam>/<k>.png, gt/cameras.json, gt/board_poses.json.
+gt/subject.json. Calibration folder: rig.yaml, floor.yaml, charuco/<cam>/<k>.png, gt/cameras.json, gt/board_poses.json,
+gt/floor_pose.json.
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 import torch
+import yaml
 
 from smplxlite.body import LBS, BodyModel, load_body_model, matrix_to_axis_angle
 from smplxlite.geometry import Camera, camera_rays
@@ -31,7 +33,13 @@ from smplxlite.logs import Progress
 from smplxlite.mesh import vertex_normals
 from smplxlite.render import IRSensor, Lighting, RayScene, TexturedMesh, render, render_ir
 from smplxlite.settings import config_values, schema_defaults, schema_settings
-from smplxlite.synthetic.calibration import board_in_view, board_poses, board_surface, board_world_vertices
+from smplxlite.synthetic.calibration import (
+    board_in_view,
+    board_poses,
+    board_surface,
+    board_world_vertices,
+    floor_pose,
+)
 from smplxlite.synthetic.detector import DetectorNoise, detect, keypoint_visibility, write_annots
 from smplxlite.synthetic.environment import studio
 from smplxlite.synthetic.motion import action_motion
@@ -101,22 +109,29 @@ def generate_capture(
 
 
 def generate_calibration(settings: SyntheticSettings, out_dir: str | os.PathLike) -> None:
-    """Render a ChArUco calibration session of the rig into out_dir (replaced atomically)."""
+    """Render a ChArUco calibration session of the rig into out_dir (replaced atomically): the hand-held board's
+    poses as views 0 to calibration_views - 1, then one view of the floor board lying at the studio's origin,
+    named by the session's floor.yaml."""
     with _staging(out_dir) as root:
         rig = settings.rig()
         rng = np.random.default_rng([settings.seed, 2])
         spec = settings.preset.board
-        vertices, faces, uvs, texture = board_surface(spec)
         poses = board_poses(list(rig.cameras.values()), settings.preset.calibration_views, rng)
-        progress = Progress("board poses", len(poses), log)
+        views = [(spec, pose) for pose in poses] + [(settings.preset.floor_board, floor_pose())]
+        progress = Progress("board poses", len(views), log)
         fine = {name: _finer(camera) for name, camera in rig.cameras.items()}
         rays = {name: camera_rays(camera) for name, camera in fine.items()}
-        for k, pose in enumerate(poses):
-            board = TexturedMesh.from_arrays(board_world_vertices(spec, pose), faces, uvs, faces, texture)
+        surfaces = {}
+        for k, (board_spec, pose) in enumerate(views):
+            key = json.dumps(board_spec, sort_keys=True)
+            if key not in surfaces:
+                surfaces[key] = board_surface(board_spec)
+            _, faces, uvs, texture = surfaces[key]
+            board = TexturedMesh.from_arrays(board_world_vertices(board_spec, pose), faces, uvs, faces, texture)
             for name, camera in rig.cameras.items():
                 # a plain grey room behind the board: only the board's pixels need shading, and only views that
                 # can see the board need rendering
-                if board_in_view(spec, pose, camera):
+                if board_in_view(board_spec, pose, camera):
                     grey = torch.full(
                         (fine[name].height, fine[name].width, 3), _CALIBRATION_ROOM_GREY, dtype=board.texture.dtype
                     )
@@ -133,10 +148,17 @@ def generate_calibration(settings: SyntheticSettings, out_dir: str | os.PathLike
                 write_image(root / "charuco" / name / f"{k:06d}.png", image)
             progress.step()
         _write_rig(root, rig, settings.preset)
+        floor = {"view": len(poses), "board": dict(settings.preset.floor_board)}
+        write_text_atomic(root / "floor.yaml", yaml.safe_dump(floor, sort_keys=False))
         write_text_atomic(
             root / "gt" / "board_poses.json",
             json.dumps([{"rotation": p.rotation.tolist(), "centre": p.centre.tolist()} for p in poses], indent=1)
             + "\n",
+        )
+        pose = floor_pose()
+        write_text_atomic(
+            root / "gt" / "floor_pose.json",
+            json.dumps({"rotation": pose.rotation.tolist(), "centre": pose.centre.tolist()}, indent=1) + "\n",
         )
 
 
@@ -384,8 +406,6 @@ def _light_direction() -> np.ndarray:
 
 
 def _write_rig(root: Path, rig: SyntheticRig, preset_: Preset) -> None:
-    import yaml
-
     write_text_atomic(root / "rig.yaml", yaml.safe_dump(rig.rig_yaml(preset_), sort_keys=False))
     write_cameras_json(root / "gt" / "cameras.json", rig.cameras)
 

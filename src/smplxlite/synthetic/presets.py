@@ -31,7 +31,10 @@ class Preset:
     spacing; frames_per_action: clip length that motions are spread over; calibration_views: ChArUco board poses;
     texture_size: texels per side of each subject's texture; board: ChArUco spec (squares, lengths, dictionary; the
     markers leave a margin of a fifth of the square on each side, so that the corner refinement of small views does
-    not reach their edges)."""
+    not reach their edges); floor_board: the ChArUco spec of the board that lies on the floor at the studio's origin
+    in one more view of the calibration session: a floor mat of 2.25 x 1.5 m, larger than the hand-held board, since
+    the cameras see the floor at a grazing angle from 2.5 to 4 metres (the tiny rig found at most one corner of the
+    hand-held board lying there, and 7 to 13 per camera of this one)."""
 
     name: str
     rgb_rings: tuple[Ring, ...]
@@ -58,6 +61,15 @@ class Preset:
             "squares_y": 4,
             "square_length": 0.14,
             "marker_length": 0.09,
+            "dictionary": "DICT_4X4_50",
+        }
+    )
+    floor_board: dict = field(
+        default_factory=lambda: {
+            "squares_x": 9,
+            "squares_y": 6,
+            "square_length": 0.25,
+            "marker_length": 0.2,
             "dictionary": "DICT_4X4_50",
         }
     )
