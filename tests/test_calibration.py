@@ -6,6 +6,12 @@ rigid alignment of the world frames, camera centres within 5 mm, rotations withi
 within 0.5 % (measured with the default radial lens model: 1.5 mm, 0.13 degrees, 0.15 %; with the tangential terms
 as well, 1.9 mm and 0.53 degrees, a principal point 3 px off turning the camera). The demo preset's figures are in
 docs/benchmarks.md.
+
+The default world (anchor floor) is the floor board's, which the synthetic session lays at the studio's origin, so
+it is compared with the truth directly: up axis within 1 degree and floor height within 1 cm (measured 0.03 degrees
+and 2.2 mm), camera rotations within the aligned bound of 0.3 degrees (0.20) and centres within 6 mm (2.2 to 5.5 mm:
+the floor board, 7 to 13 corners per camera at a grazing angle with an RMS of 0.38 px, places the origin to about 3 mm
+and the heading to 0.04 degrees, on top of the 0.5 to 2.6 mm of the aligned centres).
 """
 
 from __future__ import annotations
@@ -68,6 +74,41 @@ def test_charuco_calibration_matches_the_ground_truth_rig(calibrated, tiny_calib
         for a, b in pairs
     ]
     assert np.mean(ratios) == pytest.approx(1.0, abs=0.01)
+
+
+def floor_frame_errors(estimated: dict, truth: dict) -> tuple[float, float]:
+    """(angle in degrees between the estimated world's up axis and the truth's, height in mm of the estimated floor
+    above the true one at the estimated origin), from the rigid alignment of the camera centres."""
+    names = list(truth)
+    rotation, translation = rigid_alignment(
+        np.array([estimated[n].centre for n in names]), np.array([truth[n].centre for n in names])
+    )
+    up = rotation @ [0.0, 1.0, 0.0]
+    return float(np.degrees(np.arccos(np.clip(up[1], -1, 1)))), float(abs(translation[1]) * 1000)
+
+
+def test_the_default_world_is_the_floor_board_turned_y_up(calibrated, tiny_calibration):
+    # the synthetic floor board lies at the studio's origin, so the calibrated world is the truth's (y up, floor at
+    # y = 0) without any alignment
+    cameras, report = calibrated
+    truth = read_cameras_json(tiny_calibration / "gt" / "cameras.json")
+    assert report["settings"]["anchor"] == "floor" and report["floor"]["view"] == 48
+    assert report["floor"]["rms_px"] <= 0.5 and sum(report["floor"]["corners"].values()) >= 12
+    up_deg, floor_mm = floor_frame_errors(cameras, truth)
+    assert up_deg < 1.0 and floor_mm < 10.0, (up_deg, floor_mm)
+    for name in truth:
+        centre_mm = np.linalg.norm(cameras[name].centre - truth[name].centre) * 1000
+        relative = cameras[name].R.T @ truth[name].R
+        angle = np.degrees(np.arccos(np.clip((np.trace(relative) - 1) / 2, -1, 1)))
+        assert centre_mm < 6 and angle < 0.3, (name, centre_mm, angle)
+
+
+def test_a_session_without_a_floor_view_stops_named_for_the_floor_anchor(tiny_calibration, tmp_path):
+    session = tmp_path / "no_floor"
+    shutil.copytree(tiny_calibration, session)
+    (session / "floor.yaml").unlink()
+    with pytest.raises(CalibrationError, match=r"no_floor: calibration failed:\n  no .*floor.yaml: calibration.anchor"):
+        calibrate_session(session, CalibrationSettings())
 
 
 def test_a_camera_with_too_few_board_views_is_named(tiny_calibration, tmp_path):
@@ -157,6 +198,33 @@ def test_corners_on_one_line_do_not_count():
         ]
         ids = np.arange(6) if view == 8 else np.arange(len(corners))
         views[view] = Observation(ids, camera.project(world[ids]) + rng.normal(0, 0.05, (len(ids), 2)))
-    result = calibrate_rig({"cam": views}, {"cam": (400, 300)}, board, CalibrationSettings())
+    result = calibrate_rig({"cam": views}, {"cam": (400, 300)}, board, CalibrationSettings(anchor="camera"))
     assert result.report["cam"]["views"] == 8
     assert result.cameras["cam"].K[0, 0] == pytest.approx(376.0, rel=0.005)
+
+
+def test_the_floor_world_puts_the_floor_board_face_up_at_the_origin():
+    # sign conventions against the synthetic truth: the studio's cameras, moved into an arbitrary world together
+    # with the floor board lying at the studio's origin, come back unchanged
+    from scipy.spatial.transform import Rotation
+
+    from smplxlite.calibration.charuco import FLOOR_AXES, _reframe, reframe_to_floor
+    from smplxlite.io.capture import Board
+    from smplxlite.synthetic import SyntheticSettings
+    from smplxlite.synthetic.calibration import floor_pose
+
+    settings = SyntheticSettings.from_config({"preset": "tiny"}, seed=5)
+    studio = settings.rig().cameras
+    board = Board(**settings.preset.floor_board)
+    pose = floor_pose()
+    assert np.allclose(pose.rotation @ [0.0, 0.0, -1.0], [0.0, 1.0, 0.0])  # the printed face looks up
+    assert np.allclose(FLOOR_AXES @ [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]) and np.linalg.det(FLOOR_AXES) == 1.0
+    half = np.array([board.squares_x, board.squares_y, 0.0]) * board.square_length / 2
+    rotation = Rotation.from_euler("xyz", [30.0, -70.0, 110.0], degrees=True).as_matrix()
+    shift = np.array([0.4, -1.2, 2.5])
+    moved, _ = _reframe(studio, {}, rotation, shift)
+    R_wb = rotation @ pose.rotation
+    t_wb = rotation @ (pose.centre - pose.rotation @ half) + shift
+    back, _ = reframe_to_floor(moved, {}, R_wb, t_wb, board)
+    for name, camera in studio.items():
+        assert np.allclose(back[name].R, camera.R) and np.allclose(back[name].centre, camera.centre), name

@@ -145,6 +145,30 @@ def test_charuco_corners_are_found_where_the_board_faces_the_camera(calibration,
     assert np.median(np.concatenate(errors)) < 0.5  # the rendered board sits where the ground truth says
 
 
+def test_the_floor_board_lies_face_up_at_the_origin_in_the_view_floor_yaml_names(calibration, settings):
+    from smplxlite.io.capture import Board, read_floor
+
+    floor = read_floor(calibration / "floor.yaml", None)
+    assert floor.view == settings.preset.calibration_views and floor.board == Board(**settings.preset.floor_board)
+    truth = json.loads((calibration / "gt" / "floor_pose.json").read_text())
+    pose = BoardPose(np.array(truth["rotation"]), np.array(truth["centre"]))
+    assert np.allclose(pose.centre, 0.0) and np.allclose(pose.rotation @ [0.0, 0.0, -1.0], [0.0, 1.0, 0.0])
+    spec = settings.preset.floor_board
+    board = charuco_board(spec)
+    detector = cv2.aruco.CharucoDetector(board)
+    centre = np.array([spec["squares_x"], spec["squares_y"], 0.0]) * spec["square_length"] / 2
+    errors = []
+    for name, camera in read_cameras_json(calibration / "gt" / "cameras.json").items():
+        image = cv2.imread(str(calibration / "charuco" / name / f"{floor.view:06d}.png"), cv2.IMREAD_GRAYSCALE)
+        corners, ids, *_ = detector.detectBoard(image)
+        if ids is not None:
+            world = (board.getChessboardCorners()[ids.ravel()] - centre) @ pose.rotation.T + pose.centre
+            assert np.allclose(world[:, 1], 0.0)  # on the floor
+            errors.append(np.linalg.norm(corners.reshape(-1, 2) - camera.project(world), axis=1))
+    assert len(errors) == len(settings.rig().cameras)  # every camera of the tiny rig finds some of its corners
+    assert np.median(np.concatenate(errors)) < 0.5
+
+
 def test_ir_stereo_pair_gives_valid_disparity_on_the_person(capture):
     rig = read_capture(capture).rig
     cameras = read_cameras_json(capture / "gt" / "cameras.json")
