@@ -90,7 +90,7 @@ properties:
         enum: [floor, camera, board]
         default: floor
         description: "world frame: floor (floor-aligned, y up: the board lying on the floor in the view that the session's floor.yaml names, its centre the origin), a camera's frame (reference_camera) or the board's frame at board_view"
-      reference_camera: {type: [string, "null"], default: null, description: "camera whose frame is the world (null: the rig's first camera)"}
+      reference_camera: {type: [string, "null"], default: null, description: "camera whose frame is the world when anchor is camera, and whose pose the bundle adjustment holds fixed (null: the rig's first camera)"}
       board_view: {type: integer, minimum: 0, default: 0, description: board view that defines the world when anchor is board}
       robust_scale: {type: number, exclusiveMinimum: 0, default: 1.0, description: "pixels beyond which the bundle adjustment's loss turns linear (Huber)"}
       max_iterations: {type: integer, minimum: 1, default: 100, description: iteration limit of the bundle adjustment}
