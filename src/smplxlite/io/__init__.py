@@ -12,7 +12,18 @@ from smplxlite.io.cameras import (
     write_cameras_json,
     write_easymocap,
 )
-from smplxlite.io.capture import Board, CameraSpec, Capture, CaptureError, Rig, read_capture, read_rig, validate_capture
+from smplxlite.io.capture import (
+    Board,
+    CameraSpec,
+    Capture,
+    CaptureError,
+    Floor,
+    Rig,
+    read_capture,
+    read_floor,
+    read_rig,
+    validate_capture,
+)
 from smplxlite.io.depth import DepthFileError, read_depth, read_rectified_cameras, write_depth, write_rectified_cameras
 from smplxlite.io.images import (
     ImageFileError,
@@ -36,6 +47,7 @@ __all__ = [
     "CameraSpec",
     "Capture",
     "CaptureError",
+    "Floor",
     "DepthFileError",
     "ImageFileError",
     "LitedFileError",
@@ -53,6 +65,7 @@ __all__ = [
     "read_capture",
     "read_depth",
     "read_easymocap",
+    "read_floor",
     "read_exr_channels",
     "read_image",
     "read_lited",
