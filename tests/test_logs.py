@@ -1,4 +1,4 @@
-"""Job logs and progress: what a rule's log says, and the frame chunks of the workflow."""
+"""Job logs and progress, staged output folders and the frame chunks of the workflow."""
 
 from __future__ import annotations
 
@@ -40,3 +40,19 @@ def test_frame_chunks_are_named_by_their_first_frame():
         frame_chunks(5, 4, 1)
     with pytest.raises(ValueError, match="frames_per_job must be at least 1"):
         frame_chunks(0, 4, 0)
+
+
+def test_a_staged_folder_replaces_its_target_only_when_complete(tmp_path):
+    from smplxlite.io.atomic import atomic_folder
+
+    target = tmp_path / "out" / "chunk"
+    target.mkdir(parents=True)
+    (target / "old.txt").write_text("old")
+    with pytest.raises(RuntimeError), atomic_folder(target) as staging:
+        (staging / "half.txt").write_text("half")
+        raise RuntimeError("interrupted")
+    assert sorted(path.name for path in (tmp_path / "out").iterdir()) == ["chunk"]  # no temporary left behind
+    assert (target / "old.txt").read_text() == "old"
+    with atomic_folder(target) as staging:
+        (staging / "new.txt").write_text("new")
+    assert sorted(path.name for path in target.iterdir()) == ["new.txt"]

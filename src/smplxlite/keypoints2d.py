@@ -36,12 +36,8 @@ A midpoint's confidence is the lower of its two ends' (missing when either is).
 
 from __future__ import annotations
 
-import contextlib
 import logging
 import os
-import shutil
-import tempfile
-from collections.abc import Iterator
 from dataclasses import field
 from pathlib import Path
 from typing import Protocol
@@ -50,6 +46,7 @@ import cv2
 import numpy as np
 
 from smplxlite.body.keypoints import BODY, FACE, LEFT_HAND, NUM_KEYPOINTS, RIGHT_HAND
+from smplxlite.io.atomic import atomic_folder
 from smplxlite.io.capture import read_capture
 from smplxlite.io.images import read_image
 from smplxlite.io.keypoints import FACE70_KEPT, KeypointsError, NoPersonError, read_annots, read_openpose, write_annots
@@ -573,7 +570,7 @@ def detect_chunk(
         logger.info("keypoints of %d cameras x %d frames by backend %s", len(cameras), len(frames), settings.backend)
     found: dict[str, dict[int, int]] = {camera: {} for camera in cameras}
     progress = Progress("keypoints: views", len(cameras) * len(frames), logger)
-    with _staged_folder(out_dir) as staging:
+    with atomic_folder(out_dir) as staging:
         for camera in cameras:
             spec = capture.rig.cameras[camera]
             for frame in frames:
@@ -639,17 +636,3 @@ def _threshold(points: np.ndarray, threshold: float) -> np.ndarray:
     points = points.copy()
     points[~(points[:, 2] >= threshold) | ~(points[:, 2] > 0)] = 0.0
     return points
-
-
-@contextlib.contextmanager
-def _staged_folder(out_dir: str | os.PathLike) -> Iterator[Path]:
-    """A temporary folder beside `out_dir` that replaces it when the block completes (removed on an exception)."""
-    target = Path(out_dir)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    temporary = Path(tempfile.mkdtemp(prefix=f".{target.name}.", dir=target.parent))
-    try:
-        yield temporary
-        shutil.rmtree(target, ignore_errors=True)
-        os.replace(temporary, target)
-    finally:
-        shutil.rmtree(temporary, ignore_errors=True)

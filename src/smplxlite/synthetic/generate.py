@@ -14,7 +14,6 @@ from __future__ import annotations
 import json
 import logging
 import os
-import shutil
 from dataclasses import field, fields
 from pathlib import Path
 
@@ -25,7 +24,7 @@ import yaml
 
 from smplxlite.body import LBS, BodyModel, load_body_model, matrix_to_axis_angle
 from smplxlite.geometry import Camera, camera_rays
-from smplxlite.io.atomic import write_text_atomic
+from smplxlite.io.atomic import atomic_folder, write_text_atomic
 from smplxlite.io.cameras import write_cameras_json
 from smplxlite.io.images import write_image
 from smplxlite.io.meshes import Mesh, write_mesh
@@ -104,7 +103,7 @@ def generate_capture(
 ) -> None:
     """Render the capture of `subject_name` performing `action` at `frames` into out_dir (replaced atomically)."""
     body = load_body_model(body_model_path)
-    with _staging(out_dir) as root:
+    with atomic_folder(out_dir) as root:
         _Capture(settings, body, subject_name, action, frames, root).run()
 
 
@@ -112,7 +111,7 @@ def generate_calibration(settings: SyntheticSettings, out_dir: str | os.PathLike
     """Render a ChArUco calibration session of the rig into out_dir (replaced atomically): the hand-held board's
     poses as views 0 to calibration_views - 1, then one view of the floor board lying at the studio's origin,
     named by the session's floor.yaml."""
-    with _staging(out_dir) as root:
+    with atomic_folder(out_dir) as root:
         rig = settings.rig()
         rng = np.random.default_rng([settings.seed, 2])
         spec = settings.preset.board
@@ -425,24 +424,3 @@ def _contact_sheet(views: list[tuple[str, np.ndarray, np.ndarray]], height: int 
         tiles_top.append(cv2.resize(colour.astype(np.float32), (width, height), interpolation=cv2.INTER_AREA))
         tiles_bottom.append(np.repeat(cv2.resize(mask.astype(np.float32), (width, height))[..., None], 3, axis=2))
     return np.concatenate([np.concatenate(tiles_top, axis=1), np.concatenate(tiles_bottom, axis=1)], axis=0)
-
-
-class _staging:
-    """Context manager: a temporary folder beside `out_dir` that replaces it when the block completes."""
-
-    def __init__(self, out_dir):
-        self.target = Path(out_dir)
-        self.temporary = self.target.with_name(f".{self.target.name}.partial-{os.getpid()}")
-
-    def __enter__(self) -> Path:
-        shutil.rmtree(self.temporary, ignore_errors=True)
-        self.temporary.mkdir(parents=True)
-        return self.temporary
-
-    def __exit__(self, kind, value, traceback):
-        if kind is None:
-            shutil.rmtree(self.target, ignore_errors=True)
-            os.replace(self.temporary, self.target)
-        else:
-            shutil.rmtree(self.temporary, ignore_errors=True)
-        return False
