@@ -145,6 +145,40 @@ def test_given_calibrations_are_imported_and_must_cover_every_camera(tiny_calibr
         import_calibration(tmp_path / "empty")
 
 
+def test_an_easymocap_calibration_takes_its_roles_and_sizes_from_the_sessions_rig(tiny_calibration, tmp_path):
+    """EasyMocap's own intri.yml / extri.yml hold neither roles nor image sizes: rig.yaml gives both."""
+    import cv2
+
+    truth = read_cameras_json(tiny_calibration / "gt" / "cameras.json")
+    folder = tmp_path / "easymocap"
+    folder.mkdir()
+    for name, matrices in (("intri.yml", ("K", "dist")), ("extri.yml", ("R", "T"))):
+        storage = cv2.FileStorage(str(folder / name), cv2.FILE_STORAGE_WRITE)
+        storage.startWriteStruct("names", cv2.FILE_NODE_SEQ)
+        for camera in truth:
+            storage.write("", camera)
+        storage.endWriteStruct()
+        for camera, value in truth.items():
+            arrays = {
+                "K": value.K,
+                "dist": value.dist.reshape(1, -1),
+                "R": cv2.Rodrigues(value.R)[0],
+                "T": value.t.reshape(3, 1),
+            }
+            for key in matrices:
+                storage.write(f"{key}_{camera}", arrays[key])
+        storage.release()
+    (folder / "rig.yaml").write_text((tiny_calibration / "rig.yaml").read_text())
+    cameras, _ = import_calibration(folder)
+    assert {name: camera.role for name, camera in cameras.items()} == {
+        name: camera.role for name, camera in truth.items()
+    }
+    assert {camera.role for camera in cameras.values()} == {"rgb", "ir"}
+    assert all(
+        (camera.width, camera.height) == (truth[name].width, truth[name].height) for name, camera in cameras.items()
+    )
+
+
 def test_board_anchor_puts_the_chosen_board_view_at_the_origin(tiny_calibration):
     cameras, _ = calibrate_session(
         tiny_calibration, CalibrationSettings(anchor="board", board_view=0, distortion="k1k2")

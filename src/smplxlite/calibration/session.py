@@ -3,6 +3,7 @@ or an existing calibration imported instead."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import logging
 import os
@@ -112,20 +113,24 @@ def calibrate_session(root: str | os.PathLike, settings: CalibrationSettings) ->
 
 def import_calibration(root: str | os.PathLike) -> tuple[dict[str, Camera], dict]:
     """Read a given calibration from a session folder: cameras.json, else EasyMocap intri.yml + extri.yml (image
-    sizes from their W_/H_ entries or from the folder's rig.yaml)."""
+    sizes from their W_/H_ entries or from the folder's rig.yaml). Where the folder has a rig.yaml, its roles hold:
+    EasyMocap's files carry none (they would all read as RGB), and rig.yaml is what the stages read views by."""
     root = Path(root)
+    rig = read_rig(root / "rig.yaml") if (root / "rig.yaml").is_file() else None
     if (root / "cameras.json").is_file():
         cameras = read_cameras_json(root / "cameras.json")
         source = root / "cameras.json"
     elif (root / "intri.yml").is_file() and (root / "extri.yml").is_file():
-        sizes = None
-        if (root / "rig.yaml").is_file():
-            rig = read_rig(root / "rig.yaml")
-            sizes = {name: (spec.width, spec.height) for name, spec in rig.cameras.items()}
+        sizes = None if rig is None else {name: (spec.width, spec.height) for name, spec in rig.cameras.items()}
         cameras = read_easymocap(root / "intri.yml", root / "extri.yml", sizes)
         source = root / "intri.yml"
     else:
         raise CalibrationError(str(root), ["no cameras.json and no intri.yml + extri.yml to import"])
+    if rig is not None:
+        cameras = {
+            name: dataclasses.replace(camera, role=rig.cameras[name].role) if name in rig.cameras else camera
+            for name, camera in cameras.items()
+        }
     return cameras, {
         "method": "import",
         "session": str(root),
