@@ -18,7 +18,7 @@ from smplxlite.io.capture import read_capture, validate_capture
 from smplxlite.io.images import read_image
 from smplxlite.io.meshes import read_mesh
 from smplxlite.synthetic import ACTIONS, SyntheticSettings, generate_capture
-from smplxlite.synthetic.calibration import BoardPose, board_faces_camera, charuco_board
+from smplxlite.synthetic.calibration import BoardPose, board_world_vertices, charuco_board
 from smplxlite.synthetic.detector import DetectorNoise, detect, read_annots
 from smplxlite.synthetic.motion import action_motion
 from smplxlite.synthetic.subjects import BOTTOM, SHOES, TOP, dress, subject
@@ -42,6 +42,19 @@ def capture(settings, anny_model_file, tmp_path_factory):
 @pytest.fixture(scope="module")
 def calibration(tiny_calibration):
     return tiny_calibration
+
+
+def board_faces_camera(spec: dict, pose: BoardPose, camera, max_angle: float = 35.0) -> bool:
+    """Whether the board's printed face is turned towards the camera within max_angle degrees and lies wholly in
+    view."""
+    corners = board_world_vertices(spec, pose)
+    front = -pose.rotation[:, 2]
+    to_camera = camera.centre - pose.centre
+    cosine = front @ to_camera / np.linalg.norm(to_camera)
+    if cosine < np.cos(np.radians(max_angle)) or np.any(camera.world_to_camera(corners)[:, 2] <= 0):
+        return False
+    pixels = camera.project(corners)
+    return bool(np.all((pixels >= 0) & (pixels < [camera.width, camera.height])))
 
 
 def test_capture_is_complete_in_the_design_layout(capture):

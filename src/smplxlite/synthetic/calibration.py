@@ -111,19 +111,6 @@ def board_world_vertices(spec: dict, pose: BoardPose) -> np.ndarray:
     return centred @ pose.rotation.T + pose.centre
 
 
-def board_faces_camera(spec: dict, pose: BoardPose, camera, max_angle: float = 35.0) -> bool:
-    """Whether the board's printed face is turned towards the camera within max_angle degrees and lies wholly in
-    view."""
-    corners = board_world_vertices(spec, pose)
-    front = -pose.rotation[:, 2]
-    to_camera = camera.centre - pose.centre
-    cosine = front @ to_camera / np.linalg.norm(to_camera)
-    if cosine < np.cos(np.radians(max_angle)) or np.any(camera.world_to_camera(corners)[:, 2] <= 0):
-        return False
-    pixels = camera.project(corners)
-    return bool(np.all((pixels >= 0) & (pixels < [camera.width, camera.height])))
-
-
 def board_in_view(spec: dict, pose: BoardPose, camera) -> bool:
     """Whether any of the board's printed face can show in the camera's image: turned towards it, in front of it
     and overlapping the image (a cheap test that lets renders skip the views that see only the room)."""
