@@ -54,6 +54,21 @@ def calibration_errors(
     return float(np.max(centres)), float(np.max(angles)), float(np.median(centres))
 
 
+def world_frame_errors(estimated: dict, truth: dict, alignment: tuple[np.ndarray, np.ndarray]) -> dict:
+    """How far the calibrated world is from the truth's floor-aligned, y-up world, without aligning it: the angle
+    (degrees) between the two up axes, the height (mm) of the calibrated floor plane y = 0 over the true floor at the
+    true origin, and the camera centres' errors (mm, median and max) compared directly."""
+    rotation, translation = alignment  # x_truth = rotation @ x_estimated + translation
+    up = rotation @ np.array([0.0, 1.0, 0.0])
+    direct = [np.linalg.norm(estimated[n].centre - truth[n].centre) * 1000 for n in truth]
+    return {
+        "up_axis_deg": float(np.degrees(np.arccos(np.clip(up[1], -1.0, 1.0)))),
+        "floor_height_mm": float(up @ translation / up[1] * 1000),
+        "direct_median_centre_mm": float(np.median(direct)),
+        "direct_max_centre_mm": float(np.max(direct)),
+    }
+
+
 def _seen_from(scene: RayScene, centre: np.ndarray, points: np.ndarray, tolerance: float = 0.003) -> np.ndarray:
     """(P,) whether each of points (P, 3) on the scene's surface is in direct view of `centre` (nothing nearer on
     the ray by more than `tolerance` metres)."""
@@ -85,10 +100,12 @@ def main():
         import json
 
         report = json.loads((calibration.parent / "report.json").read_text())
-        print("calibration\tmax_rms_px\tmedian_centre_mm\tmax_centre_mm\tmax_rotation_deg")
+        world = world_frame_errors(cameras, truth_cameras, alignment)
+        print("calibration\tmax_rms_px\tmedian_centre_mm\tmax_centre_mm\tmax_rotation_deg\t" + "\t".join(world))
         print(
-            f"{calibration}\t{max(c['rms_px'] for c in report['cameras'].values()):.3f}\t{median_centre:.2f}\t"
-            f"{worst_centre:.2f}\t{worst_angle:.3f}"
+            f"{calibration}\t{max(c['rms_px'] for c in report['cameras'].values() if 'rms_px' in c):.3f}\t"
+            f"{median_centre:.2f}\t{worst_centre:.2f}\t{worst_angle:.3f}\t"
+            + "\t".join(f"{value:.3f}" for value in world.values())
         )
         print()
     # the stages below run in the ground truth's frame so that depth and scans compare directly

@@ -463,7 +463,7 @@ def floor_pose(
     IPPE's) of each camera with at least _PNP_CORNERS corners, keeping the lowest cost. Returns (R (3, 3), t (3,))
     board-to-world in metres and {camera: (M,) reprojection errors in pixels}. Raises CalibrationError naming the
     view and the corners per camera when they are fewer than settings.min_view_corners, lie on one line, or no camera
-    has enough to start from."""
+    has _PNP_CORNERS of them off one line to start from."""
     points = charuco_board(floor.board).getChessboardCorners().astype(np.float64)
     seen = {name: obs for name, obs in floor.observations.items() if name in cameras and len(obs.ids)}
     found = ", ".join(f"{name} {len(obs.ids)}" for name, obs in seen.items()) or "none"
@@ -471,15 +471,17 @@ def floor_pose(
         np.concatenate([obs.ids for obs in seen.values()]) if seen else np.zeros(0, dtype=np.int64),
         np.zeros((sum(len(obs.ids) for obs in seen.values()), 2)),
     )
-    starts = [name for name, obs in seen.items() if len(obs.ids) >= _PNP_CORNERS]
-    spread = usable_views({0: merged}, points, floor.board.square_length, settings.min_view_corners)
+    square = floor.board.square_length
+    # a camera whose corners lie on one line has no planar pose to start from (IPPE returns NaN for it)
+    starts = [name for name, obs in seen.items() if usable_views({0: obs}, points, square, _PNP_CORNERS)]
+    spread = usable_views({0: merged}, points, square, settings.min_view_corners)
     if not spread or not starts:
         raise CalibrationError(
             "ChArUco calibration",
             [
                 f"floor view {floor.view}: too few floor board corners to place the floor (corners per camera: {found};"
                 f" needs {settings.min_view_corners} over all cameras, not on one line, and {_PNP_CORNERS} in one"
-                " camera)"
+                " camera, off one line)"
             ],
         )
     names = list(seen)
@@ -503,12 +505,18 @@ def floor_pose(
             points[obs.ids], obs.pixels, camera.K, np.asarray(camera.dist, dtype=float), flags=cv2.SOLVEPNP_IPPE
         )
         for rvec, tvec in zip(rvecs, tvecs):
+            if not (np.all(np.isfinite(rvec)) and np.all(np.isfinite(tvec))):
+                continue
             R_cb = cv2.Rodrigues(rvec)[0]  # board-to-camera, then board-to-world
             R_wb, t_wb = camera.R.T @ R_cb, camera.R.T @ (tvec.reshape(3) - camera.t)
             start = np.concatenate([Rotation.from_matrix(R_wb).as_rotvec(), t_wb])
             solution = least_squares(residuals, start, loss="huber", f_scale=settings.robust_scale, method="trf")
             if best is None or solution.cost < best.cost:
                 best = solution
+    if best is None:
+        raise CalibrationError(
+            "ChArUco calibration", [f"floor view {floor.view}: no camera gives a pose of the floor board ({found})"]
+        )
     errors = np.linalg.norm(residuals(best.x).reshape(-1, 2), axis=1)
     log.info("floor view %d: %d corners (%s), RMS %.3f px", floor.view, len(ids), found, np.sqrt(np.mean(errors**2)))
     per_camera = {name: errors[which == c] for c, name in enumerate(names)}
