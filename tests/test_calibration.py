@@ -262,3 +262,34 @@ def test_the_floor_world_puts_the_floor_board_face_up_at_the_origin():
     back, _ = reframe_to_floor(moved, {}, R_wb, t_wb, board)
     for name, camera in studio.items():
         assert np.allclose(back[name].R, camera.R) and np.allclose(back[name].centre, camera.centre), name
+
+
+def test_a_camera_whose_floor_corners_lie_on_one_line_is_no_start_for_the_floor_pose():
+    """A camera that sees the floor board's corners along one row alone has no planar pose (OpenCV's IPPE returns
+    NaN for it); the floor pose starts from the cameras that see more and still uses every corner."""
+    from smplxlite.calibration.charuco import FloorView, Observation, charuco_board, floor_pose
+    from smplxlite.geometry import intrinsics, look_at
+    from smplxlite.io.capture import Board
+
+    board = Board(9, 6, 0.25, 0.2, "DICT_4X4_250")
+    points = charuco_board(board).getChessboardCorners().astype(np.float64)
+    lying = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])  # board z down into the floor, y up
+    offset = np.array([-1.0, 0.0, 0.6])
+    world = points @ lying.T + offset
+    K = intrinsics(800, 600, 60.0)
+    cameras = {
+        "wide": look_at([0.0, 2.5, 3.0], [0.0, 0.0, 0.0], K, 800, 600),
+        "low": look_at([3.0, 1.8, 1.5], [0.0, 0.0, 0.0], K, 800, 600),
+    }
+    row = np.flatnonzero(np.isclose(points[:, 1], points[0, 1]))[:5]  # one row of corners
+    observations = {
+        "wide": Observation(np.arange(len(points)), cameras["wide"].project(world)),
+        "low": Observation(row, cameras["low"].project(world[row])),
+    }
+    settings = CalibrationSettings()
+    rotation, translation, errors = floor_pose(cameras, FloorView(7, board, observations), settings)
+    np.testing.assert_allclose(rotation, lying, atol=1e-6)
+    np.testing.assert_allclose(translation, offset, atol=1e-6)
+    assert set(errors) == {"wide", "low"} and max(e.max() for e in errors.values()) < 1e-3
+    with pytest.raises(CalibrationError, match="floor view 7: too few floor board corners"):
+        floor_pose(cameras, FloorView(7, board, {"low": observations["low"]}), settings)
