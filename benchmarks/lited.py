@@ -28,7 +28,7 @@ import torch
 
 from smplxlite.body.keypoints import KEYPOINT_NAMES
 from smplxlite.body.lbs import LBS
-from smplxlite.body.lite import DEFAULT_REGIONS
+from smplxlite.body.lite import LiteSettings
 from smplxlite.body.model import load_body_model
 from smplxlite.body_fit.fit import BodyFitSettings, fit_sequence
 from smplxlite.io.body_fit import read_body_fit
@@ -65,7 +65,7 @@ def main() -> None:
     for capture in sorted(path.parent for path in Path(arguments.demo).glob("*/*/annots")):
         subject, action = capture.parent.name, capture.name
         inner = np.zeros(source.num_vertices, dtype=bool)
-        for name in DEFAULT_REGIONS:
+        for name in LiteSettings().regions:
             inner |= source.region_mask(name)
         truth = read_mesh(capture / "gt" / "meshes" / "000000.ply")
         cameras = read_cameras_json(capture / "gt" / "cameras.json")

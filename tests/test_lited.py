@@ -32,12 +32,12 @@ def start(tiny_fit, anny_model_file, anny_lite_file):
     """The Lite model posed with the tiny capture's body fit, frame 0, its rest mesh, and the outside of the clothed
     truth as an ideal scan: the truth's mesh has anny's topology, mouth cavity and eyeballs included, which no
     scanner sees, so the faces of the regions the Lite transfer removes are left out."""
-    from smplxlite.body.lite import DEFAULT_REGIONS
+    from smplxlite.body.lite import LiteSettings
 
     root, _, body_fit, fit = tiny_fit
     source = load_body_model(anny_model_file)
     inner = np.zeros(source.num_vertices, dtype=bool)
-    for name in DEFAULT_REGIONS:
+    for name in LiteSettings().regions:
         inner |= source.region_mask(name)
     lite = load_body_model(anny_lite_file)
     lbs = LBS(lite, torch.float64)

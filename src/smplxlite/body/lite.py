@@ -36,19 +36,6 @@ from smplxlite.settings import schema_settings
 
 log = logging.getLogger(__name__)
 
-DEFAULT_REGIONS = (
-    "eyeballs",
-    "mouth_cavity",
-    "tongue",
-    "teeth",
-    "nostrils",
-    "inner_ears",
-    "toe_seams",
-    "inner_lips",
-    "eye_sockets",
-    "hidden",
-)
-
 
 class LiteError(ValueError):
     """The transfer cannot proceed; the message says why."""

@@ -109,19 +109,8 @@ def views_folder(root: str | os.PathLike, role: str) -> Path:
 def read_rig(path: str | os.PathLike) -> Rig:
     """Read and validate rig.yaml; raises CaptureError naming the file and each missing or wrong key."""
     path = Path(path)
-    if not path.is_file():
-        raise CaptureError(path.parent, [f"{path}: rig.yaml not found"])
-    try:
-        data = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as error:
-        raise CaptureError(path.parent, [f"{path}: not valid YAML: {error}"]) from error
-    validator = jsonschema.Draft202012Validator(_schema("rig"))
-    problems = [
-        f"{path}: {'/'.join(str(p) for p in error.absolute_path) or 'top level'}: {error.message}"
-        for error in validator.iter_errors(data if data is not None else {})
-    ]
-    if problems:
-        raise CaptureError(path.parent, problems)
+    data = _read_yaml(path, "rig")
+    problems = []
     cameras = {
         entry["name"]: CameraSpec(entry["name"], entry["role"], entry["width"], entry["height"])
         for entry in data["cameras"]
@@ -157,19 +146,7 @@ def read_floor(path: str | os.PathLike, board: Board) -> Floor:
     """Read and validate a calibration session's floor.yaml; `board` is the rig's board, taken when the file names
     none. Raises CaptureError naming the file and each missing or wrong key."""
     path = Path(path)
-    if not path.is_file():
-        raise CaptureError(path.parent, [f"{path}: floor.yaml not found"])
-    try:
-        data = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as error:
-        raise CaptureError(path.parent, [f"{path}: not valid YAML: {error}"]) from error
-    validator = jsonschema.Draft202012Validator(_schema("floor"))
-    problems = [
-        f"{path}: {'/'.join(str(p) for p in error.absolute_path) or 'top level'}: {error.message}"
-        for error in validator.iter_errors(data if data is not None else {})
-    ]
-    if problems:
-        raise CaptureError(path.parent, problems)
+    data = _read_yaml(path, "floor")
     return Floor(view=data["view"], board=Board(**data["board"]) if "board" in data else board)
 
 
@@ -241,6 +218,25 @@ def _check_view(path: Path, spec: CameraSpec, decode: bool, what: str) -> list[s
 
 def _listdir(folder: Path) -> list[str]:
     return sorted(os.listdir(folder)) if folder.is_dir() else []
+
+
+def _read_yaml(path: Path, schema: str) -> dict:
+    """A session file (<schema>.yaml) read and validated against io/schemas/<schema>.schema.yaml; raises
+    CaptureError naming the file and each missing or wrong key."""
+    if not path.is_file():
+        raise CaptureError(path.parent, [f"{path}: {schema}.yaml not found"])
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as error:
+        raise CaptureError(path.parent, [f"{path}: not valid YAML: {error}"]) from error
+    validator = jsonschema.Draft202012Validator(_schema(schema))
+    problems = [
+        f"{path}: {'/'.join(str(p) for p in error.absolute_path) or 'top level'}: {error.message}"
+        for error in validator.iter_errors(data if data is not None else {})
+    ]
+    if problems:
+        raise CaptureError(path.parent, problems)
+    return data
 
 
 def _schema(name: str) -> dict:
