@@ -54,7 +54,7 @@ def schema_settings(section: str, required: tuple[str, ...] = ()):
 
     def decorate(cls):
         defaults = schema_defaults(section)
-        top_level = schema_defaults_of_top_level()
+        top_level = _top_level_defaults()
         for name in inspect.get_annotations(cls):
             if name in cls.__dict__ or name in required:
                 continue
@@ -76,19 +76,19 @@ def schema_settings(section: str, required: tuple[str, ...] = ()):
     return decorate
 
 
-def schema_defaults_of_top_level() -> dict:
+def config_values(section: dict) -> dict:
+    """A config section as keyword arguments of a settings dataclass: YAML lists become tuples (the frozen
+    dataclasses' pair and size fields), everything else is passed as it is."""
+    return {key: _frozen(value) for key, value in section.items()}
+
+
+def _top_level_defaults() -> dict:
     """{key: default} of the config's top-level keys that are plain values (seed, device, ...)."""
     return {
         key: prop["default"]
         for key, prop in config_schema()["properties"].items()
         if "default" in prop and not isinstance(prop["default"], dict)
     }
-
-
-def config_values(section: dict) -> dict:
-    """A config section as keyword arguments of a settings dataclass: YAML lists become tuples (the frozen
-    dataclasses' pair and size fields), everything else is passed as it is."""
-    return {key: _frozen(value) for key, value in section.items()}
 
 
 def _from_config(cls, section: dict | None = None, **extra):
