@@ -261,16 +261,14 @@ class _Capture:
                 ).image.numpy()
                 write_image(self.root / "background" / "rgb" / f"{name}.png", self._noisy(image, rng))
             else:
-                image = render_ir(
-                    scene,
-                    albedo,
-                    camera,
-                    list(self.rig.projectors.values()),
-                    self.settings.ir_sensor,
-                    rng,
-                    self.rays[name],
-                )
+                image = self._ir_view(scene, albedo, name, rng)
                 write_image(self.root / "background" / "ir" / f"{name}.png", image)
+
+    def _ir_view(self, scene, albedo, name: str, rng: np.random.Generator) -> np.ndarray:
+        """The IR image of camera `name` of the scene, lit by every projector of the rig, with sensor noise."""
+        projectors = list(self.rig.projectors.values())
+        camera = self.rig.cameras[name]
+        return render_ir(scene, albedo, camera, projectors, self.settings.ir_sensor, rng, self.rays[name])
 
     def _frame(self, frame: int) -> list[tuple[str, np.ndarray, np.ndarray]]:
         motion = self.motion
@@ -303,15 +301,7 @@ class _Capture:
                 detections = detect(keypoints, visible, camera, self.settings.detector, rng)
                 write_annots(self.root / "annots" / name / f"{stem}.json", detections, camera, f"rgb/{name}/{stem}.png")
             else:
-                image = render_ir(
-                    scene,
-                    albedo,
-                    camera,
-                    list(self.rig.projectors.values()),
-                    self.settings.ir_sensor,
-                    rng,
-                    self.rays[name],
-                )
+                image = self._ir_view(scene, albedo, name, rng)
                 write_image(self.root / "ir" / name / f"{stem}.png", image)
                 origins, directions = self.rays[name]
                 mask = (scene.cast(origins, directions).geometry == 0).reshape(camera.height, camera.width)
