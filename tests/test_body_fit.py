@@ -14,8 +14,7 @@ from smplxlite.body.lbs import LBS
 from smplxlite.body.model import load_body_model
 from smplxlite.body_fit.fit import BodyFitError, BodyFitSettings, fit_action, fit_sequence
 from smplxlite.body_fit.keypoint_model import joint_groups, keypoint_body_model
-from smplxlite.body_fit.losses import Projection
-from smplxlite.geometry import intrinsics, look_at
+from smplxlite.geometry import Projection, intrinsics, look_at
 from smplxlite.io.body_fit import read_body_fit
 from smplxlite.io.cameras import read_cameras_json
 from smplxlite.io.keypoints import read_keypoints3d, read_smpl

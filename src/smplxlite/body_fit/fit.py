@@ -28,8 +28,8 @@ from smplxlite.body.keypoints import BODY, FACE, LEFT_HAND, RIGHT_HAND
 from smplxlite.body.lbs import LBS, axis_angle_to_matrix, matrix_to_axis_angle
 from smplxlite.body.model import BodyModel
 from smplxlite.body_fit.keypoint_model import JointGroups, joint_groups, keypoint_body_model
-from smplxlite.body_fit.losses import LIMBS, Projection, acceleration, geman_mcclure, limb_lengths
-from smplxlite.geometry import Camera
+from smplxlite.body_fit.losses import LIMBS, acceleration, geman_mcclure, limb_lengths
+from smplxlite.geometry import Camera, Projection
 from smplxlite.settings import schema_settings
 
 log = logging.getLogger(__name__)

@@ -1,12 +1,10 @@
-"""Loss terms of the body fit, in torch: the Geman-McClure robust penalty, limb lengths, camera projection with
-OpenCV distortion, and temporal smoothness."""
+"""Loss terms of the body fit, in torch: the Geman-McClure robust penalty, limb lengths and temporal smoothness
+(the camera projection in torch is `smplxlite.geometry.Projection`)."""
 
 from __future__ import annotations
 
 import numpy as np
 import torch
-
-from smplxlite.geometry import Camera, distort, distortion_table
 
 # Pairs of keypoints (smplxlite.body.keypoints order) whose distance does not change with pose: the shape stage
 # matches them. Body25 limbs, shoulder and hip widths, foot, and the hand bones of both hands.
@@ -45,30 +43,6 @@ def limb_lengths(keypoints: torch.Tensor | np.ndarray, limbs=LIMBS) -> torch.Ten
     if isinstance(keypoints, torch.Tensor):
         return torch.linalg.norm(keypoints[..., first, :3] - keypoints[..., second, :3], dim=-1)
     return np.linalg.norm(keypoints[..., first, :3] - keypoints[..., second, :3], axis=-1)
-
-
-class Projection(torch.nn.Module):
-    """World points to distorted pixels for a set of cameras (OpenCV model: k1, k2, p1, p2, k3 and, where given,
-    the rational k4, k5, k6), as torch buffers."""
-
-    def __init__(self, cameras: list[Camera], dtype: torch.dtype = torch.float32, device: str | torch.device = "cpu"):
-        super().__init__()
-        as_tensor = lambda array: torch.as_tensor(np.asarray(array), dtype=dtype, device=device)  # noqa: E731
-        self.register_buffer("rotation", as_tensor(np.stack([camera.R for camera in cameras])))
-        self.register_buffer("translation", as_tensor(np.stack([camera.t for camera in cameras])))
-        self.register_buffer("K", as_tensor(np.stack([camera.K for camera in cameras])))
-        self.register_buffer("dist", as_tensor(distortion_table(cameras)[:, None, :, None]))  # (8, 1, C, 1)
-
-    def forward(self, points: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """points: (B, M, 3) world metres; returns pixels (B, C, M, 2) and depth (B, C, M) in each camera."""
-        camera = torch.einsum("cij,bmj->bcmi", self.rotation, points) + self.translation[None, :, None]
-        depth = camera[..., 2]
-        x, y = (camera[..., :2] / depth.clamp(min=1e-6)[..., None]).unbind(-1)
-        xd, yd = distort(x, y, self.dist)
-        K = self.K[None, :, None]
-        u = K[..., 0, 0] * xd + K[..., 0, 1] * yd + K[..., 0, 2]
-        v = K[..., 1, 1] * yd + K[..., 1, 2]
-        return torch.stack([u, v], dim=-1), depth
 
 
 def acceleration(sequence: torch.Tensor) -> torch.Tensor:

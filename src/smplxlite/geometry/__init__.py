@@ -1,14 +1,17 @@
 """Camera geometry, the one home of the camera model that every stage projects, undistorts and casts rays with:
-the pinhole `Camera`, OpenCV's lens model and its inverse, pixel rays, and stereo rectification."""
+the pinhole `Camera`, OpenCV's lens model and its inverse, projection in torch, pixel rays, and stereo
+rectification."""
 
 from smplxlite.geometry.camera import Camera, distortion_table, intrinsics, look_at, project_many
 from smplxlite.geometry.lens import UNDISTORT_CRITERIA, coefficient_table, distort, undistort_pixels
+from smplxlite.geometry.projection import Projection
 from smplxlite.geometry.rays import camera_rays, depth_to_points, pixel_grid
 from smplxlite.geometry.rectify import Rectification, RectificationError, rectify_pair
 
 __all__ = [
     "UNDISTORT_CRITERIA",
     "Camera",
+    "Projection",
     "Rectification",
     "RectificationError",
     "camera_rays",
