@@ -7,20 +7,8 @@ import numpy as np
 
 from smplxlite.body.keypoints import KEYPOINT_NAMES
 from smplxlite.body.model import BodyModel
-from smplxlite.render import RayScene
+from smplxlite.mesh import rasterize_uv
 from smplxlite.synthetic.subjects import BOTTOM, SHOES, TOP, Garments, Subject
-
-
-def texel_surface(vt: np.ndarray, ft: np.ndarray, size: int) -> tuple[np.ndarray, np.ndarray]:
-    """For each texel of a size x size texture (row 0 at the top, OpenGL uvs): the face whose UV triangle covers its
-    centre, (size, size) with -1 where none does, and the barycentrics (size, size, 3) there."""
-    scene = RayScene()
-    scene.add(np.c_[vt, np.zeros(len(vt))], ft)
-    rows, columns = np.meshgrid(np.arange(size), np.arange(size), indexing="ij")
-    u, v = (columns.ravel() + 0.5) / size, 1.0 - (rows.ravel() + 0.5) / size
-    origins = np.c_[u, v, np.ones_like(u)]
-    hits = scene.cast(origins, np.tile([0.0, 0.0, -1.0], (len(u), 1)))
-    return hits.triangle.reshape(size, size), hits.barycentrics.reshape(size, size, 3)
 
 
 def subject_texture(
@@ -36,7 +24,8 @@ def subject_texture(
     """(size, size, 3) float32 texture of `person` in the body's UV layout: skin with face detail (brows, lips, eyes,
     hair), garment fabrics with patterns. vertices: (N, 3) shaped rest mesh; joints: (K, 3); keypoints: (118, 3) of the
     rest pose, metres."""
-    face, weights = texel_surface(body.vt, body.ft, size)
+    raster = rasterize_uv(body.vt, body.ft, size)
+    face, weights = raster.face, raster.barycentrics
     covered = face >= 0
     corners = body.f[face[covered]]
     points = (vertices[corners] * weights[covered][..., None]).sum(1)
