@@ -17,11 +17,13 @@ include: "workflow/rules/capture_check.smk"  # input check of every capture
 include: "workflow/rules/segmentation.smk"  # 2 segmentation
 include: "workflow/rules/stereo.smk"  # 3 IR stereo depth
 include: "workflow/rules/scan.smk"  # 4 scan
+include: "workflow/rules/texture.smk"  # 5 scan texture, 11 Lite-D texture
 include: "workflow/rules/keypoints2d.smk"  # 6 2D keypoints
 include: "workflow/rules/triangulation.smk"  # 7 3D keypoints
 include: "workflow/rules/body_fit.smk"  # 8 body fit
 include: "workflow/rules/lite.smk"  # 9 Lite model transfer
 include: "workflow/rules/lited.smk"  # 10 Lite-D fit
+include: "workflow/rules/evaluation.smk"  # 12 dataset evaluation
 
 
 rule all:

@@ -20,5 +20,7 @@ dependencies:
       - pymeshlab==2025.7.post1
       - onnxruntime==1.31.1
       - tqdm==4.70.1
+      - xatlas==0.0.11
+      - pytorch-msssim==1.0.0
       # the project's own library, from the repository that holds this file
       - -e ../

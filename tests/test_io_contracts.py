@@ -327,6 +327,36 @@ TABLE_ROWS = {
         | {f"{part}_distortion": 0.0625 for part in ("face", "hands", "feet", "body")},
         {"frame": 1, "fitted": False},
     ],
+    "scan_texture": [
+        {
+            "frame": 0,
+            "textured": True,
+            "atlas": "xatlas",
+            "atlas_s": 1.5,
+            "iterations": 40,
+            "blend_s": 2.25,
+            "refine_s": 8.5,
+            "seconds": 14.0,
+            "photometric_start": 0.0018,
+            "photometric": 0.00033,
+            "train_psnr_blend": 24.5,
+            "train_psnr": 26.25,
+            "train_ssim": 0.9375,
+            "holdout_psnr": 24.0,
+            "holdout_ssim": 0.85,
+            "mean_move_mm": 1.0,
+            "max_move_mm": 2.0,
+        },
+        {"frame": 1, "textured": False},
+    ],
+    "lited_texture": [
+        {"frame": 2, "textured": True, "iterations": 40, "seconds": 9.5, "train_psnr": 25.5, "holdout_psnr": 24.75},
+    ],
+    "evaluation_views": [
+        {"frame": 0, "model": "scan", "camera": "001", "lens": "standard", "split": "train", "psnr": 26.5, "ssim": 0.9},
+        {"frame": 0, "model": "lited", "camera": "tele01", "lens": "telephoto", "split": "holdout", "psnr": 24.25},
+    ],
+    "evaluation_geometry": [{"frame": 0, "chamfer_mm": 2.25, "accuracy_mm": 2.0, "completeness_mm": 2.5}],
 }
 
 
@@ -337,7 +367,7 @@ def test_every_table_reads_back_what_was_written(tmp_path, table):
     assert set(TABLE_ROWS) == set(TABLES)
     written = write_summary(tmp_path, table, TABLE_ROWS[table])
     path = summary_path(tmp_path, table)
-    assert path.name == ("stages.tsv" if table == "body_fit_stages" else "summary.tsv")
+    assert path.name == TABLES[table].file
     assert path.read_text().splitlines()[0].split("\t") == list(TABLES[table].columns)
     read = read_summary(tmp_path, table)
     assert list(read.columns) == list(TABLES[table].columns) and len(read) == len(TABLE_ROWS[table])

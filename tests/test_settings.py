@@ -22,6 +22,7 @@ from smplxlite.settings import config_schema, schema_defaults, section_schema
 from smplxlite.stereo import StereoSettings
 from smplxlite.synthetic import SyntheticSettings
 from smplxlite.synthetic.detector import DetectorNoise
+from smplxlite.texture import TextureSettings
 from smplxlite.triangulation import TriangulationSettings
 
 REPO = Path(__file__).resolve().parents[1]
@@ -38,6 +39,7 @@ SETTINGS = [
     BodyFitSettings,
     LiteSettings,
     LitedSettings,
+    TextureSettings,
     AnnyConversionSettings,
     DetectorNoise,
     IRSensor,

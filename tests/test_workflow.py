@@ -9,11 +9,12 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pandas as pd
 import pytest
 import yaml
 
 from smplxlite.io.lited import read_lited
-from smplxlite.io.tables import write_summary
+from smplxlite.io.tables import read_summary, write_summary
 from tests.test_capture_layout import make_capture
 
 REPO = Path(__file__).resolve().parents[1]
@@ -100,7 +101,7 @@ def test_paper_preset_dry_run_builds_the_full_job_graph(workdir):
 
 
 @pytest.mark.slow
-def test_tiny_config_runs_from_captures_to_lited_fits_then_reruns_nothing(workdir):
+def test_tiny_config_runs_from_captures_to_textures_and_evaluation_then_reruns_nothing(workdir):
     snakemake(workdir, "--configfile=config/tiny/config.yaml")
     for action in ("greeting", "walking"):
         report = json.loads((workdir / "results" / "s01" / action / "capture_check" / "000000.json").read_text())
@@ -122,7 +123,31 @@ def test_tiny_config_runs_from_captures_to_lited_fits_then_reruns_nothing(workdi
         assert sorted(path.name for path in lited.glob("*.obj")) == ["000000.obj", "000001.obj", "000002.obj"]
         assert len(list(lited.glob("*_offsets.npy"))) == 3
         assert read_lited(lited, 2)[0].uvs is not None
+        for stage, table in (("scan_textured", "scan_texture"), ("lited_textured", "lited_texture")):
+            folder = workdir / "results" / "s01" / action / stage / "000000"
+            for suffix in (".obj", ".mtl", ".png"):
+                assert sorted(path.stem for path in folder.glob(f"0*{suffix}") if "_" not in path.stem) == [
+                    "000000",
+                    "000001",
+                    "000002",
+                ], (stage, suffix)
+            summary = read_summary(folder, table)
+            assert summary.textured.astype(bool).all(), summary
+            # the refinement lowers the photometric error of the training views inside their masks; on the scans,
+            # whose silhouettes it moves too, it raises their PSNR over the union of the masks above blending alone
+            assert (summary.photometric < 0.8 * summary.photometric_start).all(), summary
+            if stage == "scan_textured":
+                assert (summary.train_psnr > summary.train_psnr_blend).all(), summary
+        assert len(list((workdir / "results" / "s01" / action / "lited_textured" / "000000").glob("*_seen.png"))) == 3
+        views = read_summary(workdir / "results" / "s01" / action / "evaluation", "evaluation_views")
+        assert set(views.model) == {"scan", "lited"} and set(views.split) == {"train", "holdout"}
+        assert len(views) == 3 * 2 * 4  # frames x models x RGB cameras
     assert (workdir / "resources" / "body_models" / "anny_lite" / "lite.json").is_file()
+    for name in ("mean_texture.png", "uv_mask.png"):
+        assert (workdir / "results" / "s01" / "avatar_data" / name).is_file()
+    subjects = pd.read_csv(workdir / "results" / "evaluation" / "subjects.tsv", sep="\t")
+    assert list(subjects.subject) == ["s01"] and "scan_holdout_psnr_std" in subjects.columns
+    assert "| s01 |" in (workdir / "results" / "evaluation" / "dataset.md").read_text()
     calibration = json.loads((workdir / "results" / "calibration" / "tiny_calibration" / "report.json").read_text())
     assert calibration["method"] == "charuco" and calibration["rms_px"] < 0.3
     rerun = snakemake(workdir, "-n", "--configfile=config/tiny/config.yaml")

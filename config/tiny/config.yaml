@@ -8,3 +8,6 @@ synthetic:
 # 4 RGB cameras on a 120 degree arc: a keypoint is often seen by 2 views only, so 2 agreeing views make a point
 triangulation:
   min_inliers: 2
+# 4 RGB cameras: one held out of the textures (scored only)
+texture:
+  holdout_views: [rgb02]

@@ -61,3 +61,41 @@ def chamfer(
         result[f"fscore_{threshold}mm"] = 2 * precision * recall / max(precision + recall, 1e-12)
         result[f"precision_{threshold}mm"], result[f"recall_{threshold}mm"] = precision, recall
     return result
+
+
+def masked_psnr(rendered: np.ndarray, captured: np.ndarray, region: np.ndarray) -> float:
+    """PSNR (dB, peak 1) of a render against a captured image (both (H, W, C) in [0, 1]) over the pixels of `region`
+    (H, W) bool. The evaluation takes the union of the rendered and the captured foreground masks as the region and
+    composites the render over the captured background plate, so that missing or extra geometry costs what it shows
+    and an error of the captured mask costs nothing where the render is right. inf when the images agree there, nan
+    for an empty region."""
+    region = np.asarray(region, bool)
+    if not region.any():
+        return float("nan")
+    difference = np.asarray(rendered, np.float64)[region] - np.asarray(captured, np.float64)[region]
+    mse = float(np.mean(difference**2))
+    return float("inf") if mse == 0 else float(10 * np.log10(1.0 / mse))
+
+
+def masked_ssim(
+    rendered: np.ndarray, captured: np.ndarray, rendered_mask: np.ndarray, captured_mask: np.ndarray
+) -> float:
+    """SSIM (pytorch-msssim, Gaussian window 11, sigma 1.5, data range 1) of a render against a captured image (both
+    (H, W, C) in [0, 1]) on the bounding box of the union of their foreground masks (H, W) bool, with the background
+    zeroed in both; the window shrinks (odd, at least 3) for boxes smaller than 11 pixels. nan when both masks are
+    empty."""
+    import torch
+    from pytorch_msssim import ssim
+
+    union = np.asarray(rendered_mask, bool) | np.asarray(captured_mask, bool)
+    if not union.any():
+        return float("nan")
+    rows, columns = np.flatnonzero(union.any(1)), np.flatnonzero(union.any(0))
+    box = np.s_[rows[0] : rows[-1] + 1, columns[0] : columns[-1] + 1]
+    a = np.where(rendered_mask[..., None], rendered, 0.0)[box]
+    b = np.where(captured_mask[..., None], captured, 0.0)[box]
+    window = min(11, *(side - (1 - side % 2) for side in a.shape[:2]))
+    if window < 3:
+        return float("nan")
+    as_batch = lambda image: torch.as_tensor(np.ascontiguousarray(image), dtype=torch.float64).permute(2, 0, 1)[None]  # noqa: E731
+    return float(ssim(as_batch(a), as_batch(b), data_range=1.0, win_size=window, size_average=True))

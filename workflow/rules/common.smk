@@ -126,7 +126,7 @@ def captures_on_disk():
     """Rows that are generated (under synthetic.root) or whose capture folder holds a rig.yaml. Other rows are
     reported, not silently dropped: their stages join the run once the capture exists.
     """
-    present = captures[
+    present = captures.loc[
         [
             _is_synthetic(row) or Path(row.capture, "rig.yaml").is_file()
             for _, row in captures.iterrows()
@@ -191,6 +191,47 @@ def all_targets():
         *per_chunk(
             "results/{subject}/{action}/lited/{chunk}", captures_with_calibration()
         ),
+        *[
+            f"results/{subject}/avatar_data/mean_texture.png"
+            for subject in subjects_with_training()
+        ],
+        *(
+            ["results/evaluation/dataset.md"]
+            if len(captures_with_calibration())
+            else []
+        ),
+    ]
+
+
+def training_chunks(pattern):
+    """An input function: `pattern` expanded over every {chunk} of every training action (captures.tsv's `split`)
+    of the {subject} of the wildcards; a subject without one is an error that names it.
+    """
+
+    def chunks(wildcards):
+        rows = captures_with_calibration()
+        rows = rows[(rows.subject == wildcards.subject) & (rows.split == "train")]
+        if rows.empty:
+            raise ValueError(
+                f"{config['captures']}: subject {wildcards.subject} has no action with split 'train'; "
+                "its mean texture needs one"
+            )
+        return per_chunk(pattern.replace("{subject}", wildcards.subject), rows)
+
+    return chunks
+
+
+def subjects_with_training():
+    """Subjects that have a training action on disk (their mean texture can be made)."""
+    rows = captures_with_calibration()
+    return sorted(set(rows[rows.split == "train"].subject))
+
+
+def evaluated_actions():
+    """The per-action evaluation folders of every capture row on disk with a calibration."""
+    return [
+        f"results/{subject}/{action}/evaluation"
+        for subject, action in captures_with_calibration().index
     ]
 
 
@@ -201,4 +242,4 @@ def captures_with_calibration():
         Path(path).is_dir() or path == SYNTHETIC_CALIBRATION
         for path in rows.calibration
     ]
-    return rows[present]
+    return rows.loc[present]  # .loc: a list of no booleans selects no rows, not no columns

@@ -40,12 +40,14 @@ class CaptureError(ValueError):
 
 @dataclass(frozen=True)
 class CameraSpec:
-    """A camera as rig.yaml declares it: name, role ('rgb' or 'ir'), image size in pixels."""
+    """A camera as rig.yaml declares it: name, role ('rgb' or 'ir'), image size in pixels, lens (free text; the
+    evaluation tables report 'telephoto' lenses apart from the others)."""
 
     name: str
     role: str
     width: int
     height: int
+    lens: str = "standard"
 
 
 @dataclass
@@ -112,7 +114,9 @@ def read_rig(path: str | os.PathLike) -> Rig:
     data = _read_yaml(path, "rig")
     problems = []
     cameras = {
-        entry["name"]: CameraSpec(entry["name"], entry["role"], entry["width"], entry["height"])
+        entry["name"]: CameraSpec(
+            entry["name"], entry["role"], entry["width"], entry["height"], str(entry.get("lens", "standard"))
+        )
         for entry in data["cameras"]
     }
     if len(cameras) != len(data["cameras"]):

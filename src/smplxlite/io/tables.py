@@ -20,6 +20,24 @@ if TYPE_CHECKING:
     import pandas
 
 _PARTS = ("face", "hands", "feet", "body")
+# what the texture stages measure per frame: seconds per step, the photometric loss (mean squared colour error) at
+# the first and last refinement step, PSNR (dB) and SSIM of the refined texture on training and held-out views and
+# of the blended one on training views, and how far the refinement moved the vertices
+_TEXTURE_COLUMNS = (
+    "iterations",
+    "blend_s",
+    "refine_s",
+    "seconds",
+    "photometric_start",
+    "photometric",
+    "train_psnr_blend",
+    "train_psnr",
+    "train_ssim",
+    "holdout_psnr",
+    "holdout_ssim",
+    "mean_move_mm",
+    "max_move_mm",
+)
 
 
 @dataclass(frozen=True)
@@ -80,6 +98,16 @@ TABLES = {
             *(f"{part}_{what}" for part in _PARTS for what in ("flipped", "distortion")),
         ),
     ),
+    "scan_texture": Table(
+        "summary.tsv",
+        ("frame", "textured", "atlas", "atlas_s", *_TEXTURE_COLUMNS),
+        ("atlas",),
+    ),
+    "lited_texture": Table("summary.tsv", ("frame", "textured", *_TEXTURE_COLUMNS)),
+    "evaluation_views": Table(
+        "views.tsv", ("frame", "model", "camera", "lens", "split", "psnr", "ssim"), ("model", "camera", "lens", "split")
+    ),
+    "evaluation_geometry": Table("geometry.tsv", ("frame", "chamfer_mm", "accuracy_mm", "completeness_mm")),
 }
 
 
@@ -104,13 +132,15 @@ def write_summary(folder: str | os.PathLike, table: str, rows) -> "pandas.DataFr
     if extra:
         raise TableFileError(f"{path}: columns {', '.join(map(str, extra))} are not in the {table} table")
     frame = frame.reindex(columns=list(spec.columns))
+    for column in spec.text:  # a missing text value is an empty field, read back as ''
+        frame[column] = frame[column].astype(object).where(frame[column].notna(), "")
     write_text_atomic(path, frame.to_csv(sep="\t", index=False))
     return frame
 
 
 def read_summary(folder: str | os.PathLike, table: str) -> "pandas.DataFrame":
     """Read `table` (a key of TABLES) from folder: every column of the table, text columns as text (a camera
-    named 001 stays '001'), empty fields as NaN."""
+    named 001 stays '001', an empty one ''), other empty fields as NaN."""
     import pandas as pd
 
     spec, path = _table(table), summary_path(folder, table)

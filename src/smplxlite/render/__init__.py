@@ -4,10 +4,11 @@ for visibility, torch for differentiable shading, and active-stereo IR views. Ca
 
 from smplxlite.render.ir import IRSensor, Projector, dot_pattern, render_ir
 from smplxlite.render.raycast import Hits, RayScene
-from smplxlite.render.renderer import Lighting, Render, TexturedMesh, cast_view, render, shade_pixels
+from smplxlite.render.renderer import UNLIT, Lighting, Render, TexturedMesh, cast_view, render, shade_pixels
 from smplxlite.render.shading import lambert, ray_triangle_barycentrics, sample_texture
 
 __all__ = [
+    "UNLIT",
     "Hits",
     "IRSensor",
     "Lighting",

@@ -47,6 +47,15 @@ class Lighting:
     direction: np.ndarray | None = None
     ambient: float = 0.35
 
+    @property
+    def unlit(self) -> bool:
+        """Whether the image is the albedo itself (ambient 1): how textures that carry the captured shading are
+        rendered (texture refinement, the dataset evaluation)."""
+        return self.ambient >= 1.0
+
+
+UNLIT = Lighting(ambient=1.0)
+
 
 @dataclass
 class Render:
@@ -124,7 +133,7 @@ def shade_pixels(
     mesh: TexturedMesh, triangles: np.ndarray, origins: np.ndarray, directions: np.ndarray, lighting: Lighting
 ) -> torch.Tensor:
     """Colours (P, C) of P rays that hit `triangles` (P,) of `mesh`: barycentrics recomputed in torch, texture
-    looked up bilinearly, smooth normals turned towards the viewer, Lambert shading."""
+    looked up bilinearly, smooth normals turned towards the viewer, Lambert shading (none when `lighting.unlit`)."""
     dtype, device = mesh.vertices.dtype, mesh.vertices.device
     triangles = torch.as_tensor(triangles, device=device)
     origins_t = torch.as_tensor(origins, dtype=dtype, device=device)
@@ -136,6 +145,8 @@ def shade_pixels(
     )
     uv = (mesh.uvs[mesh.uv_faces[triangles]] * weights[..., None]).sum(1)
     albedo = sample_texture(mesh.texture, uv)
+    if lighting.unlit:
+        return albedo
     normals = (vertex_normals(v, mesh.faces)[corners] * weights[..., None]).sum(1)
     normals = normals / normals.norm(dim=-1, keepdim=True).clamp_min(1e-12)
     facing = torch.where((normals * directions_t).sum(-1, keepdim=True) > 0, -1.0, 1.0).to(dtype)

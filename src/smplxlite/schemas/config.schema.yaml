@@ -302,6 +302,32 @@ properties:
       border_rings: {type: integer, minimum: 0, default: 1, description: "rings of scan vertices along the scan's borders whose faces give no match (0: border faces only)"}
       untangle_rounds: {type: integer, minimum: 0, default: 16, description: "rounds of the repair of flipped faces (harmonic displacement over a patch one ring wider each round)"}
       stages: {enum: [both, embedded, shifts], default: both, description: "stages that run (embedded or shifts alone for comparisons)"}
+  texture:
+    type: object
+    default: {}
+    additionalProperties: false
+    description: stages 5 and 11, textured scans and Lite-D textures per frame (blending, then refinement by differentiable rendering; docs/texture.md)
+    properties:
+      holdout_views: {type: array, items: {type: string}, default: [rgb03, tele01], description: "RGB cameras never used to make a texture, only to score it (default: one standard and one telephoto camera of the demo rig)"}
+      scan_size: {type: integer, minimum: 16, default: 512, description: "texels per side of a scan's texture"}
+      lite_size: {type: integer, minimum: 16, default: 512, description: "texels per side of a Lite-D texture (the Lite model's UV layout)"}
+      padding: {type: integer, minimum: 0, default: 4, description: "texels of seam padding around each island, and between xatlas charts"}
+      atlas: {enum: [xatlas, per_triangle], default: xatlas, description: "scan atlas: xatlas charts, or one triangle per face (the fallback xatlas failures take)"}
+      atlas_iterations: {type: integer, minimum: 1, default: 1, description: "xatlas chart growing iterations"}
+      atlas_chart_fraction: {type: number, minimum: 0, maximum: 1, default: 0.005, description: "largest xatlas chart's share of the scan's area (0: unlimited; small charts build several times faster)"}
+      angle_power: {type: number, minimum: 0, default: 2.0, description: "blending weight cos(view angle)^angle_power * (f / z)^2"}
+      min_cosine: {type: number, minimum: 0, maximum: 1, default: 0.2, description: "most grazing view accepted by the blending (cosine of the angle to the normal)"}
+      depth_tolerance: {type: number, exclusiveMinimum: 0, default: 0.01, description: "metres a surface point may lie behind a view's depth map and still count as seen"}
+      mask_erosion: {type: integer, minimum: 0, default: 1, description: "pixels the foreground masks are eroded by before blending"}
+      scan_iterations: {type: integer, minimum: 0, default: 40, description: "refinement steps of a scan (texture and vertices)"}
+      lite_iterations: {type: integer, minimum: 0, default: 40, description: "refinement steps of a Lite-D texture (geometry fixed)"}
+      texture_lr: {type: number, exclusiveMinimum: 0, default: 0.01, description: "Adam step of the texture, colour units"}
+      texture_smoothness: {type: number, minimum: 0, default: 1.0, description: "weight of the squared texel Laplacian of the texture's change: keeps the refinement from fitting image noise"}
+      vertex_lr: {type: number, exclusiveMinimum: 0, default: 0.0002, description: "Adam step of the vertex updates, metres"}
+      silhouette_weight: {type: number, minimum: 0, default: 0.01, description: "weight of the rim vertices' squared pixel distance to the mask border"}
+      laplacian_weight: {type: number, minimum: 0, default: 0.001, description: "weight of |L delta|^2 of the vertex updates (mm^2)"}
+      max_move: {type: number, minimum: 0, default: 0.002, description: "metres a vertex may move in the refinement"}
+      visibility_every: {type: integer, minimum: 1, default: 10, description: "refinement steps between visibility recasts"}
   capture_check:
     type: object
     default: {}

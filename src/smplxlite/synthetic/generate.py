@@ -134,7 +134,7 @@ def generate_calibration(settings: SyntheticSettings, out_dir: str | os.PathLike
                     grey = torch.full(
                         (fine[name].height, fine[name].width, 3), _CALIBRATION_ROOM_GREY, dtype=board.texture.dtype
                     )
-                    lighting = Lighting(_light_direction(), settings.ambient)
+                    lighting = rgb_lighting(settings)
                     image = render([board], fine[name], lighting, background=grey, rays=rays[name]).image.numpy()
                     image = cv2.resize(image, (camera.width, camera.height), interpolation=cv2.INTER_AREA).reshape(
                         camera.height, camera.width, -1
@@ -354,7 +354,7 @@ class _Capture:
         return scene, np.array(albedo)
 
     def _lighting(self) -> Lighting:
-        return Lighting(_light_direction(), self.settings.ambient)
+        return rgb_lighting(self.settings)
 
     def _noisy(self, image: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         return np.clip(image + rng.normal(0, self.settings.rgb_noise, image.shape), 0, 1)
@@ -392,6 +392,11 @@ def _keypoint_tolerance(body: BodyModel, rest_vertices: np.ndarray) -> np.ndarra
 
 def _light_direction() -> np.ndarray:
     return np.array([0.3, 1.0, 0.6])
+
+
+def rgb_lighting(settings: SyntheticSettings) -> Lighting:
+    """The light of the RGB views: what the oracle of the dataset evaluation renders the truth under."""
+    return Lighting(_light_direction(), settings.ambient)
 
 
 def _write_rig(root: Path, rig: SyntheticRig, preset_: Preset) -> None:

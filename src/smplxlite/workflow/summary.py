@@ -37,6 +37,17 @@ def summarise(root: Path) -> list[str]:
         lited = sorted(path.parent for path in (results / "lited").glob(f"*/{summary_path('', 'lited')}"))
         if lited:
             lines.append(f"  Lite-D           {results / 'lited'}: {_lited_line(lited)}")
+        for stage, label in (("scan_textured", "textured scans  "), ("lited_textured", "Lite-D textures ")):
+            table = "scan_texture" if stage == "scan_textured" else "lited_texture"
+            folders = sorted(path.parent for path in (results / stage).glob(f"*/{summary_path('', table)}"))
+            if folders:
+                lines.append(f"  {label} {results / stage}: {_texture_line(folders, table)}")
+    for mean in sorted(root.glob("results/*/avatar_data/mean_texture.png")):
+        lines.append(f"  mean texture     {mean} (valid texels: {mean.with_name('uv_mask.png')})")
+    evaluation = root / "results" / "evaluation" / "dataset.md"
+    if evaluation.is_file():
+        lines.append(f"  evaluation       {evaluation.parent} (subjects.tsv, actions.tsv, frames.tsv):")
+        lines += ["", *evaluation.read_text().splitlines(), ""]
     report = root / "results" / "report.html"
     if report.is_file():
         lines.append(f"  report           {report}")
@@ -74,6 +85,20 @@ def _lited_line(folders: list[Path]) -> str:
         f"{len(fitted)} of {len(table)} frames fitted, chamfer to the scan {fitted.chamfer_mm.mean():.2f} mm "
         f"(from {fitted.start_chamfer_mm.mean():.2f} mm at the body fit), "
         f"{fitted.matched.mean():.0%} of vertices matched"
+    )
+
+
+def _texture_line(folders: list[Path], table_name: str) -> str:
+    import pandas as pd
+
+    table = pd.concat([read_summary(folder, table_name) for folder in folders])
+    done = table[table.textured.astype(bool)]
+    if done.empty:
+        return f"{len(table)} frames, none textured"
+    return (
+        f"{len(done)} of {len(table)} frames textured, {done.seconds.mean():.1f} s per frame; PSNR on training views "
+        f"{done.train_psnr.mean():.2f} dB (blending alone {done.train_psnr_blend.mean():.2f}), held-out "
+        f"{done.holdout_psnr.mean():.2f} dB"
     )
 
 

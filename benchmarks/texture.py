@@ -1,0 +1,215 @@
+"""Textures and the dataset evaluation (stages 5, 11, 12) on the demo, with the oracle row, the geometry check of
+the vertex refinement, the seconds per frame, and the renderer's differentiable forward + backward time per view.
+Prints TSV rows. Needs `make demo` (its results/ and captures).
+
+Rows:
+- `scores`: PSNR (dB) and SSIM of each model by split (train, holdout) and lens (standard, telephoto), the mean
+  over the demo's frames, from the pipeline's own evaluation (results/<subject>/<action>/evaluation/views.tsv) for
+  `scan` and `lited`, and measured here, with the same `score_views`, for two oracles: the true clothed mesh with
+  the true texture under the true light, rendered into the true cameras (`oracle_true_cameras`: the ceiling that
+  image noise leaves) and into the pipeline's calibrated cameras (`oracle_calibrated`: the truth moved into the
+  calibrated world by the rigid alignment of the camera centres; what the calibration's error leaves).
+- `blend_vs_refined`: training-view PSNR of the blended texture against the refined one (the texture summaries).
+- `geometry`: chamfer distance (mm) of each scan to the truth before and after the vertex refinement.
+- `seconds`: per frame, scan texture, Lite-D texture and evaluation.
+- `renderer`: one view of a textured scan, forward + backward, split into ray casting, shading and backward.
+
+    python benchmarks/texture.py [--frames 0 1 2 3]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import torch
+
+from smplxlite.evaluation import score_views
+from smplxlite.geometry import camera_rays
+from smplxlite.io.cameras import read_cameras_json
+from smplxlite.io.capture import read_capture
+from smplxlite.io.meshes import Mesh, read_mesh
+from smplxlite.io.scans import read_scan
+from smplxlite.io.tables import read_summary
+from smplxlite.metrics import chamfer, rigid_alignment
+from smplxlite.render import UNLIT, TexturedMesh, cast_view, shade_pixels
+from smplxlite.synthetic import SyntheticSettings
+from smplxlite.synthetic.generate import rgb_lighting
+from smplxlite.texture import TextureSettings, load_views
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--demo", default="resources/captures/demo")
+    parser.add_argument("--results", default="results")
+    parser.add_argument("--subject", default="s01")
+    parser.add_argument("--actions", nargs="+", default=["greeting", "walking"])
+    parser.add_argument("--frames", nargs="+", type=int, default=[0, 1, 2, 3])
+    parser.add_argument("--pictures", default=None, help="folder for texture_heldout.png (frame 0, held-out views)")
+    arguments = parser.parse_args()
+    torch.set_num_threads(2)
+    results, demo = Path(arguments.results), Path(arguments.demo)
+    holdout = TextureSettings().holdout_views
+    light = rgb_lighting(SyntheticSettings.from_config({}))
+    calibrated = read_cameras_json(results / "calibration" / "demo_calibration" / "cameras.json")
+    scores, geometry, seconds = [], [], []
+    for action in arguments.actions:
+        root = demo / arguments.subject / action
+        base = results / arguments.subject / action
+        capture = read_capture(root)
+        truth_cameras = read_cameras_json(root / "gt" / "cameras.json")
+        names = capture.rig.cameras_with_role("rgb")
+        lens = {name: capture.rig.cameras[name].lens for name in names}
+        rotation, translation = rigid_alignment(
+            np.array([calibrated[n].centre for n in truth_cameras]),
+            np.array([truth_cameras[n].centre for n in truth_cameras]),
+        )
+        rest = read_mesh(root / "gt" / "clothed_rest.obj")
+        evaluation = read_summary(base / "evaluation", "evaluation_views")
+        scores.append(evaluation.assign(action=action))
+        for frame in arguments.frames:
+            chunk = _chunk_of(base / "scan_textured", frame)
+            segmentation = base / "segmentation" / chunk
+            truth = read_mesh(root / "gt" / "meshes" / f"{frame:06d}.ply")
+            in_calibrated = (truth.vertices - translation) @ rotation  # x_est = R^T (x_truth - t)
+            for label, cameras, vertices in (
+                ("oracle_true_cameras", truth_cameras, truth.vertices),
+                ("oracle_calibrated", calibrated, in_calibrated),
+            ):
+                views = load_views(capture, segmentation, cameras, names, frame)
+                oracle = TexturedMesh.from_arrays(vertices, truth.faces, rest.uvs, rest.uv_faces, rest.texture)
+                for score in score_views([oracle], views, light):
+                    scores.append(
+                        pd.DataFrame(
+                            [
+                                {
+                                    "frame": frame,
+                                    "model": label,
+                                    "camera": score.camera,
+                                    "lens": lens[score.camera],
+                                    "split": "holdout" if score.camera in holdout else "train",
+                                    "psnr": score.psnr,
+                                    "ssim": score.ssim,
+                                    "action": action,
+                                }
+                            ]
+                        )
+                    )
+            truth_aligned = Mesh(in_calibrated, truth.faces)
+            before = chamfer(read_scan(base / "scan" / chunk, frame), truth_aligned)["chamfer_mm"]
+            after = chamfer(read_mesh(base / "scan_textured" / chunk / f"{frame:06d}.obj"), truth_aligned)["chamfer_mm"]
+            geometry.append((action, frame, before, after))
+        for stage, table in (("scan_texture", "scan_texture"), ("lited_texture", "lited_texture")):
+            for chunk_dir in sorted((base / f"{stage.split('_')[0]}_textured").iterdir()):
+                summary = read_summary(chunk_dir, table)
+                for row in summary.itertuples():
+                    seconds.append((action, stage, row.frame, row.seconds, row.train_psnr_blend, row.train_psnr))
+        timing = pd.read_csv(results / "benchmarks" / arguments.subject / action / "evaluation.tsv", sep="\t")
+        frame_count = len(evaluation.frame.unique())
+        seconds.append((action, "evaluation", -1, float(timing.s.iloc[0]) / max(frame_count, 1), np.nan, np.nan))
+    table = pd.concat(scores, ignore_index=True)
+    table["lens"] = table["lens"].where(table["lens"] == "telephoto", "standard")
+    print("table\tmodel\tsplit\tlens\tpsnr_db\tssim\tviews")
+    for (model, split, lens_kind), rows in table.groupby(["model", "split", "lens"]):
+        print(f"scores\t{model}\t{split}\t{lens_kind}\t{rows.psnr.mean():.2f}\t{rows.ssim.mean():.4f}\t{len(rows)}")
+    for (model, split), rows in table.groupby(["model", "split"]):
+        print(f"scores\t{model}\t{split}\tall\t{rows.psnr.mean():.2f}\t{rows.ssim.mean():.4f}\t{len(rows)}")
+    print("table\taction\tstage\tframe\tseconds\ttrain_psnr_blend\ttrain_psnr")
+    for action, stage, frame, value, blend, refined in seconds:
+        print(f"seconds\t{action}\t{stage}\t{frame}\t{value:.2f}\t{blend:.2f}\t{refined:.2f}")
+    print("table\taction\tframe\tchamfer_before_mm\tchamfer_after_mm\tchange_mm")
+    for action, frame, before, after in geometry:
+        print(f"geometry\t{action}\t{frame}\t{before:.3f}\t{after:.3f}\t{after - before:+.3f}")
+    first = results / arguments.subject / arguments.actions[0]
+    first_capture = read_capture(demo / arguments.subject / arguments.actions[0])
+    _renderer_profile(first, first_capture, calibrated, names)
+    if arguments.pictures:
+        _picture(first, first_capture, calibrated, holdout, Path(arguments.pictures) / "texture_heldout.png")
+
+
+def _picture(base: Path, capture, cameras, holdout, path: Path) -> None:
+    """Per held-out view of frame 0 (rows): the captured image, the textured scan and the textured Lite-D rendered
+    over the background plate, and their absolute errors (x 4), cropped to the person."""
+    from smplxlite.io.images import write_image
+
+    chunk = _chunk_of(base / "scan_textured", 0)
+    views = load_views(capture, base / "segmentation" / chunk, cameras, list(holdout), 0)
+    meshes = {}
+    for model in ("scan_textured", "lited_textured"):
+        mesh = read_mesh(base / model / chunk / "000000.obj")
+        meshes[model] = TexturedMesh.from_arrays(mesh.vertices, mesh.faces, mesh.uvs, mesh.uv_faces, mesh.texture)
+    rows = []
+    for view in views:
+        tiles = [view.image]
+        errors = []
+        for model in ("scan_textured", "lited_textured"):
+            score = score_views([meshes[model]], [view], keep_images=True)[0]
+            composite = np.where(score.mask[..., None], score.image, view.background)
+            tiles.append(composite)
+            errors.append(np.clip(4 * np.abs(composite - view.image), 0, 1))
+        tiles += errors
+        rows_any, columns_any = np.flatnonzero(view.mask.any(1)), np.flatnonzero(view.mask.any(0))
+        top, bottom = max(rows_any[0] - 10, 0), min(rows_any[-1] + 10, view.mask.shape[0])
+        left, right = max(columns_any[0] - 10, 0), min(columns_any[-1] + 10, view.mask.shape[1])
+        crop = [tile[top:bottom, left:right] for tile in tiles]
+        height = 300
+        import cv2
+
+        scaled = [
+            cv2.resize(tile.astype(np.float32), (int(tile.shape[1] * height / tile.shape[0]), height)) for tile in crop
+        ]
+        rows.append(np.concatenate(scaled, axis=1))
+    width = max(row.shape[1] for row in rows)
+    rows = [np.pad(row, ((0, 0), (0, width - row.shape[1]), (0, 0))) for row in rows]
+    write_image(path, np.concatenate(rows, axis=0))
+    print(
+        f"# picture: {path} (rows: {', '.join(view.name for view in views)}; columns: captured, scan, Lite-D, "
+        "scan error x4, Lite-D error x4)"
+    )
+
+
+def _chunk_of(folder: Path, frame: int) -> str:
+    for chunk in sorted(folder.iterdir()):
+        if (chunk / f"{frame:06d}.obj").is_file():
+            return chunk.name
+    raise FileNotFoundError(f"{folder}: no chunk holds frame {frame}")
+
+
+def _renderer_profile(base: Path, capture, cameras, names, repeats: int = 5) -> None:
+    """Forward + backward of one training view of frame 0's textured scan: ray casting (Embree), the torch forward
+    (barycentrics, texture lookup) and the backward, in milliseconds (median of `repeats`)."""
+    chunk = _chunk_of(base / "scan_textured", 0)
+    mesh = read_mesh(base / "scan_textured" / chunk / "000000.obj")
+    view = load_views(capture, base / "segmentation" / chunk, cameras, [names[0]], 0)[0]
+    textured = TexturedMesh.from_arrays(mesh.vertices, mesh.faces, mesh.uvs, mesh.uv_faces, mesh.texture)
+    textured.vertices.requires_grad_(True)
+    textured.texture.requires_grad_(True)
+    rays = camera_rays(view.camera)
+    timings = {"cast_ms": [], "forward_ms": [], "backward_ms": []}
+    for _ in range(repeats):
+        start = time.perf_counter()
+        hits, origins, directions = cast_view([textured], view.camera, rays)
+        cast = time.perf_counter()
+        pixels = np.flatnonzero(hits.hit)
+        colour = shade_pixels(textured, hits.triangle[pixels], origins[pixels], directions[pixels], UNLIT)
+        target = torch.as_tensor(view.image.reshape(-1, 3)[pixels])
+        loss = ((colour - target) ** 2).mean()
+        forward = time.perf_counter()
+        loss.backward()
+        backward = time.perf_counter()
+        timings["cast_ms"].append(1000 * (cast - start))
+        timings["forward_ms"].append(1000 * (forward - cast))
+        timings["backward_ms"].append(1000 * (backward - forward))
+    print("table\tview\tpixels\tfaces\tcast_ms\tforward_ms\tbackward_ms")
+    medians = {key: float(np.median(values)) for key, values in timings.items()}
+    print(
+        f"renderer\t{view.name}\t{len(pixels)}\t{len(mesh.faces)}\t{medians['cast_ms']:.1f}\t"
+        f"{medians['forward_ms']:.1f}\t{medians['backward_ms']:.1f}"
+    )
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,49 @@
+# Stage 12 (docs/texture.md): the dataset evaluation, per (subject, action), then the tables of the whole run.
+
+
+rule evaluation:
+    input:
+        capture=capture_dir,
+        cameras=calibration_file,
+        segmentation=action_chunks("results/{subject}/{action}/segmentation/{chunk}"),
+        scan_textured=action_chunks("results/{subject}/{action}/scan_textured/{chunk}"),
+        lited_textured=action_chunks(
+            "results/{subject}/{action}/lited_textured/{chunk}"
+        ),
+    output:
+        evaluation=directory("results/{subject}/{action}/evaluation"),
+    log:
+        "logs/{subject}/{action}/evaluation.log",
+    benchmark:
+        "results/benchmarks/{subject}/{action}/evaluation.tsv"
+    conda:
+        "../../envs/smplxlite.yaml"
+    resources:
+        mem_mb=3000,
+    params:
+        frames=action_frames,
+        holdout_views=lookup(within=config, dpath="texture/holdout_views"),
+    script:
+        "../scripts/evaluation.py"
+
+
+rule dataset_evaluation:
+    input:
+        evaluations=evaluated_actions(),
+    output:
+        subjects="results/evaluation/subjects.tsv",
+        actions="results/evaluation/actions.tsv",
+        frames="results/evaluation/frames.tsv",
+        markdown="results/evaluation/dataset.md",
+    log:
+        "logs/evaluation/dataset.log",
+    benchmark:
+        "results/benchmarks/evaluation/dataset.tsv"
+    conda:
+        "../../envs/smplxlite.yaml"
+    resources:
+        mem_mb=2000,
+    params:
+        captures=[list(key) for key in captures_with_calibration().index],
+    script:
+        "../scripts/dataset_evaluation.py"
