@@ -198,6 +198,24 @@ def test_obj_round_trip_keeps_uv_wedges_and_texture(tmp_path):
     assert np.abs(loaded.texture - texture).max() <= 0.5 / 255 + 1e-6
 
 
+def test_the_numpy_obj_reader_agrees_with_the_line_parser_and_leaves_it_other_files(tmp_path, monkeypatch):
+    from smplxlite.io import meshes
+
+    vertices, faces = cube_mesh()
+    uvs = np.random.default_rng(5).random((36, 2))
+    write_mesh(tmp_path / "cube.obj", Mesh(vertices, faces, uvs=uvs, uv_faces=np.arange(36).reshape(12, 3)))
+    fast = read_mesh(tmp_path / "cube.obj")
+    monkeypatch.setattr(meshes, "_read_obj_triangles", lambda path, text: None)
+    slow = read_mesh(tmp_path / "cube.obj")
+    for name in ("vertices", "faces", "uvs", "uv_faces"):
+        assert np.array_equal(getattr(fast, name), getattr(slow, name)), name
+    monkeypatch.undo()
+    path = tmp_path / "negative.obj"
+    path.write_text("v 0 0 0\nv 1 0 0\nv 1 1 0\nf -3 -2 -1\n")  # relative ids: the line parser's
+    assert meshes._read_obj_triangles(path, path.read_text()) is None
+    assert np.array_equal(read_mesh(path).faces, [[0, 1, 2]])
+
+
 def test_obj_polygons_are_triangulated_and_bad_lines_named(tmp_path):
     path = tmp_path / "quad.obj"
     path.write_text("v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1 2 3 4\n")

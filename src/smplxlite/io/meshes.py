@@ -128,9 +128,13 @@ def _write_obj(path: Path, mesh: Mesh) -> None:
 
 
 def _read_obj(path: Path) -> Mesh:
+    text = path.read_text()
+    fast = _read_obj_triangles(path, text)
+    if fast is not None:
+        return fast
     vertices, uvs, faces, uv_faces = [], [], [], []
     texture_file = None
-    for number, line in enumerate(path.read_text().splitlines(), start=1):
+    for number, line in enumerate(text.splitlines(), start=1):
         fields = line.split()
         if not fields or fields[0].startswith("#"):
             continue
@@ -162,6 +166,43 @@ def _read_obj(path: Path) -> Mesh:
         uv_faces=uv_faces if has_uvs else None,
         texture=texture,
     )
+
+
+def _read_obj_triangles(path: Path, text: str) -> Mesh | None:
+    """The OBJ files this project writes, parsed with numpy (tens of times faster than line by line): `v x y z`,
+    `vt u v` and triangles `f a/ta b/tb c/tc` with positive ids (or `f a b c` without uvs), one material at most.
+    None for any other file, which the line parser reads (and reports on, line by line)."""
+    lines = text.splitlines()
+    kinds = {}
+    for line in lines:
+        kinds.setdefault(line[:2], []).append(line)
+    if set(kinds) - {"v ", "vt", "f ", "mt", "us", "# ", ""}:
+        return None
+    try:
+        vertices = np.array(" ".join(line[2:] for line in kinds.get("v ", [])).split(), dtype=np.float64)
+        uvs = np.array(" ".join(line[3:] for line in kinds.get("vt", [])).split(), dtype=np.float64)
+        corners = np.array(" ".join(line[2:] for line in kinds.get("f ", [])).replace("/", " ").split(), dtype=np.int64)
+    except ValueError:
+        return None
+    face_lines = len(kinds.get("f ", []))
+    per_face = 6 if len(uvs) else 3
+    if len(vertices) % 3 or len(uvs) % 2 or len(corners) != per_face * face_lines or not face_lines:
+        return None
+    corners = corners.reshape(face_lines, 3, per_face // 3) - 1
+    vertices, uvs = vertices.reshape(-1, 3), uvs.reshape(-1, 2)
+    faces = corners[:, :, 0]
+    if faces.min() < 0 or faces.max() >= len(vertices):
+        return None
+    uv_faces = corners[:, :, 1] if len(uvs) else None
+    if uv_faces is not None and (uv_faces.min() < 0 or uv_faces.max() >= len(uvs)):
+        return None
+    texture = None
+    for line in kinds.get("mt", []):
+        fields = line.split()
+        if fields[0] == "mtllib" and uv_faces is not None:
+            texture_file = _texture_from_mtl(path.with_name(" ".join(fields[1:])))
+            texture = read_image(texture_file)[:, :, :3] if texture_file is not None else None
+    return Mesh(vertices, faces, uvs=uvs if uv_faces is not None else None, uv_faces=uv_faces, texture=texture)
 
 
 def _obj_index(token: str, count: int) -> int:
