@@ -133,6 +133,8 @@ def main() -> None:
 def _picture(base: Path, capture, cameras, holdout, path: Path) -> None:
     """Per held-out view of frame 0 (rows): the captured image, the textured scan and the textured Lite-D rendered
     over the background plate, and their absolute errors (x 4), cropped to the person."""
+    import cv2
+
     from smplxlite.io.images import write_image
 
     chunk = _chunk_of(base / "scan_textured", 0)
@@ -156,14 +158,12 @@ def _picture(base: Path, capture, cameras, holdout, path: Path) -> None:
         left, right = max(columns_any[0] - 10, 0), min(columns_any[-1] + 10, view.mask.shape[1])
         crop = [tile[top:bottom, left:right] for tile in tiles]
         height = 300
-        import cv2
-
         scaled = [
             cv2.resize(tile.astype(np.float32), (int(tile.shape[1] * height / tile.shape[0]), height)) for tile in crop
         ]
         rows.append(np.concatenate(scaled, axis=1))
     width = max(row.shape[1] for row in rows)
-    rows = [np.pad(row, ((0, 0), (0, width - row.shape[1]), (0, 0))) for row in rows]
+    rows = [cv2.resize(row, (width, int(round(row.shape[0] * width / row.shape[1])))) for row in rows]
     write_image(path, np.concatenate(rows, axis=0))
     print(
         f"# picture: {path} (rows: {', '.join(view.name for view in views)}; columns: captured, scan, Lite-D, "

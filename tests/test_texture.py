@@ -8,6 +8,7 @@ import logging
 import numpy as np
 import open3d as o3d
 import pytest
+import torch
 
 from smplxlite.geometry import camera_rays
 from smplxlite.io.meshes import Mesh, read_mesh, write_mesh
@@ -301,3 +302,37 @@ def test_a_camera_missing_from_the_calibration_is_named_and_nothing_is_written(s
             tmp_path / "out",
         )
     assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="no CUDA device on this machine")
+def test_refinement_on_cuda_matches_cpu(sphere_views):
+    from smplxlite.texture import refine
+
+    views, vertices, faces = sphere_views
+    atlas = build_atlas(vertices, faces, 128, 4)
+    texture = np.full((128, 128, 3), 0.5, np.float32)
+    options = TextureSettings().refine_options(5)
+    results = [
+        refine(vertices, faces, atlas.uvs, atlas.uv_faces, texture, views[:4], options, device=device)
+        for device in ("cpu", "cuda")
+    ]
+    np.testing.assert_allclose(results[0].texture, results[1].texture, atol=1e-3)
+    np.testing.assert_allclose(results[0].vertices, results[1].vertices, atol=1e-5)
+
+
+def test_a_frame_without_a_lited_fit_is_reported_and_gets_no_texture(sphere_capture, sphere_views, tmp_path, caplog):
+    from smplxlite.io.lited import write_lited
+    from smplxlite.texture import lited_texture_chunk
+
+    _, vertices, faces = sphere_views
+    atlas = build_atlas(vertices, faces, 128, 4)
+    lited = tmp_path / "lited"
+    write_lited(lited, 0, Mesh(vertices, faces, uvs=atlas.uvs, uv_faces=atlas.uv_faces), np.zeros_like(vertices))
+    root = sphere_capture
+    settings = TextureSettings(holdout_views=("cam3",), lite_size=128, lite_iterations=2)
+    with caplog.at_level(logging.WARNING):
+        summary = lited_texture_chunk(
+            root / "capture", root / "cameras.json", root / "segmentation", lited, [0, 1], settings, tmp_path / "out"
+        )
+    assert list(summary.textured) == [True, False] and "frame 1: no Lite-D fit" in caplog.text
+    assert (tmp_path / "out" / "000000_seen.png").is_file() and not (tmp_path / "out" / "000001.obj").exists()

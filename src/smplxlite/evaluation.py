@@ -33,16 +33,22 @@ class ViewScore:
 
 
 def score_views(
-    meshes: list[TexturedMesh], views, lighting: Lighting = UNLIT, keep_images: bool = False
+    meshes: list[TexturedMesh], views, lighting: Lighting = UNLIT, keep_images: bool = False, rays: dict | None = None
 ) -> list[ViewScore]:
     """Render `meshes` into each view (`smplxlite.texture.View`: camera, captured image, captured mask, background
     plate) and score the render against the captured image: PSNR over the union of the rendered and the captured
     masks with the render composited over the background plate, SSIM on the union's bounding box with the
     background zeroed in both (docs/texture.md). Textures that carry the captured shading render unlit (the
-    default); the oracle renders the true albedo under the true light."""
+    default); the oracle renders the true albedo under the true light. rays: {camera name: (origins, directions)}
+    of `smplxlite.geometry.camera_rays`, to compute a camera's rays once for many frames."""
+    from smplxlite.render import RayScene
+
+    scene = RayScene()  # one BVH for every view
+    for mesh in meshes:
+        scene.add(mesh.vertices.detach().cpu().numpy(), mesh.faces.cpu().numpy())
     scores = []
     for view in views:
-        result = render(meshes, view.camera, lighting)
+        result = render(meshes, view.camera, lighting, rays=(rays or {}).get(view.name), scene=scene)
         image = result.image.detach().cpu().numpy()
         mask = result.mask
         composite = np.where(mask[..., None], image, view.background)
@@ -86,6 +92,7 @@ def evaluate_action(
     mesh is reported and left out."""
     from pathlib import Path
 
+    from smplxlite.geometry import camera_rays
     from smplxlite.io.atomic import atomic_folder
     from smplxlite.io.cameras import read_cameras_json
     from smplxlite.io.capture import read_capture
@@ -100,6 +107,7 @@ def evaluate_action(
     names = capture.rig.cameras_with_role("rgb")
     split_views(names, holdout_views, str(capture_root))  # a held-out camera the rig lacks is an error
     lens = {name: capture.rig.cameras[name].lens for name in names}
+    rays = {name: camera_rays(cameras[name]) for name in names if name in cameras}
     view_rows, geometry_rows = [], []
     progress = Progress(f"evaluation of {capture_root}", len(frames), log)
     for frame in frames:
@@ -122,7 +130,7 @@ def evaluate_action(
         views = load_views(capture, segmentation, cameras, names, frame, str(calibration_path))
         for model, mesh in found.items():
             textured = TexturedMesh.from_arrays(mesh.vertices, mesh.faces, mesh.uvs, mesh.uv_faces, mesh.texture)
-            for score in score_views([textured], views):
+            for score in score_views([textured], views, rays=rays):
                 view_rows.append(
                     {
                         "frame": frame,

@@ -216,8 +216,11 @@ def _score_row(frame: TexturedFrame, training: list[View], holdout: list[View]) 
     mesh = frame.mesh
     refined = TexturedMesh.from_arrays(mesh.vertices, mesh.faces, mesh.uvs, mesh.uv_faces, mesh.texture)
     blended = TexturedMesh.from_arrays(frame.start_vertices, mesh.faces, mesh.uvs, mesh.uv_faces, frame.blend)
-    train, held = score_views([refined], training), score_views([refined], holdout)
-    train_blend = score_views([blended], training)
+    from smplxlite.geometry import camera_rays
+
+    rays = {view.name: camera_rays(view.camera) for view in training + holdout}
+    train, held = score_views([refined], training, rays=rays), score_views([refined], holdout, rays=rays)
+    train_blend = score_views([blended], training, rays=rays)
     moves = frame.refinement.moves * 1000.0
     return {
         "iterations": frame.refinement.iterations,
