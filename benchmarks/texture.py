@@ -27,7 +27,7 @@ import numpy as np
 import pandas as pd
 import torch
 
-from smplxlite.evaluation import score_views
+from smplxlite.evaluation import score_rows, score_views
 from smplxlite.geometry import camera_rays
 from smplxlite.io.cameras import read_cameras_json
 from smplxlite.io.capture import read_capture
@@ -69,6 +69,7 @@ def main() -> None:
         )
         rest = read_mesh(root / "gt" / "clothed_rest.obj")
         evaluation = read_summary(base / "evaluation", "evaluation_views")
+        evaluation = evaluation[evaluation.frame.isin(arguments.frames)]
         scores.append(evaluation.assign(action=action))
         for frame in arguments.frames:
             chunk = _chunk_of(base / "scan_textured", frame)
@@ -81,23 +82,8 @@ def main() -> None:
             ):
                 views = load_views(capture, segmentation, cameras, names, frame)
                 oracle = TexturedMesh.from_arrays(vertices, truth.faces, rest.uvs, rest.uv_faces, rest.texture)
-                for score in score_views([oracle], views, light):
-                    scores.append(
-                        pd.DataFrame(
-                            [
-                                {
-                                    "frame": frame,
-                                    "model": label,
-                                    "camera": score.camera,
-                                    "lens": lens[score.camera],
-                                    "split": "holdout" if score.camera in holdout else "train",
-                                    "psnr": score.psnr,
-                                    "ssim": score.ssim,
-                                    "action": action,
-                                }
-                            ]
-                        )
-                    )
+                rows = score_rows(frame, label, score_views([oracle], views, light), lens, holdout)
+                scores.append(pd.DataFrame(rows).assign(action=action))
             truth_aligned = Mesh(in_calibrated, truth.faces)
             before = chamfer(read_scan(base / "scan" / chunk, frame), truth_aligned)["chamfer_mm"]
             after = chamfer(read_mesh(base / "scan_textured" / chunk / f"{frame:06d}.obj"), truth_aligned)["chamfer_mm"]

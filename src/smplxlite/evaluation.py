@@ -64,6 +64,23 @@ def score_views(
     return scores
 
 
+def score_rows(frame: int, model: str, scores: list[ViewScore], lens: dict, holdout_views) -> list[dict]:
+    """Rows of the 'evaluation_views' table for one frame and model: lens by camera name (rig.yaml's), split by
+    `holdout_views`."""
+    return [
+        {
+            "frame": frame,
+            "model": model,
+            "camera": score.camera,
+            "lens": lens[score.camera],
+            "split": "holdout" if score.camera in holdout_views else "train",
+            "psnr": score.psnr,
+            "ssim": score.ssim,
+        }
+        for score in scores
+    ]
+
+
 def mean_score(scores: list[ViewScore], field: str) -> float:
     """Mean PSNR or SSIM over views (nan when there are none); PSNR averages the views' dB, as the paper's tables."""
     values = [getattr(score, field) for score in scores if np.isfinite(getattr(score, field))]
@@ -130,18 +147,7 @@ def evaluate_action(
         views = load_views(capture, segmentation, cameras, names, frame, str(calibration_path))
         for model, mesh in found.items():
             textured = TexturedMesh.from_arrays(mesh.vertices, mesh.faces, mesh.uvs, mesh.uv_faces, mesh.texture)
-            for score in score_views([textured], views, rays=rays):
-                view_rows.append(
-                    {
-                        "frame": frame,
-                        "model": model,
-                        "camera": score.camera,
-                        "lens": lens[score.camera],
-                        "split": "holdout" if score.camera in holdout_views else "train",
-                        "psnr": score.psnr,
-                        "ssim": score.ssim,
-                    }
-                )
+            view_rows += score_rows(frame, model, score_views([textured], views, rays=rays), lens, holdout_views)
         geometry = chamfer(found["lited"], found["scan"], samples=chamfer_samples)
         geometry_rows.append({"frame": frame} | {key: geometry[key] for key in _GEOMETRY})
         progress.step()

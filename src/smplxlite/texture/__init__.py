@@ -245,67 +245,42 @@ def scan_texture_chunk(
     calibration (stage 1); writes out_dir/<frame:06d>.obj + .mtl + .png (the refined scan with its atlas and
     texture, world metres) and out_dir/summary.tsv (table 'scan_texture'), all at once when the chunk is done.
     A frame without a scan is reported and gets no texture."""
-    from smplxlite.io.atomic import atomic_folder
-    from smplxlite.io.cameras import read_cameras_json
-    from smplxlite.io.capture import read_capture
-    from smplxlite.io.meshes import write_mesh
     from smplxlite.io.scans import has_scan, read_scan, scan_path
-    from smplxlite.io.tables import write_summary
 
-    capture = read_capture(capture_root)
-    cameras = read_cameras_json(calibration_path)
-    training_names, holdout_names = split_views(
-        capture.rig.cameras_with_role("rgb"), settings.holdout_views, str(capture_root)
+    def scan_of(frame: int) -> Mesh | None:
+        if not has_scan(scan_dir, frame):
+            log.warning("frame %d: no scan (%s); no texture", frame, scan_path(scan_dir, frame))
+            return None
+        return read_scan(scan_dir, frame)
+
+    def texture_scan(scan: Mesh, training: list[View], frame: int, staging: Path) -> tuple[TexturedFrame, dict]:
+        atlas = build_atlas(
+            scan.vertices,
+            scan.faces,
+            settings.scan_size,
+            settings.padding,
+            settings.atlas,
+            settings.atlas_iterations,
+            settings.atlas_chart_fraction,
+            where=f"frame {frame}",
+        )
+        mesh = Mesh(scan.vertices, scan.faces, uvs=atlas.uvs, uv_faces=atlas.uv_faces)
+        textured = texture_mesh(
+            mesh, training, settings.scan_size, settings, settings.scan_iterations, True, f"frame {frame}"
+        )
+        return textured, {"atlas": atlas.method, "atlas_s": atlas.seconds}
+
+    return _texture_chunk(
+        capture_root,
+        calibration_path,
+        segmentation_dir,
+        frames,
+        settings,
+        out_dir,
+        "scan_texture",
+        scan_of,
+        texture_scan,
     )
-    rows = []
-    with atomic_folder(out_dir) as staging:
-        for frame in frames:
-            start = time.perf_counter()
-            if not has_scan(scan_dir, frame):
-                log.warning("frame %d: no scan (%s); no texture", frame, scan_path(scan_dir, frame))
-                rows.append({"frame": frame, "textured": False})
-                continue
-            scan = read_scan(scan_dir, frame)
-            training = load_views(capture, segmentation_dir, cameras, training_names, frame, str(calibration_path))
-            holdout = load_views(capture, segmentation_dir, cameras, holdout_names, frame, str(calibration_path))
-            if not training:
-                log.warning("frame %d: every training view has an empty mask; no texture", frame)
-                rows.append({"frame": frame, "textured": False})
-                continue
-            atlas = build_atlas(
-                scan.vertices,
-                scan.faces,
-                settings.scan_size,
-                settings.padding,
-                settings.atlas,
-                settings.atlas_iterations,
-                settings.atlas_chart_fraction,
-                where=f"frame {frame}",
-            )
-            mesh = Mesh(scan.vertices, scan.faces, uvs=atlas.uvs, uv_faces=atlas.uv_faces)
-            textured = texture_mesh(
-                mesh, training, settings.scan_size, settings, settings.scan_iterations, True, f"frame {frame}"
-            )
-            write_mesh(Path(staging) / f"{frame:06d}.obj", textured.mesh)
-            row = {"frame": frame, "textured": True, "atlas": atlas.method, "atlas_s": atlas.seconds}
-            row |= _score_row(textured, training, holdout)
-            row["seconds"] = time.perf_counter() - start
-            log.info(
-                "frame %d: %s atlas %.1f s, blend %.1f s, refine %.1f s; PSNR train %.2f (blend %.2f), held out "
-                "%.2f dB; vertices moved %.2f mm on average, %.2f mm at most",
-                frame,
-                atlas.method,
-                atlas.seconds,
-                row["blend_s"],
-                row["refine_s"],
-                row["train_psnr"],
-                row["train_psnr_blend"],
-                row["holdout_psnr"],
-                row["mean_move_mm"],
-                row["max_move_mm"],
-            )
-            rows.append(row)
-        return write_summary(staging, "scan_texture", rows)
 
 
 def lited_texture_chunk(
@@ -315,11 +290,46 @@ def lited_texture_chunk(
     (stage 10). Writes out_dir/<frame:06d>.obj + .mtl + .png, out_dir/<frame:06d>_seen.png (texels a training view
     saw: the frame's share of the valid-UV mask) and out_dir/summary.tsv (table 'lited_texture'). A frame without
     a Lite-D fit is reported and gets no texture."""
+    from smplxlite.io.images import write_image
+    from smplxlite.io.lited import lited_paths, read_lited
+
+    def lited_of(frame: int) -> Mesh | None:
+        mesh_path, _ = lited_paths(lited_dir, frame)
+        if not mesh_path.is_file():
+            log.warning("frame %d: no Lite-D fit (%s); no texture", frame, mesh_path)
+            return None
+        return read_lited(lited_dir, frame)[0]
+
+    def texture_lited(lited: Mesh, training: list[View], frame: int, staging: Path) -> tuple[TexturedFrame, dict]:
+        textured = texture_mesh(
+            lited, training, settings.lite_size, settings, settings.lite_iterations, False, f"frame {frame}"
+        )
+        write_image(staging / f"{frame:06d}_seen.png", textured.seen.astype(np.float32))
+        return textured, {}
+
+    return _texture_chunk(
+        capture_root,
+        calibration_path,
+        segmentation_dir,
+        frames,
+        settings,
+        out_dir,
+        "lited_texture",
+        lited_of,
+        texture_lited,
+    )
+
+
+def _texture_chunk(
+    capture_root, calibration_path, segmentation_dir, frames, settings, out_dir, table, mesh_of, make_texture
+) -> "pandas.DataFrame":
+    """The frame loop both texture stages share: per frame the mesh (`mesh_of(frame)`, None when the frame has
+    none), its training and held-out views, `make_texture(mesh, training views, frame, staging folder)` (the
+    textured frame and the stage's own columns), the textured OBJ and the scores; the chunk's folder is written
+    whole at the end."""
     from smplxlite.io.atomic import atomic_folder
     from smplxlite.io.cameras import read_cameras_json
     from smplxlite.io.capture import read_capture
-    from smplxlite.io.images import write_image
-    from smplxlite.io.lited import lited_paths, read_lited
     from smplxlite.io.meshes import write_mesh
     from smplxlite.io.tables import write_summary
 
@@ -332,36 +342,36 @@ def lited_texture_chunk(
     with atomic_folder(out_dir) as staging:
         for frame in frames:
             start = time.perf_counter()
-            mesh_path, _ = lited_paths(lited_dir, frame)
-            if not mesh_path.is_file():
-                log.warning("frame %d: no Lite-D fit (%s); no texture", frame, mesh_path)
+            mesh = mesh_of(frame)
+            if mesh is None:
                 rows.append({"frame": frame, "textured": False})
                 continue
-            lited, _ = read_lited(lited_dir, frame)
             training = load_views(capture, segmentation_dir, cameras, training_names, frame, str(calibration_path))
             holdout = load_views(capture, segmentation_dir, cameras, holdout_names, frame, str(calibration_path))
             if not training:
                 log.warning("frame %d: every training view has an empty mask; no texture", frame)
                 rows.append({"frame": frame, "textured": False})
                 continue
-            textured = texture_mesh(
-                lited, training, settings.lite_size, settings, settings.lite_iterations, False, f"frame {frame}"
-            )
+            textured, own = make_texture(mesh, training, frame, Path(staging))
             write_mesh(Path(staging) / f"{frame:06d}.obj", textured.mesh)
-            write_image(Path(staging) / f"{frame:06d}_seen.png", textured.seen.astype(np.float32))
-            row = {"frame": frame, "textured": True} | _score_row(textured, training, holdout)
+            row = {"frame": frame, "textured": True} | own | _score_row(textured, training, holdout)
             row["seconds"] = time.perf_counter() - start
+            atlas = f"{own['atlas']} atlas {own['atlas_s']:.1f} s, " if "atlas" in own else ""
             log.info(
-                "frame %d: blend %.1f s, refine %.1f s; PSNR train %.2f (blend %.2f), held out %.2f dB",
+                "frame %d: %sblend %.1f s, refine %.1f s; PSNR train %.2f (blend %.2f), held out %.2f dB; "
+                "vertices moved %.2f mm on average, %.2f mm at most",
                 frame,
+                atlas,
                 row["blend_s"],
                 row["refine_s"],
                 row["train_psnr"],
                 row["train_psnr_blend"],
                 row["holdout_psnr"],
+                row["mean_move_mm"],
+                row["max_move_mm"],
             )
             rows.append(row)
-        return write_summary(staging, "lited_texture", rows)
+        return write_summary(staging, table, rows)
 
 
 def mean_texture(lited_texture_dirs: list, out_dir) -> tuple[np.ndarray, np.ndarray]:
