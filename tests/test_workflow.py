@@ -98,6 +98,8 @@ def test_paper_preset_dry_run_builds_the_full_job_graph(workdir):
     counts = dict(re.findall(r"^(\w+)\s+(\d+)$", result.stdout, flags=re.MULTILINE))
     assert counts["synthetic_capture"] == "75" and counts["synthetic_calibration"] == "1"
     assert counts["capture_check"] == str(75 * 200 // 20)
+    assert counts["scan_texture"] == counts["lited_texture"] == str(75 * 200 // 20)
+    assert counts["evaluation"] == "75" and counts["mean_texture"] == "5" and counts["dataset_evaluation"] == "1"
 
 
 @pytest.mark.slow
