@@ -242,4 +242,6 @@ def captures_with_calibration():
         Path(path).is_dir() or path == SYNTHETIC_CALIBRATION
         for path in rows.calibration
     ]
-    return rows.loc[present]  # .loc: a list of no booleans selects no rows, not no columns
+    return rows.loc[
+        present
+    ]  # .loc: a list of no booleans selects no rows, not no columns
