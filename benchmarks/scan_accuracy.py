@@ -170,11 +170,11 @@ def main():
             cloud = fuse(views, ScanSettings())
             fusion_seconds = time.perf_counter() - start
             start = time.perf_counter()
-            mesh = reconstruct(cloud, ScanSettings())
+            mesh = reconstruct(cloud, ScanSettings()).mesh
             open3d_seconds = time.perf_counter() - start
             radii = holes(mesh.vertices, mesh.faces)
             start = time.perf_counter()
-            alternative = reconstruct(cloud, ScanSettings(method="pymeshlab"))
+            alternative = reconstruct(cloud, ScanSettings(method="pymeshlab")).mesh
             pymeshlab_seconds = time.perf_counter() - start
             points = sample_surface(truth, 100_000, np.random.default_rng(0))
             seen = np.zeros(len(points), dtype=bool)

@@ -270,6 +270,8 @@ TABLE_ROWS = {
             "holes": 2,
             "largest_hole_mm": 61.5,
             "holes_over_max": 1,
+            "dropped_components": 3,
+            "dropped_area_cm2": 12.25,
             "status": "ok",
         },
         {

@@ -100,8 +100,17 @@ def test_the_wls_filter_is_the_alternative(depths, capture):
 def test_scan_is_one_surface_near_the_ground_truth(depths):
     views, truth, cameras, scene = depths
     cloud = fuse([(depth, camera) for depth, _, _, camera in views], ScanSettings())
-    mesh = reconstruct(cloud, ScanSettings())
+    reconstruction = reconstruct(cloud, ScanSettings())
+    mesh = reconstruction.mesh
     import open3d as o3d
+
+    # the largest-component step reports what it dropped: floaters, not a part of the person
+    assert reconstruction.dropped_area < 0.01 * (
+        0.5
+        * np.linalg.norm(
+            np.cross(*(mesh.vertices[mesh.faces[:, k]] - mesh.vertices[mesh.faces[:, 0]] for k in (1, 2))), axis=1
+        ).sum()
+    )
 
     check = o3d.geometry.TriangleMesh(o3d.utility.Vector3dVector(mesh.vertices), o3d.utility.Vector3iVector(mesh.faces))
     assert len(np.asarray(check.cluster_connected_triangles()[1])) == 1

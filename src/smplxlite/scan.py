@@ -6,6 +6,7 @@ Poisson), low-density trimming, the largest component, decimation."""
 from __future__ import annotations
 
 import logging
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -61,7 +62,17 @@ def fuse(views: list[tuple[np.ndarray, Camera]], settings: ScanSettings):
     return merged
 
 
-def reconstruct(cloud, settings: ScanSettings) -> Mesh:
+@dataclass
+class Reconstruction:
+    """A scan and what its largest-component step dropped: dropped_components, the other connected components;
+    dropped_area, their area in square metres (a large one is a part of the person cut off, not a floater)."""
+
+    mesh: Mesh
+    dropped_components: int
+    dropped_area: float
+
+
+def reconstruct(cloud, settings: ScanSettings) -> Reconstruction:
     """Poisson surface of an oriented point cloud, trimmed to where points support it, its largest component,
     decimated to settings.target_faces."""
     import open3d as o3d
@@ -79,15 +90,19 @@ def reconstruct(cloud, settings: ScanSettings) -> Mesh:
 
         distance, _ = cKDTree(np.asarray(cloud.points)).query(np.asarray(mesh.vertices))
         mesh.remove_vertices_by_mask(distance > settings.trim_distance)
-    clusters, counts, _ = mesh.cluster_connected_triangles()
-    clusters, counts = np.asarray(clusters), np.asarray(counts)
+    clusters, counts, areas = mesh.cluster_connected_triangles()
+    clusters, counts, areas = np.asarray(clusters), np.asarray(counts), np.asarray(areas)
+    dropped_components, dropped_area = max(len(counts) - 1, 0), 0.0
     if len(counts):
-        mesh.remove_triangles_by_mask(clusters != np.argmax(counts))
+        largest = np.argmax(counts)
+        dropped_area = float(areas.sum() - areas[largest])
+        mesh.remove_triangles_by_mask(clusters != largest)
         mesh.remove_unreferenced_vertices()
     if settings.target_faces and len(mesh.triangles) > settings.target_faces:
         mesh = mesh.simplify_quadric_decimation(settings.target_faces)
     mesh.compute_vertex_normals()
-    return Mesh(np.asarray(mesh.vertices), np.asarray(mesh.triangles), vertex_normals=np.asarray(mesh.vertex_normals))
+    scan = Mesh(np.asarray(mesh.vertices), np.asarray(mesh.triangles), vertex_normals=np.asarray(mesh.vertex_normals))
+    return Reconstruction(scan, dropped_components, dropped_area)
 
 
 def _pymeshlab_poisson(cloud, settings: ScanSettings):
@@ -108,8 +123,9 @@ def scan_chunk(depth_dir, frames: list[int], settings: ScanSettings, out_dir) ->
     """Scans of `frames` from a depth folder of `smplxlite.stereo.depth_chunk` (read by `smplxlite.io.depth`; the
     scan uses the depth, whose invalid pixels are 0, and not the confidence): out_dir/<frame>.ply
     (`smplxlite.io.scans`) and out_dir/summary.tsv (`smplxlite.io.tables`, table 'scan': frame, points, vertices,
-    faces, holes, largest_hole_mm, holes_over_max, status). A frame with too few points is reported as empty; holes
-    larger than settings.max_hole are reported in the log."""
+    faces, holes, largest_hole_mm, holes_over_max, dropped_components, dropped_area_cm2 (what the largest-component
+    step dropped), status). A frame with too few points is reported as empty; holes larger than settings.max_hole
+    are reported in the log."""
     from pathlib import Path
 
     from smplxlite.io.depth import read_depth, read_rectified_cameras
@@ -131,10 +147,13 @@ def scan_chunk(depth_dir, frames: list[int], settings: ScanSettings, out_dir) ->
             "holes": 0,
             "largest_hole_mm": 0.0,
             "holes_over_max": 0,
+            "dropped_components": 0,
+            "dropped_area_cm2": 0.0,
             "status": "empty",
         }
         if len(cloud.points) >= settings.min_points:
-            mesh = reconstruct(cloud, settings)
+            reconstruction = reconstruct(cloud, settings)
+            mesh = reconstruction.mesh
             write_scan(out_dir, frame, mesh)
             radii = holes(mesh.vertices, mesh.faces)
             over = int(np.sum(radii > settings.max_hole))
@@ -144,9 +163,19 @@ def scan_chunk(depth_dir, frames: list[int], settings: ScanSettings, out_dir) ->
                 holes=len(radii),
                 largest_hole_mm=round(float(radii.max(initial=0.0)) * 1000, 1),
                 holes_over_max=over,
+                dropped_components=reconstruction.dropped_components,
+                dropped_area_cm2=round(reconstruction.dropped_area * 1e4, 2),
                 status="ok",
             )
-            log.info("frame %d: %d points -> %d faces, %d holes", frame, len(cloud.points), len(mesh.faces), len(radii))
+            log.info(
+                "frame %d: %d points -> %d faces, %d holes; %d other components dropped (%.1f cm^2)",
+                frame,
+                len(cloud.points),
+                len(mesh.faces),
+                len(radii),
+                reconstruction.dropped_components,
+                reconstruction.dropped_area * 1e4,
+            )
             if over:
                 log.warning(
                     "frame %d: %d holes wider than scan.max_hole = %.0f mm (largest %.0f mm): parts no IR pair saw",

@@ -4,7 +4,7 @@ the columns of each fixed here, in their order.
 Tab-separated UTF-8 with a header row, one row per frame (per view and frame for the segmentation, per stage for
 `stages.tsv`); numbers as Python writes them (full precision), booleans `True` / `False`, a missing value (a frame
 that has none, e.g. the chamfer distance of a frame without a scan) as an empty field. Distances in the column's
-unit (`_mm`: millimetres, `_px`: pixels), times in seconds (`_s`, `seconds`).
+unit (`_mm`: millimetres, `_px`: pixels, `_cm2`: square centimetres), times in seconds (`_s`, `seconds`).
 """
 
 from __future__ import annotations
@@ -53,7 +53,18 @@ TABLES = {
     "segmentation": Table("summary.tsv", ("role", "camera", "frame", "foreground", "empty"), ("role", "camera")),
     "scan": Table(
         "summary.tsv",
-        ("frame", "points", "vertices", "faces", "holes", "largest_hole_mm", "holes_over_max", "status"),
+        (
+            "frame",
+            "points",
+            "vertices",
+            "faces",
+            "holes",
+            "largest_hole_mm",
+            "holes_over_max",
+            "dropped_components",
+            "dropped_area_cm2",
+            "status",
+        ),
         ("status",),
     ),
     "triangulation": Table(
