@@ -8,10 +8,12 @@ Rows:
   `scan` and `lited`, and measured here, with the same `score_views`, for two oracles: the true clothed mesh with
   the true texture under the true light, rendered into the true cameras (`oracle_true_cameras`: the ceiling that
   image noise leaves) and into the pipeline's calibrated cameras (`oracle_calibrated`: the truth moved into the
-  calibrated world by the rigid alignment of the camera centres; what the calibration's error leaves).
-- `blend_vs_refined`: training-view PSNR of the blended texture against the refined one (the texture summaries).
+  calibrated world by the rigid alignment of the camera centres; what the calibration's error leaves); and the same
+  two with the true mesh textured by this pipeline's blending and refinement from the training views, geometry
+  fixed (`true_geometry_true_cameras`, `true_geometry_calibrated`: what the texturing itself leaves).
+- `seconds`: per frame, scan texture, Lite-D texture and evaluation (the texture summaries and the evaluation job's
+  benchmark), with the training-view PSNR of the blended texture and of the refined one.
 - `geometry`: chamfer distance (mm) of each scan to the truth before and after the vertex refinement.
-- `seconds`: per frame, scan texture, Lite-D texture and evaluation.
 - `renderer`: one view of a textured scan, forward + backward, split into ray casting, shading and backward.
 
     python benchmarks/texture.py [--frames 0 1 2 3]
@@ -38,7 +40,7 @@ from smplxlite.metrics import chamfer, rigid_alignment
 from smplxlite.render import UNLIT, TexturedMesh, cast_view, shade_pixels
 from smplxlite.synthetic import SyntheticSettings
 from smplxlite.synthetic.generate import rgb_lighting
-from smplxlite.texture import TextureSettings, load_views
+from smplxlite.texture import TextureSettings, load_views, texture_mesh
 
 
 def main() -> None:
@@ -52,7 +54,8 @@ def main() -> None:
     arguments = parser.parse_args()
     torch.set_num_threads(2)
     results, demo = Path(arguments.results), Path(arguments.demo)
-    holdout = TextureSettings().holdout_views
+    settings = TextureSettings()
+    holdout = settings.holdout_views
     light = rgb_lighting(SyntheticSettings.from_config({}))
     calibrated = read_cameras_json(results / "calibration" / "demo_calibration" / "cameras.json")
     scores, geometry, seconds = [], [], []
@@ -77,12 +80,24 @@ def main() -> None:
             truth = read_mesh(root / "gt" / "meshes" / f"{frame:06d}.ply")
             in_calibrated = (truth.vertices - translation) @ rotation  # x_est = R^T (x_truth - t)
             for label, cameras, vertices in (
-                ("oracle_true_cameras", truth_cameras, truth.vertices),
-                ("oracle_calibrated", calibrated, in_calibrated),
+                ("true_cameras", truth_cameras, truth.vertices),
+                ("calibrated", calibrated, in_calibrated),
             ):
                 views = load_views(capture, segmentation, cameras, names, frame)
                 oracle = TexturedMesh.from_arrays(vertices, truth.faces, rest.uvs, rest.uv_faces, rest.texture)
-                rows = score_rows(frame, label, score_views([oracle], views, light), lens, holdout)
+                rows = score_rows(frame, f"oracle_{label}", score_views([oracle], views, light), lens, holdout)
+                # our texturing (blend and refinement from the training views, geometry fixed) on the true geometry
+                training = [view for view in views if view.name not in holdout]
+                made = texture_mesh(
+                    Mesh(vertices, truth.faces, uvs=rest.uvs, uv_faces=rest.uv_faces),
+                    training,
+                    settings.lite_size,
+                    settings,
+                    settings.lite_iterations,
+                    False,
+                ).mesh
+                ours = TexturedMesh.from_arrays(made.vertices, made.faces, made.uvs, made.uv_faces, made.texture)
+                rows += score_rows(frame, f"true_geometry_{label}", score_views([ours], views), lens, holdout)
                 scores.append(pd.DataFrame(rows).assign(action=action))
             truth_aligned = Mesh(in_calibrated, truth.faces)
             before = chamfer(read_scan(base / "scan" / chunk, frame), truth_aligned)["chamfer_mm"]
