@@ -120,6 +120,7 @@ def refine(
     optimiser = torch.optim.Adam(groups)
     laplacian = _sparse(uniform_laplacian(adjacency(faces, len(vertices))), torch_device) if optimise_vertices else None
     pixels = [_ViewPixels(view, options.margin) for view in views]
+    edges = _shared_edges(faces) if optimise_vertices else None  # the topology is fixed: pair the edges once
     projection = Projection([view.camera for view in views], dtype=dtype, device=torch_device)
     sdf = [torch.as_tensor(p.sdf, device=torch_device)[None, None] for p in pixels]
     mesh = TexturedMesh(
@@ -136,7 +137,7 @@ def refine(
         delta = offset * normals
         current = base + delta
         if step % max(options.visibility_every, 1) == 0:
-            batch, rims = _visibility(current.detach().cpu().numpy(), faces, pixels, optimise_vertices, torch_device)
+            batch, rims = _visibility(current.detach().cpu().numpy(), faces, pixels, edges, torch_device)
         optimiser.zero_grad(set_to_none=True)
         mesh.vertices = current
         triangles, origins, directions, targets = batch
@@ -172,9 +173,10 @@ def refine(
     )
 
 
-def _visibility(vertices, faces, pixels: list[_ViewPixels], rims_wanted: bool, device):
+def _visibility(vertices, faces, pixels: list[_ViewPixels], edges, device):
     """The photometric batch of every view (hit triangles, rays and captured colours of the pixels the mesh covers
-    inside the mask) and each view's visible rim vertices, for the mesh as it is now."""
+    inside the mask) and, when `edges` (`_shared_edges`) are given, each view's visible rim vertices, for the mesh
+    as it is now."""
     scene = RayScene()
     scene.add(vertices, faces)
     triangles, origins, directions, targets, rims = [], [], [], [], []
@@ -185,13 +187,17 @@ def _visibility(vertices, faces, pixels: list[_ViewPixels], rims_wanted: bool, d
         origins.append(p.origins[keep])
         directions.append(p.directions[keep])
         targets.append(p.colours[keep])
-        rims.append(_silhouette_vertices(scene, vertices, faces, p, hits.hit) if rims_wanted else np.zeros(0, np.int64))
+        rims.append(
+            _silhouette_vertices(scene, vertices, faces, edges, p, hits.hit)
+            if edges is not None
+            else np.zeros(0, np.int64)
+        )
     as_float = lambda arrays: torch.as_tensor(np.concatenate(arrays), dtype=torch.float32, device=device)  # noqa: E731
     batch = (np.concatenate(triangles), as_float(origins), as_float(directions), as_float(targets))
     return batch, rims
 
 
-def _silhouette_vertices(scene: RayScene, vertices, faces, pixels: _ViewPixels, hit: np.ndarray) -> np.ndarray:
+def _silhouette_vertices(scene: RayScene, vertices, faces, edges, pixels: _ViewPixels, hit: np.ndarray) -> np.ndarray:
     """Ids of the rim vertices (`_rim_vertices`) of a view that project within 1.5 pixels of the border of the
     rendered silhouette (hit: the view's near-mask pixels that the mesh covers): contours inside the silhouette
     (an arm in front of the body) have no mask border to move to."""
@@ -200,7 +206,7 @@ def _silhouette_vertices(scene: RayScene, vertices, faces, pixels: _ViewPixels, 
     from smplxlite.geometry import project_many
 
     camera = pixels.view.camera
-    ids = _rim_vertices(scene, vertices, faces, camera)
+    ids = _rim_vertices(scene, vertices, faces, edges, camera)
     if len(ids) == 0:
         return ids
     rendered = np.zeros((camera.height, camera.width), np.uint8)
@@ -212,21 +218,25 @@ def _silhouette_vertices(scene: RayScene, vertices, faces, pixels: _ViewPixels, 
     return ids[border[row, column] <= 1.5]
 
 
-def _rim_vertices(scene: RayScene, vertices, faces, camera) -> np.ndarray:
-    """Ids of the vertices on the contour generator seen from `camera` (on an edge between a face turned towards it
-    and one turned away) that the camera sees (no surface in front of them)."""
+def _shared_edges(faces) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The edges that two faces share, whatever their orientation: (E, 2) vertex ids, and (E,) the two faces."""
     from smplxlite.mesh import half_edges
 
-    corners = vertices[faces]
-    normals = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
-    front = (normals * (camera.centre - corners.mean(1))).sum(1) > 0
-    edges = half_edges(faces)
-    key = np.sort(edges, axis=1)
+    key = np.sort(half_edges(faces), axis=1)
     order = np.lexsort((key[:, 1], key[:, 0]))
     key, face_of = key[order], np.tile(np.arange(len(faces)), 3)[order]
     pair = np.flatnonzero((key[1:] == key[:-1]).all(1))
-    rim = pair[front[face_of[pair]] != front[face_of[pair + 1]]]
-    ids = np.unique(key[rim].ravel())
+    return key[pair], face_of[pair], face_of[pair + 1]
+
+
+def _rim_vertices(scene: RayScene, vertices, faces, edges, camera) -> np.ndarray:
+    """Ids of the vertices on the contour generator seen from `camera` (on a shared edge, `_shared_edges`, between a
+    face turned towards it and one turned away) that the camera sees (no surface in front of them)."""
+    corners = vertices[faces]
+    normals = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+    front = (normals * (camera.centre - corners.mean(1))).sum(1) > 0
+    vertex_pairs, first, second = edges
+    ids = np.unique(vertex_pairs[front[first] != front[second]].ravel())
     if len(ids) == 0:
         return ids
     to_vertex = vertices[ids] - camera.centre
