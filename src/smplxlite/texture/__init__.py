@@ -8,6 +8,7 @@ from __future__ import annotations
 import logging
 import time
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -148,7 +149,7 @@ def load_views(
     for name, camera in zip(names, chosen):
         image = read_image(capture.view_path("rgb", name, frame))[:, :, :3]
         mask = read_image(Path(segmentation_dir) / "rgb" / name / f"{frame:06d}.png")[:, :, 0] > 0.5
-        background = read_image(capture.background_path("rgb", name))[:, :, :3]
+        background = _background_plate(capture.background_path("rgb", name))
         if (
             image.shape[:2] != (camera.height, camera.width)
             or not mask.shape == background.shape[:2] == image.shape[:2]
@@ -163,6 +164,17 @@ def load_views(
             continue
         views.append(View(name, camera, image, mask, background))
     return views
+
+
+@lru_cache(maxsize=64)
+def _background_plate(path: Path) -> np.ndarray:
+    """A camera's background plate (H, W, 3), read once per process: every frame of a chunk or an action uses it.
+    Callers composite over it and never write into it."""
+    from smplxlite.io.images import read_image
+
+    plate = read_image(path)[:, :, :3]
+    plate.setflags(write=False)
+    return plate
 
 
 def texture_mesh(

@@ -36,12 +36,10 @@ class View:
 
 @dataclass
 class Blend:
-    """texture: (S, S, 3) float32; weight: (S, S) summed view weights (0: seen by no view); views_used: (S, S) count
-    of views that saw each texel."""
+    """texture: (S, S, 3) float32; weight: (S, S) summed view weights (0: seen by no view)."""
 
     texture: np.ndarray
     weight: np.ndarray
-    views_used: np.ndarray
 
     @property
     def seen(self) -> np.ndarray:
@@ -82,7 +80,6 @@ def blend_views(
     scene.add(vertices, faces)
     total = np.zeros((len(points), 3))
     weight = np.zeros(len(points))
-    used = np.zeros(len(points), dtype=np.int32)
     kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * mask_erosion + 1,) * 2)
     for view in views:
         camera = view.camera
@@ -112,10 +109,9 @@ def blend_views(
         w = cosine[ids] ** angle_power * (camera.K[0, 0] / z[ids]) ** 2
         total[ids] += w[:, None] * colour
         weight[ids] += w
-        used[ids] += 1
     texture = np.zeros((size, size, 3), dtype=np.float32)
     texture[covered] = total / weight.clip(1e-20)[:, None]
-    weights, counts = np.zeros((size, size)), np.zeros((size, size), dtype=np.int32)
-    weights[covered], counts[covered] = weight, used
+    weights = np.zeros((size, size))
+    weights[covered] = weight
     texture = fill_holes(texture, weights > 0, covered)
-    return Blend(texture.astype(np.float32), weights, counts)
+    return Blend(texture.astype(np.float32), weights)
