@@ -24,6 +24,7 @@ include: "workflow/rules/body_fit.smk"  # 8 body fit
 include: "workflow/rules/lite.smk"  # 9 Lite model transfer
 include: "workflow/rules/lited.smk"  # 10 Lite-D fit
 include: "workflow/rules/evaluation.smk"  # 12 dataset evaluation
+include: "workflow/rules/avatar.smk"  # 13 avatar
 
 
 rule all:

@@ -22,5 +22,6 @@ dependencies:
       - tqdm==4.70.1
       - xatlas==0.0.11
       - pytorch-msssim==1.0.0
+      - pillow==13.0.0
       # the project's own library, from the repository that holds this file
       - -e ../

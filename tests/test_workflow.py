@@ -100,10 +100,12 @@ def test_paper_preset_dry_run_builds_the_full_job_graph(workdir):
     assert counts["capture_check"] == str(75 * 200 // 20)
     assert counts["scan_texture"] == counts["lited_texture"] == str(75 * 200 // 20)
     assert counts["evaluation"] == "75" and counts["mean_texture"] == "5" and counts["dataset_evaluation"] == "1"
+    assert counts["avatar_dataset"] == counts["avatar"] == counts["avatar_evaluation"] == "5"
+    assert counts["avatar_tables"] == counts["avatar_drive"] == "1" and "avatar_ablation" not in counts
 
 
 @pytest.mark.slow
-def test_tiny_config_runs_from_captures_to_textures_and_evaluation_then_reruns_nothing(workdir):
+def test_tiny_config_runs_from_captures_to_avatars_and_evaluation_then_reruns_nothing(workdir):
     snakemake(workdir, "--configfile=config/tiny/config.yaml")
     for action in ("greeting", "walking"):
         report = json.loads((workdir / "results" / "s01" / action / "capture_check" / "000000.json").read_text())
@@ -152,6 +154,19 @@ def test_tiny_config_runs_from_captures_to_textures_and_evaluation_then_reruns_n
     assert "| s01 |" in (workdir / "results" / "evaluation" / "dataset.md").read_text()
     calibration = json.loads((workdir / "results" / "calibration" / "tiny_calibration" / "report.json").read_text())
     assert calibration["method"] == "charuco" and calibration["rms_px"] < 0.3
+    avatar = read_summary(workdir / "results" / "s01" / "avatar", "avatar_training")
+    assert len(avatar) == 5 * 3 * 3 and avatar.loss.notna().all()  # epochs x training frames x training cameras
+    assert (workdir / "results" / "s01" / "avatar" / "model.pt").is_file()
+    assert not (workdir / "results" / "s01" / "avatar_checkpoints" / "last.pt").exists()  # removed once trained
+    avatar_views = read_summary(workdir / "results" / "s01" / "avatar_evaluation", "avatar_views")
+    assert len(avatar_views) == 2 * 3 * 4 * 4  # actions x frames x modes x RGB cameras
+    table = pd.read_csv(workdir / "results" / "evaluation" / "avatar.tsv", sep="\t")
+    assert set(table["mode"]) == {"reconstruction", "driving", "naive", "oracle"}
+    assert set(table.actions) == {"train", "test"} and set(table.split) == {"train", "holdout"}
+    assert "| s01 |" in (workdir / "results" / "evaluation" / "avatar.md").read_text()
+    drive = workdir / "results" / "avatar_drive"
+    assert (drive / "contact_sheet.png").is_file() and (drive / "drive.gif").stat().st_size > 0
+    assert (drive / "frames.txt").read_text().splitlines() == ["walking 0", "walking 1", "walking 2"]
     rerun = snakemake(workdir, "-n", "--configfile=config/tiny/config.yaml")
     assert "Nothing to be done" in rerun.stdout + rerun.stderr
 

@@ -1,6 +1,7 @@
 # Sheet loading, config validation, wildcard constraints and input functions shared by every rule file.
 import re
 from pathlib import Path
+from types import SimpleNamespace
 
 import pandas as pd
 from snakemake.utils import validate
@@ -66,6 +67,7 @@ wildcard_constraints:
     subject="[A-Za-z0-9_-]+",
     action="[A-Za-z0-9_-]+",
     chunk=r"\d{6}",
+    supervision="texture|image|both",
 
 
 def capture_row(wildcards):
@@ -200,6 +202,11 @@ def all_targets():
             if len(captures_with_calibration())
             else []
         ),
+        *(
+            ["results/evaluation/avatar.md", "results/avatar_drive"]
+            if avatar_subjects()
+            else []
+        ),
     ]
 
 
@@ -245,3 +252,134 @@ def captures_with_calibration():
     return rows.loc[
         present
     ]  # .loc: a list of no booleans selects no rows, not no columns
+
+
+def subject_rows(subject):
+    """The capture rows of `subject` on disk with a calibration, in captures.tsv order."""
+    rows = captures_with_calibration()
+    return rows[rows.subject == subject]
+
+
+def subject_chunks(pattern):
+    """An input function: `pattern` expanded over every {action} and {chunk} of the {subject} of the wildcards."""
+
+    def chunks(wildcards):
+        return per_chunk(
+            pattern.replace("{subject}", wildcards.subject),
+            subject_rows(wildcards.subject),
+        )
+
+    return chunks
+
+
+def subject_actions(pattern):
+    """An input function: `pattern` expanded over every {action} of the {subject} of the wildcards."""
+
+    def actions(wildcards):
+        return [
+            pattern.format(subject=wildcards.subject, action=action)
+            for action in subject_rows(wildcards.subject).action
+        ]
+
+    return actions
+
+
+def avatar_actions(wildcards):
+    """The avatar stage's view of a subject's actions: per action its split, frames, capture, calibration and the
+    chunk folders of the stages it reads (the same paths as the rules' inputs)."""
+    actions = []
+    for key, row in subject_rows(wildcards.subject).iterrows():
+        chunks = lambda stage: [  # noqa: E731
+            f"results/{row.subject}/{row.action}/{stage}/{chunk}"
+            for chunk in CHUNKS[key]
+        ]
+        actions.append(
+            {
+                "action": row.action,
+                "split": row.split,
+                "frames": list(range(row.first_frame, row.last_frame + 1)),
+                "capture": row.capture,
+                "cameras": calibration_file(
+                    SimpleNamespace(subject=row.subject, action=row.action)
+                ),
+                "lited": chunks("lited"),
+                "lited_textured": chunks("lited_textured"),
+                "triangulation": chunks("triangulation"),
+                "segmentation": chunks("segmentation"),
+                "body_fit": f"results/{row.subject}/{row.action}/body_fit",
+            }
+        )
+    return actions
+
+
+def subject_calibrations(wildcards):
+    """cameras.json of every action of the {subject} of the wildcards."""
+    return sorted(
+        {
+            calibration_file(SimpleNamespace(subject=wildcards.subject, action=action))
+            for action in subject_rows(wildcards.subject).action
+        }
+    )
+
+
+def avatar_subjects():
+    """Subjects that get an avatar: those with a training action on disk."""
+    return subjects_with_training()
+
+
+def drive_sequence():
+    """(subject, action) whose poses and face keypoints drive every avatar: avatar.drive_subject/drive_action (an
+    action left empty: that subject's first test action, else its first), else the first test action of the first
+    avatar subject that has one (its first action when none has); None when no subject has an avatar.
+    """
+    settings = config.get("avatar", {})
+    rows = captures_with_calibration()
+    rows = rows[rows.subject.isin(avatar_subjects())]
+    if rows.empty:
+        return None
+    subject, action = settings.get("drive_subject", ""), settings.get(
+        "drive_action", ""
+    )
+    if subject:
+        rows = rows[rows.subject == subject]
+    if action:
+        rows = rows[rows.action == action]
+    if rows.empty:
+        raise ValueError(
+            f"avatar.drive_subject/drive_action '{subject}'/'{action}' is no capture row of a subject with an avatar"
+        )
+    tests = rows[rows.split == "test"]
+    first = (tests if len(tests) else rows).iloc[0]
+    return first.subject, first.action
+
+
+def avatar_training_settings(wildcards):
+    """The avatar settings that training and evaluation read: not where the sequence is driven or whether the
+    ablation runs, so that changing those reruns neither."""
+    skip = {"drive_subject", "drive_action", "drive_camera", "drive_frames", "ablation"}
+    return {
+        key: value for key, value in config.get("avatar", {}).items() if key not in skip
+    }
+
+
+def drive_calibration():
+    """cameras.json of the driving sequence's calibration."""
+    subject, action = drive_sequence()
+    return calibration_file(SimpleNamespace(subject=subject, action=action))
+
+
+SUPERVISIONS = ("texture", "image", "both")
+
+
+def ablation_keys():
+    """(subject, supervision) pairs of the supervision ablation, when avatar.ablation is set."""
+    if not config.get("avatar", {}).get("ablation", False):
+        return []
+    return [(subject, kind) for subject in avatar_subjects() for kind in SUPERVISIONS]
+
+
+def ablation_evaluations():
+    return [
+        f"results/{subject}/avatar_ablation/{kind}/evaluation"
+        for subject, kind in ablation_keys()
+    ]

@@ -119,6 +119,35 @@ TABLES = {
         "views.tsv", ("frame", "model", "camera", "lens", "split", "psnr", "ssim"), ("model", "camera", "lens", "split")
     ),
     "evaluation_geometry": Table("geometry.tsv", ("frame", "chamfer_mm", "accuracy_mm", "completeness_mm")),
+    # stage 13: per training step the weighted terms' raw values (kl: with free bits and warm-up, kl_raw: without;
+    # image and mask empty under texture supervision), per epoch and latent dimension the posterior's statistics
+    "avatar_training": Table(
+        "training.tsv",
+        (
+            "step",
+            "epoch",
+            "lr",
+            "loss",
+            "geometry",
+            "laplacian",
+            "texture",
+            "kl",
+            "kl_raw",
+            "image",
+            "mask",
+            "seconds",
+        ),
+    ),
+    "avatar_latent": Table("latent.tsv", ("epoch", "dimension", "kl", "mu_variance", "active")),
+    # per frame, mode and camera (views) and per frame and mode (geometry); actions: the frame's split in captures.tsv
+    "avatar_views": Table(
+        "views.tsv",
+        ("action", "actions", "frame", "mode", "camera", "lens", "split", "psnr", "ssim", "lpips"),
+        ("action", "actions", "mode", "camera", "lens", "split"),
+    ),
+    "avatar_geometry": Table(
+        "geometry.tsv", ("action", "actions", "frame", "mode", "chamfer_mm"), ("action", "actions", "mode")
+    ),
 }
 
 

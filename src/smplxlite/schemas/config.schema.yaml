@@ -328,6 +328,36 @@ properties:
       laplacian_weight: {type: number, minimum: 0, default: 0.001, description: "weight of |L delta|^2 of the vertex updates (mm^2)"}
       max_move: {type: number, minimum: 0, default: 0.002, description: "metres a vertex may move in the refinement"}
       visibility_every: {type: integer, minimum: 1, default: 10, description: "refinement steps between visibility recasts"}
+  avatar:
+    type: object
+    default: {}
+    additionalProperties: false
+    description: stage 13, the CVAE drivable avatar per subject (paper Sec. 3 and the appendix; docs/avatar.md). The defaults are the CPU setting; docs/avatar.md gives the GPU setting
+    properties:
+      uv_size: {type: integer, minimum: 16, multipleOf: 16, default: 128, description: "texels per side of the avatar's UV maps (position, pose, face and view maps, the decoded offsets and texture residual); GPU setting 256"}
+      channels: {type: integer, minimum: 4, default: 16, description: "width C of the network (encoder C, 2C, 4C, 4C); GPU setting 64"}
+      latent_size: {type: integer, minimum: 1, default: 32, description: "latent code size L"}
+      condition: {type: integer, minimum: 1, default: 16, description: "channels of W, the 1x1 convolution of the pose, face and view maps"}
+      epochs: {type: integer, minimum: 1, default: 5, description: "passes over the training samples (the appendix: 5)"}
+      learning_rate: {type: number, exclusiveMinimum: 0, default: 0.0005, description: "AdamW learning rate (the appendix: 5e-4)"}
+      lr_gamma: {type: number, exclusiveMinimum: 0, maximum: 1, default: 0.9, description: "ExponentialLR decay per epoch (the appendix: 0.9)"}
+      batch_size: {type: integer, minimum: 1, default: 1, description: "samples per step (the appendix: 1)"}
+      views_per_frame: {type: integer, minimum: 0, default: 0, description: "training cameras drawn per frame and epoch, one sample each (0: every training camera)"}
+      supervision: {enum: [texture, image, both], default: texture, description: "what supervises the texture: the Lite-D texture (L_T), the captured images (L_I + L_M) or both; the weights below apply"}
+      geometry_weight: {type: number, minimum: 0, default: 0.5, description: "lambda_G, posed vertices against the Lite-D fit (cm^2)"}
+      texture_weight: {type: number, minimum: 0, default: 5.0, description: "lambda_T, texture inside M_T (when supervision is texture or both)"}
+      laplacian_weight: {type: number, minimum: 0, default: 50.0, description: "lambda_lap, Laplacian of the posed mesh against the Lite-D fit's (cm^2)"}
+      kl_weight: {type: number, minimum: 0, default: 1.0, description: "lambda_KL"}
+      image_weight: {type: number, minimum: 0, default: 5.0, description: "lambda_I, render against the captured image (when supervision is image or both)"}
+      mask_weight: {type: number, minimum: 0, default: 5.0, description: "lambda_M, the render's contour against the captured mask, pixels^2 / 9 (when supervision is image or both)"}
+      free_bits: {type: number, minimum: 0, default: 0.0, description: "nats per latent dimension below which KL is not penalised (a remedy for posterior collapse; 0: off)"}
+      kl_warmup_steps: {type: integer, minimum: 0, default: 0, description: "steps over which lambda_KL ramps from 0 to its value (KL annealing; 0: off)"}
+      checkpoint_every: {type: integer, minimum: 1, default: 100, description: "training steps between checkpoints (also at every epoch's end)"}
+      drive_subject: {type: string, default: "", description: "subject whose action drives every avatar ('': the first subject with a test action)"}
+      drive_action: {type: string, default: "", description: "the driving action ('': that subject's first test action)"}
+      drive_camera: {type: string, default: "", description: "camera the driven avatars are rendered from ('': the first RGB camera)"}
+      drive_frames: {type: integer, minimum: 0, default: 0, description: "frames of the driving action used (evenly spaced; 0: all)"}
+      ablation: {type: boolean, default: false, description: "also train and evaluate the supervision ablation (texture, image, both with the appendix's weights) for every subject"}
   capture_check:
     type: object
     default: {}

@@ -66,7 +66,7 @@ class Refinement:
     moves: np.ndarray
 
 
-class _ViewPixels:
+class ViewPixels:
     """The pixels of one view near its mask: rays, captured colours, mask, and the mask's signed distance."""
 
     def __init__(self, view: View, margin: int):
@@ -119,8 +119,8 @@ def refine(
         groups.append({"params": [offset], "lr": options.vertex_lr})
     optimiser = torch.optim.Adam(groups)
     laplacian = _sparse(uniform_laplacian(adjacency(faces, len(vertices))), torch_device) if optimise_vertices else None
-    pixels = [_ViewPixels(view, options.margin) for view in views]
-    edges = _shared_edges(faces) if optimise_vertices else None  # the topology is fixed: pair the edges once
+    pixels = [ViewPixels(view, options.margin) for view in views]
+    edges = shared_edges(faces) if optimise_vertices else None  # the topology is fixed: pair the edges once
     projection = Projection([view.camera for view in views], dtype=dtype, device=torch_device)
     sdf = [torch.as_tensor(p.sdf, device=torch_device)[None, None] for p in pixels]
     mesh = TexturedMesh(
@@ -137,7 +137,7 @@ def refine(
         delta = offset * normals
         current = base + delta
         if step % max(options.visibility_every, 1) == 0:
-            batch, rims = _visibility(current.detach().cpu().numpy(), faces, pixels, edges, torch_device)
+            batch, rims = visible_batch(current.detach().cpu().numpy(), faces, pixels, edges, torch_device)
         optimiser.zero_grad(set_to_none=True)
         mesh.vertices = current
         triangles, origins, directions, targets = batch
@@ -151,7 +151,7 @@ def refine(
         if optimise_vertices:
             loss = loss + options.laplacian_weight * (torch.sparse.mm(laplacian, offset * 1000.0) ** 2).mean()
             if options.silhouette_weight > 0 and any(len(rim) for rim in rims):
-                loss = loss + options.silhouette_weight * _silhouette(current, rims, projection, sdf, views)
+                loss = loss + options.silhouette_weight * silhouette_loss(current, rims, projection, sdf, views)
         loss.backward()
         optimiser.step()
         with torch.no_grad():
@@ -173,9 +173,9 @@ def refine(
     )
 
 
-def _visibility(vertices, faces, pixels: list[_ViewPixels], edges, device):
+def visible_batch(vertices, faces, pixels: list[ViewPixels], edges, device):
     """The photometric batch of every view (hit triangles, rays and captured colours of the pixels the mesh covers
-    inside the mask) and, when `edges` (`_shared_edges`) are given, each view's visible rim vertices, for the mesh
+    inside the mask) and, when `edges` (`shared_edges`) are given, each view's visible rim vertices, for the mesh
     as it is now."""
     scene = RayScene()
     scene.add(vertices, faces)
@@ -197,7 +197,7 @@ def _visibility(vertices, faces, pixels: list[_ViewPixels], edges, device):
     return batch, rims
 
 
-def _silhouette_vertices(scene: RayScene, vertices, faces, edges, pixels: _ViewPixels, hit: np.ndarray) -> np.ndarray:
+def _silhouette_vertices(scene: RayScene, vertices, faces, edges, pixels: ViewPixels, hit: np.ndarray) -> np.ndarray:
     """Ids of the rim vertices (`_rim_vertices`) of a view that project within 1.5 pixels of the border of the
     rendered silhouette (hit: the view's near-mask pixels that the mesh covers): contours inside the silhouette
     (an arm in front of the body) have no mask border to move to."""
@@ -218,7 +218,7 @@ def _silhouette_vertices(scene: RayScene, vertices, faces, edges, pixels: _ViewP
     return ids[border[row, column] <= 1.5]
 
 
-def _shared_edges(faces) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def shared_edges(faces) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The edges that two faces share, whatever their orientation: (E, 2) vertex ids, and (E,) the two faces."""
     from smplxlite.mesh import half_edges
 
@@ -230,7 +230,7 @@ def _shared_edges(faces) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def _rim_vertices(scene: RayScene, vertices, faces, edges, camera) -> np.ndarray:
-    """Ids of the vertices on the contour generator seen from `camera` (on a shared edge, `_shared_edges`, between a
+    """Ids of the vertices on the contour generator seen from `camera` (on a shared edge, `shared_edges`, between a
     face turned towards it and one turned away) that the camera sees (no surface in front of them)."""
     corners = vertices[faces]
     normals = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
@@ -245,7 +245,7 @@ def _rim_vertices(scene: RayScene, vertices, faces, edges, camera) -> np.ndarray
     return ids[hits.distance >= distance - 1e-3]
 
 
-def _silhouette(vertices: torch.Tensor, rims, projection: Projection, sdf, views: list[View]) -> torch.Tensor:
+def silhouette_loss(vertices: torch.Tensor, rims, projection: Projection, sdf, views: list[View]) -> torch.Tensor:
     """Mean squared signed distance (pixels) of the projected rim vertices to each view's mask border."""
     import torch.nn.functional as functional
 

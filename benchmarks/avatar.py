@@ -1,0 +1,179 @@
+"""The avatar (stage 13): training step time against the tensor sizes, the time to drive one frame, and the scores of
+the pipeline's own avatar evaluation. Prints TSV rows. Needs the pipeline's outputs for the subject (`make demo`, or
+the avatar benchmark configuration for s02).
+
+Rows:
+- `step`: milliseconds per training step (median of `--steps` after 3 warm-up steps) at each UV size and channel
+  width, texture supervision, batch 1, with the sizes that set the cost: parameters, UV texels, feature-map values
+  per sample; and one row with image supervision (a render of the sample's captured view per step).
+- `drive`: seconds to drive one frame at the CPU setting: decode (z = 0) + LBS + render one view, and its parts.
+- `scores`: from results/<subject>/avatar_evaluation (the pipeline's own): PSNR, SSIM and CD (mm) per mode, on the
+  test actions (every camera), the novel views (training actions, held-out cameras) and the training views.
+
+    python benchmarks/avatar.py [--subject s01] [--sizes 64 128 256] [--channels 16 32]
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import torch
+
+from smplxlite.avatar import AvatarSettings
+from smplxlite.avatar.data import AvatarDataset, load_dataset
+from smplxlite.avatar.model import AvatarCVAE
+from smplxlite.avatar.rig import AvatarRig
+from smplxlite.avatar.train import ImageTerms, step_losses, training_views
+from smplxlite.body.model import load_body_model
+from smplxlite.io.tables import read_summary
+from smplxlite.render import UNLIT, TexturedMesh, render
+from smplxlite.texture import TextureSettings
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--results", default="results")
+    parser.add_argument("--subject", default="s01")
+    parser.add_argument("--lite", default="resources/body_models/anny_lite/model.npz")
+    parser.add_argument("--sizes", nargs="+", type=int, default=[64, 128, 256])
+    parser.add_argument("--channels", nargs="+", type=int, default=[16, 32])
+    parser.add_argument("--steps", type=int, default=20)
+    arguments = parser.parse_args()
+    torch.set_num_threads(2)
+    results = Path(arguments.results)
+    model = load_body_model(arguments.lite)
+    dataset = load_dataset(results / arguments.subject / "avatar_data" / "dataset.npz")
+    print("row\tuv_size\tchannels\tsupervision\tms_per_step\tparameters\ttexels\tfeature_values")
+    for size in arguments.sizes:
+        for channels in arguments.channels:
+            settings = AvatarSettings(uv_size=size, channels=channels)
+            ms, parameters = _step_time(model, _resized(dataset, size), settings, arguments.steps)
+            print(f"step\t{size}\t{channels}\ttexture\t{ms:.1f}\t{parameters}\t{size * size}\t{size * size * 33}")
+    actions = _actions(results, arguments.subject)
+    if actions:
+        settings = AvatarSettings().for_supervision("image")
+        views = training_views(actions, TextureSettings().holdout_views)
+        ms, parameters = _step_time(model, _resized(dataset, settings.uv_size), settings, 5, views)
+        print(f"step\t{settings.uv_size}\t{settings.channels}\timage\t{ms:.1f}\t{parameters}\t-\t-")
+    print("row\tseconds\tdecode_s\tlbs_s\trender_s\tcamera")
+    _drive_time(model, dataset, actions)
+    print("row\tframes\tmode\tpsnr\tssim\tchamfer_mm")
+    folder = results / arguments.subject / "avatar_evaluation"
+    views = read_summary(folder, "avatar_views")
+    geometry = read_summary(folder, "avatar_geometry")
+    subsets = {
+        "test": (views.actions == "test", geometry.actions == "test"),
+        "novel_view": ((views.actions == "train") & (views.split == "holdout"), geometry.actions == "train"),
+        "train_views": ((views.actions == "train") & (views.split == "train"), geometry.actions == "train"),
+    }
+    for name, (view_rows, geometry_rows) in subsets.items():
+        for mode in ("reconstruction", "driving", "naive", "oracle"):
+            v = views[view_rows & (views["mode"] == mode)]
+            g = geometry[geometry_rows & (geometry["mode"] == mode)]
+            print(f"scores\t{name}\t{mode}\t{v.psnr.mean():.2f}\t{v.ssim.mean():.4f}\t{g.chamfer_mm.mean():.3f}")
+
+
+def _step_time(model, dataset: AvatarDataset, settings: AvatarSettings, steps: int, views=None) -> tuple[float, int]:
+    rig = AvatarRig(model, dataset)
+    network = AvatarCVAE(settings.uv_size, settings.channels, settings.latent_size, settings.condition)
+    optimiser = torch.optim.AdamW(network.parameters(), lr=settings.learning_rate)
+    image_terms = ImageTerms(rig, views, sorted(views.cameras)) if views is not None else None
+    train = dataset.rows("train")
+    centre = torch.tensor([[0.0, 1.5, 3.0]])
+    times = []
+    for step in range(steps + 3):
+        started = time.perf_counter()
+        index = train[step % len(train) : step % len(train) + 1]
+        prediction = rig.predict(network, index, centre, generator=torch.Generator().manual_seed(step))
+        terms = step_losses(rig, prediction, index, settings, step)
+        if image_terms is not None:
+            terms.update(image_terms(prediction, index, np.array([0])))
+        loss = sum(settings.weight(name) * value for name, value in terms.items() if name != "kl_raw")
+        optimiser.zero_grad()
+        loss.backward()
+        optimiser.step()
+        times.append(time.perf_counter() - started)
+    return 1000 * float(np.median(times[3:])), sum(p.numel() for p in network.parameters())
+
+
+def _drive_time(model, dataset: AvatarDataset, actions) -> None:
+    from smplxlite.io.cameras import read_cameras_json
+
+    settings = AvatarSettings()
+    rig = AvatarRig(model, dataset)
+    network = AvatarCVAE(settings.uv_size, settings.channels, settings.latent_size, settings.condition).eval()
+    cameras = read_cameras_json(actions[0]["cameras"]) if actions else None
+    name = next(iter(cameras)) if cameras else None
+    camera = cameras[name]
+    centre = torch.as_tensor(camera.centre[None], dtype=torch.float32)
+    row = int(dataset.rows("test")[0]) if len(dataset.rows("test")) else 0
+    timings = []
+    for _ in range(5):
+        with torch.no_grad():
+            started = time.perf_counter()
+            z = torch.zeros(1, settings.latent_size)
+            geometry, hidden = network.decode(z, rig.condition([row]))
+            residual = network.texture(hidden, rig.view([row], centre))
+            decoded = time.perf_counter()
+            rest = rig.template([row]) + rig.layout.to_vertices(geometry) / 100.0
+            posed = rig.posed(rest, [row])
+            posed_at = time.perf_counter()
+            texture = (rig.mean_texture + residual)[0].permute(1, 2, 0)
+            mesh = TexturedMesh(posed[0], rig.faces, rig.uvs, rig.uv_faces, texture)
+            render([mesh], camera, UNLIT)
+            done = time.perf_counter()
+        timings.append((done - started, decoded - started, posed_at - decoded, done - posed_at))
+    total, decode, lbs, shade = np.median(np.array(timings), axis=0)
+    print(f"drive\t{total:.3f}\t{decode:.3f}\t{lbs:.3f}\t{shade:.3f}\t{name} {camera.width}x{camera.height}")
+
+
+def _resized(dataset: AvatarDataset, size: int) -> AvatarDataset:
+    """The dataset's UV maps at `size` (step timing at other UV sizes than the pipeline's)."""
+    import cv2
+
+    if dataset.uv_size == size:
+        return dataset
+
+    def resize(image, interpolation=cv2.INTER_LINEAR):
+        return cv2.resize(np.asarray(image, np.float32), (size, size), interpolation=interpolation)
+
+    return dataclasses.replace(
+        dataset,
+        texture=np.stack([resize(t) for t in dataset.texture]).astype(np.uint8),
+        seen=np.stack([resize(s, cv2.INTER_NEAREST) > 0.5 for s in dataset.seen]),
+        mean_texture=resize(dataset.mean_texture),
+        uv_mask=resize(dataset.uv_mask, cv2.INTER_NEAREST) > 0.5,
+    )
+
+
+def _actions(results: Path, subject: str) -> list[dict]:
+    """The per-action dicts of the avatar rules for the subject's actions that have results, from captures.tsv."""
+    sheet = pd.read_csv("config/captures.tsv", sep="\t", dtype=str)
+    for candidate in ("config/avatar_benchmark/captures.tsv",):
+        if Path(candidate).is_file():
+            sheet = pd.concat([sheet, pd.read_csv(candidate, sep="\t", dtype=str)])
+    actions = []
+    for row in sheet[sheet.subject == subject].itertuples():
+        folder = results / subject / row.action
+        if not folder.is_dir():
+            continue
+        calibration = "_".join(Path(row.calibration).parts[-2:])
+        actions.append(
+            {
+                "action": row.action,
+                "split": row.split,
+                "capture": row.capture,
+                "cameras": str(results / "calibration" / calibration / "cameras.json"),
+                "segmentation": sorted(str(p) for p in (folder / "segmentation").iterdir()),
+            }
+        )
+    return actions
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,413 @@
+"""Evaluation of the avatars (Tab. II and III of the paper, docs/avatar.md) and the driving of every avatar by one
+sequence (the appendix's experiment).
+
+Modes, each rendered unlit into every RGB camera and scored like the dataset evaluation (`score_views`: PSNR over
+the union of the masks with the render over the background plate, SSIM on their bounding box):
+
+    reconstruction  z = mu of the encoder on the frame's own Lite-D geometry (the paper's "z from E")
+    driving         z ~ N(0, 1), seeded by (seed, dataset row): pose, face keypoints and camera only
+    naive           no network: the mean training offsets and the mean texture, posed by LBS
+    oracle          the frame's own textured Lite-D (stages 10 and 11): the ceiling
+
+The naive avatar's texture and the base of the network's is the subject's full-resolution mean texture with the
+texels no training view saw filled from their island (`filled_mean_texture`); the network adds its residual,
+upsampled from UV size S.
+CD is the chamfer distance of the posed avatar to the frame's Lite-D fit (mm); the oracle's is 0 by construction and
+left empty. LPIPS needs pretrained backbone weights that no package ships offline: the column is empty ("n/a").
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+import torch
+
+from smplxlite.avatar import AvatarSettings
+from smplxlite.avatar.data import AvatarError, filled_mean_texture, load_dataset
+from smplxlite.avatar.rig import AvatarRig
+from smplxlite.avatar.train import load_network
+
+if TYPE_CHECKING:
+    import pandas
+
+log = logging.getLogger(__name__)
+
+MODES = ("reconstruction", "driving", "naive", "oracle")
+
+
+@dataclass
+class EvaluationAction:
+    """One action of the subject: its split, capture folder, calibration (cameras.json), and the segmentation and
+    Lite-D texture chunk folders."""
+
+    action: str
+    split: str
+    capture: str
+    cameras: str
+    segmentation: list
+    lited_textured: list
+
+
+def evaluate_avatar(
+    dataset_path,
+    model_dir,
+    lite_model_path,
+    actions: list[EvaluationAction],
+    holdout_views: tuple[str, ...],
+    mean_texture_path,
+    settings: AvatarSettings,
+    out_dir,
+) -> tuple["pandas.DataFrame", "pandas.DataFrame"]:
+    """Score every frame of the subject's dataset in every mode (MODES) and RGB camera. Writes out_dir/views.tsv
+    (table 'avatar_views'), out_dir/geometry.tsv ('avatar_geometry') and out_dir/compare.png (captured,
+    reconstruction, driving, naive and oracle of the first test frame, or the first frame when there is none, from the
+    first held-out camera), atomically."""
+    from smplxlite.body.model import load_body_model
+    from smplxlite.geometry import camera_rays
+    from smplxlite.io.atomic import atomic_folder
+    from smplxlite.io.cameras import read_cameras_json
+    from smplxlite.io.capture import read_capture
+    from smplxlite.io.images import write_image
+    from smplxlite.io.meshes import Mesh, read_mesh
+    from smplxlite.io.tables import write_summary
+    from smplxlite.logs import Progress
+    from smplxlite.metrics import chamfer
+    from smplxlite.texture import load_views
+
+    device = settings.torch_device()
+    dataset = load_dataset(dataset_path)
+    model = load_body_model(lite_model_path)
+    rig = AvatarRig(model, dataset, device)
+    _check_uv_size(dataset, dataset_path, settings)
+    network = load_network(Path(model_dir) / "model.pt", settings, model.num_vertices, device)
+    mean_full = torch.as_tensor(filled_mean_texture(model, Path(mean_texture_path).parent), device=device)
+    calibrations = {action.cameras: read_cameras_json(action.cameras) for action in actions}
+    by_action = {action.action: action for action in actions}
+    faces = np.asarray(model.f)
+    view_rows, geometry_rows, picture = [], [], {}
+    test_rows = dataset.rows("test")
+    picture_row = None  # the first test frame with views (the first frame when there is no test frame)
+    progress = Progress("avatar evaluation frames", len(dataset.frames), log)
+    rays, captures = {}, {}
+    for row in range(len(dataset.frames)):
+        action_name, frame = str(dataset.actions[row]), int(dataset.frames[row])
+        action = by_action.get(action_name)
+        if action is None:
+            raise AvatarError(f"{dataset_path}: frame {frame} of action {action_name}, which the run does not list")
+        if action_name not in captures:
+            captures[action_name] = read_capture(action.capture)
+        capture = captures[action_name]
+        names = capture.rig.cameras_with_role("rgb")
+        lens = {name: capture.rig.cameras[name].lens for name in names}
+        segmentation = next(
+            (f for f in action.segmentation if list((Path(f) / "rgb").glob(f"*/{frame:06d}.png"))), None
+        )
+        oracle_path = next(
+            (Path(f) / f"{frame:06d}.obj" for f in action.lited_textured if (Path(f) / f"{frame:06d}.obj").is_file()),
+            None,
+        )
+        if segmentation is None or oracle_path is None:
+            raise AvatarError(f"{action_name} frame {frame}: no segmentation or Lite-D texture among the inputs")
+        views = load_views(capture, segmentation, calibrations[action.cameras], names, frame, action.cameras)
+        if not views:
+            log.warning("%s frame %d: every view's mask is empty; the frame is left out", action_name, frame)
+            progress.step()
+            continue
+        if picture_row is None and (dataset.split[row] == "test" or not len(test_rows)):
+            picture_row = row
+        for view in views:
+            if (action.cameras, view.name) not in rays:
+                rays[(action.cameras, view.name)] = camera_rays(view.camera)
+        oracle = read_mesh(oracle_path)
+        centres = torch.as_tensor(np.array([view.camera.centre for view in views]), dtype=torch.float32, device=device)
+        meshes = _mode_meshes(rig, network, row, centres, mean_full, oracle, settings.seed)
+        meta = {"action": action_name, "actions": str(dataset.split[row]), "frame": frame}
+        for mode, (vertices, textures) in meshes.items():
+            scores = [
+                _score(vertices, faces, model, textures[k], view, rays[(action.cameras, view.name)])
+                for k, view in enumerate(views)
+            ]
+            for view, score in zip(views, scores):
+                view_rows.append(
+                    meta
+                    | {
+                        "mode": mode,
+                        "camera": view.name,
+                        "lens": lens[view.name],
+                        "split": "holdout" if view.name in holdout_views else "train",
+                        "psnr": score.psnr,
+                        "ssim": score.ssim,
+                        "lpips": float("nan"),
+                    }
+                )
+            distance = (
+                float("nan")
+                if mode == "oracle"
+                else chamfer(Mesh(vertices, faces), oracle, samples=20000)["chamfer_mm"]
+            )
+            geometry_rows.append(meta | {"mode": mode, "chamfer_mm": distance})
+            if row == picture_row:
+                chosen = next((k for k, view in enumerate(views) if view.name in holdout_views), 0)
+                picture["captured"] = np.where(views[chosen].mask[..., None], views[chosen].image, 0.0)
+                picture[mode] = scores[chosen].image
+        progress.step()
+    with atomic_folder(out_dir) as staging:
+        views_table = write_summary(staging, "avatar_views", view_rows)
+        geometry_table = write_summary(staging, "avatar_geometry", geometry_rows)
+        if picture:
+            write_image(staging / "compare.png", _side_by_side([picture[name] for name in ("captured", *MODES)]))
+    return views_table, geometry_table
+
+
+def _mode_meshes(rig: AvatarRig, network, row: int, centres, mean_full, oracle, seed: int) -> dict:
+    """{mode: (posed vertices (N, 3), [texture (H, W, 3) per camera])} of one frame."""
+    count = len(centres)
+    with torch.no_grad():
+        naive = rig.posed(rig.template([row]), [row])[0]
+        result = {"reconstruction": None, "driving": None, "naive": (naive.cpu().numpy(), [mean_full] * count)}
+        generator = torch.Generator(device=centres.device).manual_seed(seed * 1_000_003 + 7 * int(rig.rows[row]))
+        latent = torch.randn((1, network.latent_size), generator=generator, device=centres.device)
+        for mode, z in (("reconstruction", None), ("driving", latent)):
+            prediction = rig.predict(network, [row], centres[:1], z=z)
+            textures = [
+                _full_texture(
+                    rig, mean_full, rig.texture_for(network, prediction, [row], centres[k : k + 1]) - rig.mean_texture
+                )
+                for k in range(count)
+            ]
+            result[mode] = (prediction.posed[0].cpu().numpy(), textures)
+    result["oracle"] = (oracle.vertices, [torch.as_tensor(oracle.texture, dtype=torch.float32)] * count)
+    return result
+
+
+def _check_uv_size(dataset, path, settings: AvatarSettings) -> None:
+    if dataset.uv_size != settings.uv_size:
+        raise AvatarError(
+            f"{path}: dataset UV size {dataset.uv_size}, avatar.uv_size {settings.uv_size}; rerun avatar_dataset"
+        )
+
+
+def _full_texture(rig: AvatarRig, mean_full: torch.Tensor, residual: torch.Tensor) -> torch.Tensor:
+    """mean_full (H, W, 3) plus a residual (1, 3, S, S) upsampled from the islands (`UVLayout.upsample`), clamped
+    to [0, 1]."""
+    upsampled = rig.layout.upsample(residual, mean_full.shape[0])[0]
+    return (mean_full + upsampled.permute(1, 2, 0)).clamp(0.0, 1.0)
+
+
+def _score(vertices, faces, model, texture, view, rays):
+    from smplxlite.evaluation import score_views
+    from smplxlite.render import TexturedMesh
+
+    mesh = TexturedMesh.from_arrays(vertices, faces, model.vt, model.ft, texture.detach().cpu().numpy())
+    return score_views([mesh], [view], keep_images=True, rays={view.name: rays})[0]
+
+
+def _side_by_side(images: list[np.ndarray], margin: int = 8) -> np.ndarray:
+    """Images (H, W, 3) of one size cropped to the bounding box of their non-black pixels, side by side."""
+    stack = np.stack(images)
+    rows, columns = np.nonzero(stack.max(axis=(0, 3)) > 0)
+    if len(rows) == 0:
+        return np.concatenate(images, axis=1)
+    top, bottom = max(rows.min() - margin, 0), rows.max() + margin + 1
+    left, right = max(columns.min() - margin, 0), columns.max() + margin + 1
+    return np.concatenate([image[top:bottom, left:right] for image in images], axis=1)
+
+
+def avatar_tables(evaluation_dirs: dict, out_dir, ablation_dirs: dict | None = None) -> "pandas.DataFrame":
+    """The run's avatar tables from each subject's evaluation folder ({subject: folder}): out_dir/avatar.tsv, one
+    row per subject, mode, actions (train/test), lens and view split (train/holdout) with mean PSNR, SSIM, LPIPS and
+    CD (mm) and the frame and view counts; out_dir/avatar.md, Tab. II (test actions: reconstruction, driving and the
+    two references) and Tab. III (novel view: training actions from held-out cameras; novel pose: test actions),
+    and, with ablation_dirs ({subject: {supervision: folder}}), out_dir/avatar_ablation.tsv and its table."""
+    import pandas as pd
+
+    from smplxlite.io.atomic import write_text_atomic
+    from smplxlite.io.tables import read_summary
+
+    rows, lines = [], []
+    views_all, geometry_all = [], []
+    for subject, folder in sorted(evaluation_dirs.items()):
+        views = read_summary(folder, "avatar_views").assign(subject=subject)
+        geometry = read_summary(folder, "avatar_geometry").assign(subject=subject)
+        views_all.append(views)
+        geometry_all.append(geometry)
+    if not views_all:
+        raise AvatarError("no avatar evaluation to tabulate: no subject has a training action")
+    views, geometry = pd.concat(views_all), pd.concat(geometry_all)
+    keys = ["subject", "mode", "actions"]
+    cd = geometry.groupby(keys)["chamfer_mm"].mean()
+    grouped = views.groupby([*keys, "lens", "split"])
+    for key, group in grouped:
+        rows.append(
+            dict(zip([*keys, "lens", "split"], key))
+            | {
+                "psnr": group.psnr.mean(),
+                "ssim": group.ssim.mean(),
+                "lpips": group.lpips.mean(),
+                "chamfer_mm": cd.get(key[:3], float("nan")),
+                "frames": group.frame.nunique(),
+                "views": len(group),
+            }
+        )
+    table = pd.DataFrame(rows)
+    out_dir = Path(out_dir)
+    write_text_atomic(out_dir / "avatar.tsv", table.to_csv(sep="\t", index=False, na_rep=""))
+    lines += _table_two(views, geometry) + [""] + _table_three(views, geometry)
+    if ablation_dirs:
+        ablation = _ablation_table(ablation_dirs)
+        write_text_atomic(out_dir / "avatar_ablation.tsv", ablation.to_csv(sep="\t", index=False, na_rep=""))
+        lines += [
+            "",
+            "Supervision ablation (reconstruction, test actions, every camera)",
+            "",
+            "| subject | supervision | PSNR | SSIM | CD (mm) |",
+            "|---|---|---|---|---|",
+        ]
+        lines += [
+            f"| {r.subject} | {r.supervision} | {r.psnr:.2f} | {r.ssim:.4f} | {r.chamfer_mm:.3f} |"
+            for r in ablation.itertuples()
+        ]
+    write_text_atomic(out_dir / "avatar.md", "\n".join(lines) + "\n")
+    return table
+
+
+def _table_two(views, geometry) -> list[str]:
+    test_views, test_geometry = views[views.actions == "test"], geometry[geometry.actions == "test"]
+    lines = [
+        "Tab. II: test actions, every camera (PSNR dB, SSIM, CD mm to the Lite-D fit)",
+        "",
+        "| subject | " + " | ".join(f"{m} PSNR | {m} SSIM | {m} CD" for m in MODES) + " |",
+        "|---|" + "---|---|---|" * len(MODES),
+    ]
+    for subject in sorted(set(views.subject)):
+        cells = []
+        for mode in MODES:
+            v = test_views[(test_views.subject == subject) & (test_views["mode"] == mode)]
+            g = test_geometry[(test_geometry.subject == subject) & (test_geometry["mode"] == mode)]
+            cells += [_number(v.psnr.mean(), 2), _number(v.ssim.mean(), 4), _number(g.chamfer_mm.mean(), 3)]
+        lines.append(f"| {subject} | " + " | ".join(cells) + " |")
+    return lines
+
+
+def _table_three(views, geometry) -> list[str]:
+    lines = [
+        "Tab. III protocol: novel view (training actions, held-out cameras) and novel pose (test actions, every "
+        "camera); LPIPS n/a (no pretrained backbone offline)",
+        "",
+        "| mode | novel view PSNR | SSIM | LPIPS | CD | novel pose PSNR | SSIM | LPIPS | CD |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    novel_view = views[(views.actions == "train") & (views.split == "holdout")]
+    novel_pose = views[views.actions == "test"]
+    for mode in MODES:
+        cells = []
+        for subset, actions in ((novel_view, "train"), (novel_pose, "test")):
+            v = subset[subset["mode"] == mode]
+            g = geometry[(geometry["mode"] == mode) & (geometry.actions == actions)]
+            cells += [_number(v.psnr.mean(), 2), _number(v.ssim.mean(), 4), "n/a", _number(g.chamfer_mm.mean(), 3)]
+        lines.append(f"| {mode} | " + " | ".join(cells) + " |")
+    return lines
+
+
+def _ablation_table(ablation_dirs: dict) -> "pandas.DataFrame":
+    import pandas as pd
+
+    from smplxlite.io.tables import read_summary
+
+    rows = []
+    for subject, folders in sorted(ablation_dirs.items()):
+        for supervision, folder in folders.items():
+            views = read_summary(folder, "avatar_views")
+            geometry = read_summary(folder, "avatar_geometry")
+            views = views[(views.actions == "test") & (views["mode"] == "reconstruction")]
+            geometry = geometry[(geometry.actions == "test") & (geometry["mode"] == "reconstruction")]
+            rows.append(
+                {
+                    "subject": subject,
+                    "supervision": supervision,
+                    "psnr": views.psnr.mean(),
+                    "ssim": views.ssim.mean(),
+                    "chamfer_mm": geometry.chamfer_mm.mean(),
+                }
+            )
+    return pd.DataFrame(rows)
+
+
+def _number(value: float, digits: int) -> str:
+    return "" if not np.isfinite(value) else f"{value:.{digits}f}"
+
+
+def drive_avatars(
+    driver_dataset_path,
+    driver_action: str,
+    avatars: dict,
+    lite_model_path,
+    camera,
+    settings: AvatarSettings,
+    out_dir,
+) -> int:
+    """Drive every avatar ({subject: (dataset path, model folder, full mean texture path)}) with the poses and face
+    keypoints of `driver_action` in the driver dataset, each on its own body, z = 0 (the prior's mean), rendered
+    unlit from `camera` (`smplxlite.geometry.Camera`). Writes out_dir/contact_sheet.png (a row per subject, up to
+    six frames across), out_dir/drive.gif (every driven frame, subjects side by side) and out_dir/frames.txt.
+    Returns the frame count."""
+    from PIL import Image
+
+    from smplxlite.body.model import load_body_model
+    from smplxlite.io.atomic import atomic_folder, atomic_path
+    from smplxlite.io.images import write_image
+    from smplxlite.render import UNLIT, TexturedMesh, render
+
+    device = settings.torch_device()
+    driver = load_dataset(driver_dataset_path)
+    rows = np.flatnonzero(driver.actions == driver_action)
+    if len(rows) == 0:
+        raise AvatarError(f"{driver_dataset_path}: no frame of action '{driver_action}' to drive the avatars with")
+    if settings.drive_frames > 0:
+        rows = rows[np.linspace(0, len(rows) - 1, min(settings.drive_frames, len(rows))).round().astype(int)]
+    model = load_body_model(lite_model_path)
+    centre = torch.as_tensor(np.asarray(camera.centre)[None], dtype=torch.float32, device=device)
+    renders = {}
+    for subject, (dataset_path, model_dir, mean_path) in sorted(avatars.items()):
+        dataset = load_dataset(dataset_path)
+        _check_uv_size(dataset, dataset_path, settings)
+        rig = AvatarRig(model, dataset, device, driver=driver, rows=rows)
+        network = load_network(Path(model_dir) / "model.pt", settings, model.num_vertices, device)
+        mean_full = torch.as_tensor(filled_mean_texture(model, Path(mean_path).parent), device=device)
+        images = []
+        with torch.no_grad():
+            for k in range(rig.count):
+                prediction = rig.predict(network, [k], centre, z=torch.zeros(1, network.latent_size, device=device))
+                texture = _full_texture(rig, mean_full, prediction.residual)
+                mesh = TexturedMesh(prediction.posed[0], rig.faces, rig.uvs, rig.uv_faces, texture)
+                images.append(render([mesh], camera, UNLIT).image.cpu().numpy())
+        renders[subject] = images
+        log.info("drove %s with %d frames of %s", subject, rig.count, driver_action)
+    subjects = sorted(renders)
+    frames = [_side_by_side([renders[s][k] for s in subjects], margin=4) for k in range(len(rows))]
+    columns = np.linspace(0, len(rows) - 1, min(6, len(rows))).round().astype(int)
+    sheet_rows = [_side_by_side([renders[s][k] for k in columns], margin=4) for s in subjects]
+    width = max(r.shape[1] for r in sheet_rows)
+    sheet = np.concatenate([np.pad(r, ((0, 0), (0, width - r.shape[1]), (0, 0))) for r in sheet_rows], axis=0)
+    with atomic_folder(out_dir) as staging:
+        write_image(staging / "contact_sheet.png", sheet)
+        height = max(f.shape[0] for f in frames)
+        width = max(f.shape[1] for f in frames)
+        pictures = [
+            Image.fromarray(
+                np.rint(np.pad(f, ((0, height - f.shape[0]), (0, width - f.shape[1]), (0, 0))) * 255)
+                .clip(0, 255)
+                .astype(np.uint8)
+            )
+            for f in frames
+        ]
+        with atomic_path(staging / "drive.gif") as temporary:
+            pictures[0].save(temporary, save_all=True, append_images=pictures[1:], duration=120, loop=0)
+        (staging / "frames.txt").write_text(
+            "".join(f"{driver_action} {int(driver.frames[r])}\n" for r in rows), encoding="utf-8"
+        )
+    return len(rows)

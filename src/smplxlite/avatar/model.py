@@ -1,0 +1,100 @@
+"""The CVAE of the avatar (paper Sec. 3, Fig. 4): an encoder E(mean texture, P(G_i)) -> mu, sigma and a decoder
+D(W(F_theta, F_f, F_v), z) -> T-pose offsets and a view-dependent texture, both convolutional in the Lite model's
+UV space. Sizes (UV resolution S, channel width C, latent size L) come from `avatar` settings.
+
+Encoder: (3 + 3, S, S) -> four stride-2 convolutions (C, 2C, 4C, 4C) -> (4C, S/16, S/16) -> linear -> mu, log sigma^2
+(L each). The position map enters as P(G_i) - P(template), in centimetres: the template is constant per subject, so
+only the frame's own shape carries information.
+Decoder: z -> linear -> (4C, S/16, S/16), four upsampling stages (4C, 2C, C, C/2 channels), each concatenated with
+the conditioning W(F) pooled to its resolution (W: a 1x1 convolution of the 33 feature channels to `condition`
+channels); two 3x3 heads: T-pose offsets (3 channels, centimetres) and a texture residual (3 channels) added to
+the subject's mean texture. The view map's part of W joins at the texture head only, so that a frame's geometry is
+the same from every camera and the trunk is decoded once per frame, not once per view. Both heads and the latent's
+projection start at zero, so an untrained avatar is the naive avatar exactly.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+from torch.nn import functional
+
+POSE_FACE_CHANNELS = 27 + 3  # pose map and face map (smplxlite.avatar.data.UVLayout)
+VIEW_CHANNELS = 3
+
+
+class AvatarCVAE(nn.Module):
+    """uv_size: S (a multiple of 16); channels: C; latent_size: L; condition: channels of W's output."""
+
+    def __init__(self, uv_size: int, channels: int, latent_size: int, condition: int):
+        super().__init__()
+        if uv_size % 16:
+            raise ValueError(f"avatar.uv_size {uv_size} must be a multiple of 16 (four stride-2 stages)")
+        self.uv_size, self.channels, self.latent_size, self.condition = uv_size, channels, latent_size, condition
+        widths = [channels, 2 * channels, 4 * channels, 4 * channels]
+        layers, previous = [], 6
+        for width in widths:
+            layers += [nn.Conv2d(previous, width, 4, stride=2, padding=1), nn.LeakyReLU(0.2)]
+            previous = width
+        self.encoder = nn.Sequential(*layers)
+        bottom = uv_size // 16
+        self.to_latent = nn.Linear(widths[-1] * bottom * bottom, 2 * latent_size)
+        self.from_latent = nn.Linear(latent_size, widths[-1] * bottom * bottom)
+        # W of the paper, a 1x1 convolution of the pose, face and view maps, split by the maps it reads
+        self.condition_conv = nn.Conv2d(POSE_FACE_CHANNELS, condition, 1)
+        self.view_conv = nn.Conv2d(VIEW_CHANNELS, condition, 1, bias=False)
+        up_widths = [4 * channels, 2 * channels, channels, max(channels // 2, 8)]
+        self.up = nn.ModuleList()
+        previous = widths[-1]
+        for width in up_widths:
+            self.up.append(nn.Conv2d(previous + condition, width, 3, padding=1))
+            previous = width
+        self.geometry_head = nn.Conv2d(previous + condition, 3, 3, padding=1)
+        self.texture_head = nn.Conv2d(previous + condition, 3, 3, padding=1)
+        # zero at the start: the heads, so an untrained avatar is the naive one; the latent's projection, so that a
+        # code that carries nothing yet (sigma near 1) adds no noise that would drown the pose signal, and grows only
+        # as far as the encoder's code helps
+        for layer in (self.geometry_head, self.texture_head, self.from_latent):
+            nn.init.zeros_(layer.weight)
+            nn.init.zeros_(layer.bias)
+
+    def sizes(self) -> dict:
+        """What a checkpoint must match to load into this model."""
+        return {
+            "uv_size": self.uv_size,
+            "channels": self.channels,
+            "latent_size": self.latent_size,
+            "condition": self.condition,
+        }
+
+    def encode(self, mean_texture: torch.Tensor, position: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """mean_texture (B, 3, S, S) in [0, 1], position (B, 3, S, S) centimetres -> mu, log_variance (B, L)."""
+        hidden = self.encoder(torch.cat([mean_texture, position], dim=1)).flatten(1)
+        mu, log_variance = self.to_latent(hidden).chunk(2, dim=1)
+        return mu, log_variance.clamp(-12.0, 8.0)
+
+    def decode(self, z: torch.Tensor, features: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """z (B, L), features (B, 30, S, S) pose and face maps -> (T-pose offsets (B, 3, S, S) in centimetres, the
+        last hidden map with the conditioning map for `texture`). The view map does not enter here: the geometry of
+        a frame is the same from every camera."""
+        condition = self.condition_conv(features)
+        bottom = self.uv_size // 16
+        hidden = self.from_latent(z).reshape(z.shape[0], -1, bottom, bottom)
+        for stage in self.up:
+            hidden = functional.interpolate(hidden, scale_factor=2, mode="bilinear", align_corners=False)
+            pooled = functional.adaptive_avg_pool2d(condition, hidden.shape[-2:])
+            hidden = functional.leaky_relu(stage(torch.cat([hidden, pooled], dim=1)), 0.2)
+        hidden = torch.cat([hidden, condition], dim=1)
+        return self.geometry_head(hidden), hidden
+
+    def texture(self, hidden: torch.Tensor, view: torch.Tensor) -> torch.Tensor:
+        """The view-dependent texture residual (B, 3, S, S) from `decode`'s hidden map and the view map (B, 3, S, S).
+        W is one 1x1 convolution of all 33 feature channels; applied to a concatenation it is the sum of its parts,
+        so the view's part is added here, where only the texture reads it."""
+        trunk, condition = hidden[:, : -self.condition], hidden[:, -self.condition :]
+        return self.texture_head(torch.cat([trunk, condition + self.view_conv(view)], dim=1))
+
+
+def kl_per_dimension(mu: torch.Tensor, log_variance: torch.Tensor) -> torch.Tensor:
+    """(B, L) KL(N(mu, sigma^2) || N(0, 1)) of each latent dimension, nats."""
+    return 0.5 * (mu**2 + log_variance.exp() - 1.0 - log_variance)

@@ -1,0 +1,294 @@
+"""Stage 13, the avatar: the UV layout's maps, the untrained CVAE as the naive avatar, training that learns, resumes
+after a kill -9 and stops on a NaN, refused checkpoints, the dataset's bad inputs, and the tables."""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from smplxlite.avatar import AvatarError, AvatarSettings
+from smplxlite.avatar.data import AvatarDataset, UVLayout, save_dataset
+from smplxlite.avatar.model import AvatarCVAE
+from smplxlite.avatar.rig import AvatarRig
+from smplxlite.avatar.train import TrainingViews, load_network, train_avatar
+from smplxlite.body.lbs import LBS
+from smplxlite.body.model import load_body_model
+from smplxlite.geometry import Camera
+from smplxlite.io.tables import read_summary
+
+SIZE = 32
+SMALL = AvatarSettings(uv_size=SIZE, channels=8, latent_size=4, condition=4, epochs=3, checkpoint_every=4)
+
+
+def _camera(centre) -> Camera:
+    centre = np.asarray(centre, float)
+    forward = -centre / np.linalg.norm(centre)
+    right = np.cross(forward, [0.0, 1.0, 0.0])
+    right /= np.linalg.norm(right)
+    down = np.cross(forward, right)
+    rotation = np.stack([right, down, forward])
+    K = np.array([[200.0, 0, 80], [0, 200.0, 60], [0, 0, 1]])
+    return Camera(K=K, dist=np.zeros(5), R=rotation, t=-rotation @ centre, width=160, height=120)
+
+
+@pytest.fixture(scope="module")
+def lite(anny_lite_file):
+    return load_body_model(anny_lite_file)
+
+
+def toy_dataset(model, frames: int = 4, seed: int = 0) -> AvatarDataset:
+    """`frames` frames of the Lite model (the last one a test frame) with small pose changes, and offsets and a
+    texture brightness that follow the pose: a dataset that the CVAE can learn."""
+    rng = np.random.default_rng(seed)
+    lbs = LBS(model, torch.float64)
+    rest = lbs().v_shaped[0].numpy().astype(np.float32)
+    joints = model.num_joints
+    pose = np.zeros((frames, joints, 3), np.float32)
+    pose[:, 1:, 0] = np.linspace(-0.1, 0.1, frames)[:, None]  # every joint bends: the pose maps cover the body
+    wave = np.sin(rest[:, 1] * 20)[:, None] * np.array([0.0, 0.0, 0.004], np.float32)
+    offsets = np.stack([wave * pose[k, 1, 0] * 9 for k in range(frames)]).astype(np.float32)
+    base = rng.uniform(0.2, 0.6, (SIZE, SIZE, 3))
+    brightness = 1.5 * pose[:, 1, 0, None, None, None]
+    textures = np.rint(np.clip(base[None] + brightness, 0, 1) * 255).astype(np.uint8)
+    return AvatarDataset(
+        actions=np.array(["move"] * frames),
+        split=np.array(["train"] * (frames - 1) + ["test"]),
+        frames=np.arange(frames, dtype=np.int32),
+        v_shaped=np.repeat(rest[None], frames, 0),
+        offsets=offsets,
+        betas=np.zeros((frames, model.num_shape), np.float32),
+        expression=np.zeros((frames, model.num_expression), np.float32),
+        pose=pose,
+        transl=np.zeros((frames, 3), np.float32),
+        face=rng.normal(0, 0.002, (frames, 51, 3)).astype(np.float32),
+        face_valid=np.ones((frames, 51), bool),
+        texture=textures,
+        seen=np.ones((frames, SIZE, SIZE), bool),
+        mean_texture=(textures[:-1].mean(0) / 255).astype(np.float32),
+        uv_mask=np.ones((SIZE, SIZE), bool),
+        skipped=np.array([], dtype=str),
+    )
+
+
+def views():
+    return TrainingViews({"a": _camera([0.0, 1.0, 3.0]), "b": _camera([3.0, 1.0, 0.0])})
+
+
+def test_the_uv_layout_samples_a_constant_map_back_exactly_and_moves_position_maps_with_the_mesh(lite):
+    rest = np.asarray(lite.v_template, np.float32)
+    layout = UVLayout(lite, SIZE, rest)
+    constant = torch.full((1, 2, SIZE, SIZE), 0.25)
+    assert torch.allclose(layout.to_vertices(constant), torch.full((1, lite.num_vertices, 2), 0.25))
+    vertices = torch.as_tensor(rest)[None]
+    shift = torch.tensor([0.1, -0.2, 0.3])
+    moved = layout.position_map(vertices + shift) - layout.position_map(vertices)
+    covered = layout.covered
+    assert covered.float().mean() > 0.3
+    assert torch.allclose(moved[0][:, covered], shift[:, None].expand(3, int(covered.sum())), atol=1e-5)
+    # skinning weights of covered texels sum to one (barycentric blends of rows that do)
+    assert torch.allclose(layout.skinning[covered].sum(-1), torch.ones(int(covered.sum())), atol=1e-4)
+
+
+def test_a_position_map_samples_back_to_its_vertices_within_the_texel_size(lite):
+    # at 128 texels a texel spans about 1 cm of body; vertices read only texels inside their islands, so the round
+    # trip stays within a few texels for all but the few vertices of islands too small to hold a texel centre
+    rest = np.asarray(lite.v_template, np.float32)
+    layout = UVLayout(lite, 128, rest)
+    back = layout.to_vertices(layout.position_map(torch.as_tensor(rest)[None]))[0].numpy()
+    error = np.linalg.norm(back - rest, axis=1)
+    assert np.median(error) < 0.003 and np.percentile(error, 90) < 0.01 and np.percentile(error, 99) < 0.04
+
+
+def test_an_untrained_cvae_is_the_naive_avatar(lite):
+    dataset = toy_dataset(lite)
+    rig = AvatarRig(lite, dataset)
+    network = AvatarCVAE(SIZE, 8, 4, 4).eval()
+    centres = torch.tensor([[0.0, 1.0, 3.0]])
+    with torch.no_grad():
+        prediction = rig.predict(network, [1], centres)
+    assert torch.equal(prediction.offsets, torch.zeros_like(prediction.offsets))
+    assert torch.allclose(prediction.texture[0], rig.mean_texture)
+    assert torch.allclose(prediction.posed, rig.posed(rig.template([1]), [1]))
+
+
+def test_training_lowers_the_loss_logs_the_latent_and_writes_the_model(lite, tmp_path):
+    save_dataset(tmp_path / "dataset.npz", toy_dataset(lite))
+    settings = dataclasses.replace(SMALL, epochs=30)
+    final = train_avatar(
+        tmp_path / "dataset.npz",
+        _lite_path(lite, tmp_path),
+        views(),
+        settings,
+        tmp_path / "out",
+        tmp_path / "checkpoints",
+    )
+    table = read_summary(tmp_path / "out", "avatar_training")
+    assert len(table) == 30 * 3 * 2 and final["step"] == len(table) - 1  # epochs x frames x cameras
+    first, last = table[table.epoch == 0], table[table.epoch == 29]
+    assert last.texture.mean() < 0.85 * first.texture.mean() and last.geometry.mean() < first.geometry.mean()
+    latent = read_summary(tmp_path / "out", "avatar_latent")
+    assert len(latent) == 30 * settings.latent_size and {"kl", "mu_variance", "active"} <= set(latent.columns)
+    network = load_network(tmp_path / "out" / "model.pt", settings, lite.num_vertices)
+    assert network.latent_size == settings.latent_size
+
+
+def test_a_model_of_another_size_is_refused_with_the_sizes_named(lite, tmp_path):
+    save_dataset(tmp_path / "dataset.npz", toy_dataset(lite))
+    train_avatar(
+        tmp_path / "dataset.npz",
+        _lite_path(lite, tmp_path),
+        views(),
+        dataclasses.replace(SMALL, epochs=1),
+        tmp_path / "out",
+        tmp_path / "checkpoints",
+    )
+    with pytest.raises(AvatarError, match=r"another size: channels 8 \(settings: 16\)"):
+        load_network(tmp_path / "out" / "model.pt", dataclasses.replace(SMALL, channels=16), lite.num_vertices)
+
+
+def test_a_nan_loss_stops_training_with_the_step_and_the_last_checkpoint_named(lite, tmp_path):
+    import re
+
+    dataset = toy_dataset(lite)
+    dataset.pose[2] = np.nan  # the third training frame: its posed target, view and pose maps
+    save_dataset(tmp_path / "dataset.npz", dataset)
+    settings = dataclasses.replace(SMALL, checkpoint_every=1)
+    with pytest.raises(
+        AvatarError, match=r"step \d+ \(epoch 0, move frame 2 camera [ab]\): the loss is not finite"
+    ) as raised:
+        train_avatar(
+            tmp_path / "dataset.npz",
+            _lite_path(lite, tmp_path),
+            views(),
+            settings,
+            tmp_path / "out",
+            tmp_path / "checkpoints",
+        )
+    step = int(re.search(r"step (\d+)", str(raised.value)).group(1))
+    # a checkpoint after every step: the last good one is the step before the failure
+    expected = f"last.pt (step {step})" if step else "last good checkpoint: none yet"
+    assert expected in str(raised.value)
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.slow
+def test_training_killed_at_a_checkpoint_resumes_to_the_uninterrupted_result(lite, tmp_path):
+    save_dataset(tmp_path / "dataset.npz", toy_dataset(lite))
+    lite_path = _lite_path(lite, tmp_path)
+    settings = dataclasses.replace(SMALL, epochs=30, checkpoint_every=10)
+    train_avatar(tmp_path / "dataset.npz", lite_path, views(), settings, tmp_path / "whole", tmp_path / "whole_ckpt")
+    script = (
+        "import dataclasses, sys; sys.path.insert(0, sys.argv[1]);"
+        "from tests.test_avatar import SMALL, views; from smplxlite.avatar.train import train_avatar;"
+        "s = dataclasses.replace(SMALL, epochs=30, checkpoint_every=10);"
+        "train_avatar(sys.argv[2], sys.argv[3], views(), s, sys.argv[4], sys.argv[5])"
+    )
+    checkpoint = tmp_path / "ckpt" / "last.pt"
+    job = subprocess.Popen(
+        [
+            sys.executable,
+            "-c",
+            script,
+            str(Path(__file__).parents[1]),
+            str(tmp_path / "dataset.npz"),
+            str(lite_path),
+            str(tmp_path / "out"),
+            str(tmp_path / "ckpt"),
+        ]
+    )
+    deadline = time.monotonic() + 120
+    while not checkpoint.exists() and job.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.01)
+    os.kill(job.pid, signal.SIGKILL)
+    job.wait()
+    assert checkpoint.exists() and not (tmp_path / "out").exists(), "the job finished before it could be killed"
+    train_avatar(tmp_path / "dataset.npz", lite_path, views(), settings, tmp_path / "out", tmp_path / "ckpt")
+    whole = read_summary(tmp_path / "whole", "avatar_training")
+    resumed = read_summary(tmp_path / "out", "avatar_training")
+    assert len(resumed) == len(whole) == 30 * 3 * 2
+    # the same samples and noise after the resume: CPU float arithmetic gives the same losses to 1e-5
+    np.testing.assert_allclose(resumed.loss.to_numpy(), whole.loss.to_numpy(), rtol=1e-5)
+
+
+def test_a_checkpoint_of_other_settings_is_not_resumed(lite, tmp_path, caplog, monkeypatch):
+    save_dataset(tmp_path / "dataset.npz", toy_dataset(lite))
+    lite_path = _lite_path(lite, tmp_path)
+    with monkeypatch.context() as patch:  # keep the checkpoint, as an interrupted run leaves it
+        patch.setattr(Path, "unlink", lambda self, missing_ok=False: None)
+        train_avatar(
+            tmp_path / "dataset.npz",
+            lite_path,
+            views(),
+            dataclasses.replace(SMALL, epochs=1),
+            tmp_path / "a",
+            tmp_path / "ckpt",
+        )
+    assert (tmp_path / "ckpt" / "last.pt").is_file()
+    with caplog.at_level("WARNING"):
+        other = dataclasses.replace(SMALL, epochs=1, learning_rate=1e-3)
+        train_avatar(tmp_path / "dataset.npz", lite_path, views(), other, tmp_path / "b", tmp_path / "ckpt")
+    assert "a checkpoint of other settings (learning_rate); training from the start" in caplog.text
+    assert read_summary(tmp_path / "b", "avatar_training").step.iloc[0] == 0
+    assert not (tmp_path / "ckpt" / "last.pt").exists()  # removed once the model is written
+
+
+def test_a_subject_without_training_frames_stops_with_the_subject_named(lite, tmp_path):
+    from smplxlite.avatar import ActionInputs, build_dataset
+
+    action = ActionInputs("walking", "test", [0], [], [], [], str(tmp_path))
+    with pytest.raises(AvatarError, match="subject s07: no action with split 'train'"):
+        build_dataset("s07", [action], lite, tmp_path, SIZE, tmp_path / "dataset.npz")
+
+
+def test_a_frame_without_a_texture_is_skipped_and_counted(lite, tmp_path):
+    from smplxlite.avatar import ActionInputs, build_dataset, load_dataset
+    from smplxlite.io.body_fit import BodyFitFile, write_body_fit
+    from smplxlite.io.images import write_image
+    from smplxlite.io.lited import write_lited
+    from smplxlite.io.meshes import Mesh
+
+    frames = [0, 1, 2]
+    fit = BodyFitFile(
+        frames=np.array(frames),
+        betas=np.zeros(lite.num_shape, np.float32),
+        pose=np.zeros((3, lite.num_joints, 3), np.float32),
+        transl=np.zeros((3, 3), np.float32),
+        expression=np.zeros((3, lite.num_expression), np.float32),
+        keypoints=np.zeros((3, 118, 3), np.float32),
+        model=str(lite.meta.get("source", "anny")),
+        joint_names=np.asarray(lite.joint_names),
+    )
+    write_body_fit(tmp_path / "body_fit" / "fit.npz", fit)
+    mesh = Mesh(np.asarray(lite.v_template), np.asarray(lite.f), uvs=lite.vt, uv_faces=lite.ft)
+    for frame in frames:
+        write_lited(tmp_path / "lited", frame, mesh, np.zeros((lite.num_vertices, 3)))
+    for frame in (0, 2):  # frame 1 has no texture
+        write_image(tmp_path / "textured" / f"{frame:06d}.png", np.full((64, 64, 3), 0.5, np.float32))
+        write_image(tmp_path / "textured" / f"{frame:06d}_seen.png", np.ones((64, 64, 3), np.float32))
+    write_image(tmp_path / "mean" / "mean_texture.png", np.full((64, 64, 3), 0.5, np.float32))
+    write_image(tmp_path / "mean" / "uv_mask.png", np.ones((64, 64, 3), np.float32))
+    action = ActionInputs(
+        "greeting", "train", frames, [tmp_path / "lited"], [tmp_path / "textured"], [], str(tmp_path / "body_fit")
+    )
+    dataset = build_dataset("s01", [action], lite, tmp_path / "mean", SIZE, tmp_path / "dataset.npz")
+    assert list(dataset.frames) == [0, 2] and list(dataset.skipped) == ["greeting/1"]
+    assert load_dataset(tmp_path / "dataset.npz").texture.shape == (2, SIZE, SIZE, 3)
+    assert not dataset.face_valid.any()  # no triangulation folder: no face keypoints, not a failure
+
+
+def _lite_path(lite, tmp_path) -> Path:
+    from smplxlite.body.model import save_body_model
+
+    path = tmp_path / "lite.npz"
+    if not path.exists():
+        save_body_model(path, lite)
+    return path
