@@ -134,11 +134,38 @@ def test_training_lowers_the_loss_logs_the_latent_and_writes_the_model(lite, tmp
     table = read_summary(tmp_path / "out", "avatar_training")
     assert len(table) == 30 * 3 * 2 and final["step"] == len(table) - 1  # epochs x frames x cameras
     first, last = table[table.epoch == 0], table[table.epoch == 29]
-    assert last.texture.mean() < 0.85 * first.texture.mean() and last.geometry.mean() < first.geometry.mean()
+    # the offsets and the brightness follow the pose: the decoder learns them from the pose maps
+    assert last.texture.mean() < 0.3 * first.texture.mean() and last.geometry.mean() < 0.85 * first.geometry.mean()
     latent = read_summary(tmp_path / "out", "avatar_latent")
     assert len(latent) == 30 * settings.latent_size and {"kl", "mu_variance", "active"} <= set(latent.columns)
     network = load_network(tmp_path / "out" / "model.pt", settings, lite.num_vertices)
     assert network.latent_size == settings.latent_size
+
+
+def test_image_supervision_renders_the_captured_views_and_logs_both_image_terms(lite, tmp_path):
+    from smplxlite.texture import View
+
+    save_dataset(tmp_path / "dataset.npz", toy_dataset(lite))
+    cameras = views().cameras
+    mask = np.zeros((120, 160), bool)
+    mask[10:110, 60:100] = True  # a box about the body's place in the image, as a segmentation would give
+
+    def captured(action, frame):
+        return [View(name, camera, np.full((120, 160, 3), 0.5, np.float32), mask) for name, camera in cameras.items()]
+
+    settings = dataclasses.replace(SMALL, epochs=1).for_supervision("image")
+    train_avatar(
+        tmp_path / "dataset.npz",
+        _lite_path(lite, tmp_path),
+        TrainingViews(cameras, captured),
+        settings,
+        tmp_path / "out",
+        tmp_path / "checkpoints",
+    )
+    table = read_summary(tmp_path / "out", "avatar_training")
+    assert (table.image > 0).all() and table["mask"].notna().all() and np.isfinite(table.loss).all()
+    # image supervision weighs no texture term (the appendix's 'Img' row); the column still logs its value
+    assert settings.weight("texture") == 0.0 and settings.weight("image") == settings.weight("mask") == 5.0
 
 
 def test_a_model_of_another_size_is_refused_with_the_sizes_named(lite, tmp_path):

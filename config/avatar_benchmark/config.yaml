@@ -4,3 +4,5 @@
 # runs every stage for it (about an hour on 2 cores); the demo's subject s01 is left as it is.
 captures: config/avatar_benchmark/captures.tsv
 frames_per_job: 2
+avatar:
+  epochs: 20

@@ -346,7 +346,8 @@ def drive_sequence():
         rows = rows[rows.action == action]
     if rows.empty:
         raise ValueError(
-            f"avatar.drive_subject/drive_action '{subject}'/'{action}' is no capture row of a subject with an avatar"
+            f"avatar.drive_subject '{subject}' and drive_action '{action}' name no capture row of a subject with an "
+            "avatar"
         )
     tests = rows[rows.split == "test"]
     first = (tests if len(tests) else rows).iloc[0]

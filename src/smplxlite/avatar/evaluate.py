@@ -30,6 +30,7 @@ from smplxlite.avatar import AvatarSettings
 from smplxlite.avatar.data import AvatarError, filled_mean_texture, load_dataset
 from smplxlite.avatar.rig import AvatarRig
 from smplxlite.avatar.train import load_network
+from smplxlite.evaluation import score_rows
 
 if TYPE_CHECKING:
     import pandas
@@ -131,19 +132,9 @@ def evaluate_avatar(
                 _score(vertices, faces, model, textures[k], view, rays[(action.cameras, view.name)])
                 for k, view in enumerate(views)
             ]
-            for view, score in zip(views, scores):
-                view_rows.append(
-                    meta
-                    | {
-                        "mode": mode,
-                        "camera": view.name,
-                        "lens": lens[view.name],
-                        "split": "holdout" if view.name in holdout_views else "train",
-                        "psnr": score.psnr,
-                        "ssim": score.ssim,
-                        "lpips": float("nan"),
-                    }
-                )
+            for entry in score_rows(frame, mode, scores, lens, holdout_views):
+                entry["mode"] = entry.pop("model")
+                view_rows.append(meta | entry | {"lpips": float("nan")})
             distance = (
                 float("nan")
                 if mode == "oracle"
@@ -280,16 +271,15 @@ def _table_two(views, geometry) -> list[str]:
     lines = [
         "Tab. II: test actions, every camera (PSNR dB, SSIM, CD mm to the Lite-D fit)",
         "",
-        "| subject | " + " | ".join(f"{m} PSNR | {m} SSIM | {m} CD" for m in MODES) + " |",
-        "|---|" + "---|---|---|" * len(MODES),
+        "| subject | mode | PSNR | SSIM | CD |",
+        "|---|---|---|---|---|",
     ]
     for subject in sorted(set(views.subject)):
-        cells = []
         for mode in MODES:
             v = test_views[(test_views.subject == subject) & (test_views["mode"] == mode)]
             g = test_geometry[(test_geometry.subject == subject) & (test_geometry["mode"] == mode)]
-            cells += [_number(v.psnr.mean(), 2), _number(v.ssim.mean(), 4), _number(g.chamfer_mm.mean(), 3)]
-        lines.append(f"| {subject} | " + " | ".join(cells) + " |")
+            cells = [_number(v.psnr.mean(), 2), _number(v.ssim.mean(), 4), _number(g.chamfer_mm.mean(), 3)]
+            lines.append(f"| {subject} | {mode} | " + " | ".join(cells) + " |")
     return lines
 
 

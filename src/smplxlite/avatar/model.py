@@ -57,6 +57,11 @@ class AvatarCVAE(nn.Module):
         for layer in (self.geometry_head, self.texture_head, self.from_latent):
             nn.init.zeros_(layer.weight)
             nn.init.zeros_(layer.bias)
+        # the inputs' scales (root mean square over the training frames' texels, `set_input_scales`): rotations
+        # of a few degrees and offsets of millimetres would otherwise reach the layers as values of 0.01
+        self.register_buffer("condition_scale", torch.ones(POSE_FACE_CHANNELS))
+        self.register_buffer("view_scale", torch.ones(VIEW_CHANNELS))
+        self.register_buffer("position_scale", torch.ones(3))
 
     def sizes(self) -> dict:
         """What a checkpoint must match to load into this model."""
@@ -67,8 +72,21 @@ class AvatarCVAE(nn.Module):
             "condition": self.condition,
         }
 
+    def set_input_scales(self, condition: torch.Tensor, view: torch.Tensor, position: torch.Tensor) -> None:
+        """Set the scale of each input channel from training samples: condition (B, 30, S, S), view (B, 3, S, S),
+        position (B, 3, S, S) maps; each channel is divided by its root mean square (1 where it is 0), so that every
+        input reaches the first layers at a scale of about 1. Saved with the weights."""
+        for buffer, maps in (
+            (self.condition_scale, condition),
+            (self.view_scale, view),
+            (self.position_scale, position),
+        ):
+            rms = maps.detach().pow(2).mean(dim=(0, 2, 3)).sqrt()
+            buffer.copy_(torch.where(rms > 1e-6, rms, torch.ones_like(rms)))
+
     def encode(self, mean_texture: torch.Tensor, position: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """mean_texture (B, 3, S, S) in [0, 1], position (B, 3, S, S) centimetres -> mu, log_variance (B, L)."""
+        position = position / self.position_scale[:, None, None]
         hidden = self.encoder(torch.cat([mean_texture, position], dim=1)).flatten(1)
         mu, log_variance = self.to_latent(hidden).chunk(2, dim=1)
         return mu, log_variance.clamp(-12.0, 8.0)
@@ -77,7 +95,7 @@ class AvatarCVAE(nn.Module):
         """z (B, L), features (B, 30, S, S) pose and face maps -> (T-pose offsets (B, 3, S, S) in centimetres, the
         last hidden map with the conditioning map for `texture`). The view map does not enter here: the geometry of
         a frame is the same from every camera."""
-        condition = self.condition_conv(features)
+        condition = self.condition_conv(features / self.condition_scale[:, None, None])
         bottom = self.uv_size // 16
         hidden = self.from_latent(z).reshape(z.shape[0], -1, bottom, bottom)
         for stage in self.up:
@@ -92,6 +110,7 @@ class AvatarCVAE(nn.Module):
         W is one 1x1 convolution of all 33 feature channels; applied to a concatenation it is the sum of its parts,
         so the view's part is added here, where only the texture reads it."""
         trunk, condition = hidden[:, : -self.condition], hidden[:, -self.condition :]
+        view = view / self.view_scale[:, None, None]
         return self.texture_head(torch.cat([trunk, condition + self.view_conv(view)], dim=1))
 
 

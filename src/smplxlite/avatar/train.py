@@ -132,6 +132,7 @@ def train_avatar(
         json.dumps({"settings": settings.training_fingerprint(), "dataset": _dataset_key(dataset), "cameras": names})
     )
     checkpoint_path = Path(checkpoint_dir) / CHECKPOINT
+    _set_input_scales(network, rig, train_rows, centres)
     state = _resume(checkpoint_path, fingerprint, network, optimiser, scheduler)
     rows, latent_rows, step = state["rows"], state["latent_rows"], state["step"]
     image_terms = ImageTerms(rig, training, names) if settings.uses_images else None
@@ -172,7 +173,7 @@ def train_avatar(
                 )
                 raise AvatarError(
                     f"step {step} (epoch {epoch}, {batch_names}): the loss is not finite ("
-                    + ", ".join(f"{name} {float(value):.4g}" for name, value in terms.items())
+                    + ", ".join(f"{name} {float(value.detach()):.4g}" for name, value in terms.items())
                     + f"); last good checkpoint: {last}"
                 )
             optimiser.zero_grad(set_to_none=True)
@@ -308,6 +309,14 @@ class ImageTerms:
                 sdf = [torch.as_tensor(pixels.sdf, device=device)[None, None]]
                 mask = mask + silhouette_loss(vertices, rims, projection, sdf, [pixels.view]) / 9.0
         return {"image": image / len(index), "mask": mask / len(index)}
+
+
+def _set_input_scales(network: AvatarCVAE, rig: AvatarRig, train_rows: np.ndarray, centres: torch.Tensor) -> None:
+    """The network's input scales from up to 64 training frames, each seen from one of the training cameras."""
+    rows = train_rows[np.linspace(0, len(train_rows) - 1, min(64, len(train_rows))).round().astype(int)]
+    cameras = centres[torch.arange(len(rows)) % len(centres)]
+    with torch.no_grad():
+        network.set_input_scales(rig.condition(rows), rig.view(rows, cameras), rig.position_residual(rows))
 
 
 def _epoch_samples(train_rows: np.ndarray, cameras: int, per_frame: int, seed: int, epoch: int) -> np.ndarray:

@@ -350,7 +350,7 @@ properties:
       kl_weight: {type: number, minimum: 0, default: 1.0, description: "lambda_KL"}
       image_weight: {type: number, minimum: 0, default: 5.0, description: "lambda_I, render against the captured image (when supervision is image or both)"}
       mask_weight: {type: number, minimum: 0, default: 5.0, description: "lambda_M, the render's contour against the captured mask, pixels^2 / 9 (when supervision is image or both)"}
-      free_bits: {type: number, minimum: 0, default: 0.0, description: "nats per latent dimension below which KL is not penalised (a remedy for posterior collapse; 0: off)"}
+      free_bits: {type: number, minimum: 0, default: 0.1, description: "nats per latent dimension below which KL is not penalised: the remedy for the posterior collapse that lambda_KL = 1 gives (docs/avatar.md; 0: off)"}
       kl_warmup_steps: {type: integer, minimum: 0, default: 0, description: "steps over which lambda_KL ramps from 0 to its value (KL annealing; 0: off)"}
       checkpoint_every: {type: integer, minimum: 1, default: 100, description: "training steps between checkpoints (also at every epoch's end)"}
       drive_subject: {type: string, default: "", description: "subject whose action drives every avatar ('': the first subject with a test action)"}

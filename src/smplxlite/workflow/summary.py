@@ -48,6 +48,18 @@ def summarise(root: Path) -> list[str]:
     if evaluation.is_file():
         lines.append(f"  evaluation       {evaluation.parent} (subjects.tsv, actions.tsv, frames.tsv):")
         lines += ["", *evaluation.read_text().splitlines(), ""]
+    for model in sorted(root.glob("results/*/avatar/model.pt")):
+        lines.append(
+            f"  avatar           {model.parent} (training.tsv, latent.tsv); scored in "
+            f"{model.parent.with_name('avatar_evaluation')} (compare.png)"
+        )
+    drive = root / "results" / "avatar_drive"
+    if drive.is_dir():
+        lines.append(f"  driven avatars   {drive} (contact_sheet.png, drive.gif)")
+    avatar = root / "results" / "evaluation" / "avatar.md"
+    if avatar.is_file():
+        lines.append(f"  avatar tables    {avatar.with_suffix('.tsv')}:")
+        lines += ["", *avatar.read_text().splitlines(), ""]
     report = root / "results" / "report.html"
     if report.is_file():
         lines.append(f"  report           {report}")
