@@ -99,13 +99,16 @@ def test_the_uv_layout_samples_a_constant_map_back_exactly_and_moves_position_ma
 
 
 def test_a_position_map_samples_back_to_its_vertices_within_the_texel_size(lite):
-    # at 128 texels a texel spans about 1 cm of body; vertices read only texels inside their islands, so the round
-    # trip stays within a few texels for all but the few vertices of islands too small to hold a texel centre
+    # at 128 texels a texel spans about 1 cm of body; vertices read only texels of their own island (those of
+    # islands too small for a texel are interpolated from their mesh neighbours), so the round trip stays within a
+    # few texels
     rest = np.asarray(lite.v_template, np.float32)
     layout = UVLayout(lite, 128, rest)
     back = layout.to_vertices(layout.position_map(torch.as_tensor(rest)[None]))[0].numpy()
     error = np.linalg.norm(back - rest, axis=1)
-    assert np.median(error) < 0.003 and np.percentile(error, 90) < 0.01 and np.percentile(error, 99) < 0.04
+    assert np.median(error) < 0.003 and np.percentile(error, 90) < 0.01 and np.percentile(error, 99) < 0.03
+    # no vertex reads another island (UV-adjacent, elsewhere on the body): the worst stays within a few texels
+    assert error.max() < 0.1
 
 
 def test_an_untrained_cvae_is_the_naive_avatar(lite):
@@ -123,14 +126,7 @@ def test_an_untrained_cvae_is_the_naive_avatar(lite):
 def test_training_lowers_the_loss_logs_the_latent_and_writes_the_model(lite, tmp_path):
     save_dataset(tmp_path / "dataset.npz", toy_dataset(lite))
     settings = dataclasses.replace(SMALL, epochs=30)
-    final = train_avatar(
-        tmp_path / "dataset.npz",
-        _lite_path(lite, tmp_path),
-        views(),
-        settings,
-        tmp_path / "out",
-        tmp_path / "checkpoints",
-    )
+    final = _train(lite, tmp_path, settings)
     table = read_summary(tmp_path / "out", "avatar_training")
     assert len(table) == 30 * 3 * 2 and final["step"] == len(table) - 1  # epochs x frames x cameras
     first, last = table[table.epoch == 0], table[table.epoch == 29]
@@ -154,14 +150,7 @@ def test_image_supervision_renders_the_captured_views_and_logs_both_image_terms(
         return [View(name, camera, np.full((120, 160, 3), 0.5, np.float32), mask) for name, camera in cameras.items()]
 
     settings = dataclasses.replace(SMALL, epochs=1).for_supervision("image")
-    train_avatar(
-        tmp_path / "dataset.npz",
-        _lite_path(lite, tmp_path),
-        TrainingViews(cameras, captured),
-        settings,
-        tmp_path / "out",
-        tmp_path / "checkpoints",
-    )
+    _train(lite, tmp_path, settings, training=TrainingViews(cameras, captured))
     table = read_summary(tmp_path / "out", "avatar_training")
     assert (table.image > 0).all() and table["mask"].notna().all() and np.isfinite(table.loss).all()
     # image supervision weighs no texture term (the appendix's 'Img' row); the column still logs its value
@@ -170,14 +159,7 @@ def test_image_supervision_renders_the_captured_views_and_logs_both_image_terms(
 
 def test_a_model_of_another_size_is_refused_with_the_sizes_named(lite, tmp_path):
     save_dataset(tmp_path / "dataset.npz", toy_dataset(lite))
-    train_avatar(
-        tmp_path / "dataset.npz",
-        _lite_path(lite, tmp_path),
-        views(),
-        dataclasses.replace(SMALL, epochs=1),
-        tmp_path / "out",
-        tmp_path / "checkpoints",
-    )
+    _train(lite, tmp_path, dataclasses.replace(SMALL, epochs=1))
     with pytest.raises(AvatarError, match=r"another size: channels 8 \(settings: 16\)"):
         load_network(tmp_path / "out" / "model.pt", dataclasses.replace(SMALL, channels=16), lite.num_vertices)
 
@@ -192,14 +174,7 @@ def test_a_nan_loss_stops_training_with_the_step_and_the_last_checkpoint_named(l
     with pytest.raises(
         AvatarError, match=r"step \d+ \(epoch 0, move frame 2 camera [ab]\): the loss is not finite"
     ) as raised:
-        train_avatar(
-            tmp_path / "dataset.npz",
-            _lite_path(lite, tmp_path),
-            views(),
-            settings,
-            tmp_path / "out",
-            tmp_path / "checkpoints",
-        )
+        _train(lite, tmp_path, settings)
     step = int(re.search(r"step (\d+)", str(raised.value)).group(1))
     # a checkpoint after every step: the last good one is the step before the failure
     expected = f"last.pt (step {step})" if step else "last good checkpoint: none yet"
@@ -248,21 +223,13 @@ def test_training_killed_at_a_checkpoint_resumes_to_the_uninterrupted_result(lit
 
 def test_a_checkpoint_of_other_settings_is_not_resumed(lite, tmp_path, caplog, monkeypatch):
     save_dataset(tmp_path / "dataset.npz", toy_dataset(lite))
-    lite_path = _lite_path(lite, tmp_path)
     with monkeypatch.context() as patch:  # keep the checkpoint, as an interrupted run leaves it
         patch.setattr(Path, "unlink", lambda self, missing_ok=False: None)
-        train_avatar(
-            tmp_path / "dataset.npz",
-            lite_path,
-            views(),
-            dataclasses.replace(SMALL, epochs=1),
-            tmp_path / "a",
-            tmp_path / "ckpt",
-        )
+        _train(lite, tmp_path, dataclasses.replace(SMALL, epochs=1), out="a", checkpoints="ckpt")
     assert (tmp_path / "ckpt" / "last.pt").is_file()
     with caplog.at_level("WARNING"):
         other = dataclasses.replace(SMALL, epochs=1, learning_rate=1e-3)
-        train_avatar(tmp_path / "dataset.npz", lite_path, views(), other, tmp_path / "b", tmp_path / "ckpt")
+        _train(lite, tmp_path, other, out="b", checkpoints="ckpt")
     assert "a checkpoint of other settings (learning_rate); training from the start" in caplog.text
     assert read_summary(tmp_path / "b", "avatar_training").step.iloc[0] == 0
     assert not (tmp_path / "ckpt" / "last.pt").exists()  # removed once the model is written
@@ -310,6 +277,18 @@ def test_a_frame_without_a_texture_is_skipped_and_counted(lite, tmp_path):
     assert list(dataset.frames) == [0, 2] and list(dataset.skipped) == ["greeting/1"]
     assert load_dataset(tmp_path / "dataset.npz").texture.shape == (2, SIZE, SIZE, 3)
     assert not dataset.face_valid.any()  # no triangulation folder: no face keypoints, not a failure
+
+
+def _train(lite, tmp_path, settings: AvatarSettings, out: str = "out", checkpoints: str = "checkpoints", training=None):
+    """Train on tmp_path/dataset.npz into tmp_path/out, checkpoints in tmp_path/checkpoints."""
+    return train_avatar(
+        tmp_path / "dataset.npz",
+        _lite_path(lite, tmp_path),
+        training or views(),
+        settings,
+        tmp_path / out,
+        tmp_path / checkpoints,
+    )
 
 
 def _lite_path(lite, tmp_path) -> Path:

@@ -232,8 +232,9 @@ class UVLayout(torch.nn.Module):
     Buffers: covered (S, S) bool texels inside an island; corners (S, S, 3) vertex ids and barycentrics (S, S, 3) of
     each texel's triangle (zeros outside); skinning (S, S, K) the texels' blended skinning weights; parents (K,);
     face_anchor (S, S) the nearest face keypoint of each texel and face_weight (S, S) its Gaussian falloff (0 far
-    from the face); vertex_uv (P, 2) the distinct (vertex, uv) pairs' uvs in grid_sample's [-1, 1] and vertex_of
-    (P,) their vertex, so a UV map samples back to vertices with seam duplicates averaged."""
+    from the face); tap_index, tap_weight (P, 4) the bilinear taps of the distinct (vertex, uv) pairs within their
+    own UV island and vertex_of (P,) their vertex, so a UV map samples back to vertices with seam duplicates
+    averaged; fill_ids and fill: the vertices no pair reaches and their harmonic interpolation (`to_vertices`)."""
 
     def __init__(self, model: BodyModel, size: int, rest_vertices: np.ndarray):
         super().__init__()
@@ -252,6 +253,16 @@ class UVLayout(torch.nn.Module):
         pairs = np.unique(np.c_[faces.ravel(), np.asarray(model.ft, np.int64).ravel()], axis=0)
         uv = np.asarray(model.vt, np.float32)[pairs[:, 1]]
         grid = np.c_[uv[:, 0] * 2 - 1, (1 - uv[:, 1]) * 2 - 1]  # v = 1 is row 0, grid_sample's y = -1
+        # each (vertex, uv) pair reads the map bilinearly from the texels of its own UV island only (taps of other
+        # islands, UV-adjacent but elsewhere on the body, or outside every island, get no weight); a pair with no
+        # such tap (an island too small to hold a texel centre) is dropped, and a vertex left without any pair takes
+        # the harmonic interpolation of its mesh neighbours
+        tap_index, tap_weight = _island_taps(grid, pairs[:, 1], np.asarray(model.ft, np.int64), raster)
+        reached = tap_weight.sum(1) > 0
+        pairs, tap_index, tap_weight = pairs[reached], tap_index[reached], tap_weight[reached]
+        unreached = np.ones(model.num_vertices, bool)
+        unreached[pairs[:, 0]] = False
+        fill_ids, fill = _harmonic_fill(faces, model.num_vertices, unreached)
         tensor = lambda array, dtype=torch.float32: torch.as_tensor(np.ascontiguousarray(array), dtype=dtype)  # noqa: E731
         self.size, self.num_vertices = size, model.num_vertices
         self.register_buffer("covered", tensor(covered, torch.bool))
@@ -261,9 +272,12 @@ class UVLayout(torch.nn.Module):
         self.register_buffer("parents", tensor(np.maximum(np.asarray(model.parents), 0), torch.long))
         self.register_buffer("face_anchor", tensor(nearest, torch.long))
         self.register_buffer("face_weight", tensor(falloff * covered))
-        self.register_buffer("vertex_uv", tensor(grid))
+        self.register_buffer("tap_index", tensor(tap_index, torch.long))
+        self.register_buffer("tap_weight", tensor(tap_weight))
         self.register_buffer("vertex_of", tensor(pairs[:, 0], torch.long))
         self.register_buffer("uv_count", torch.bincount(self.vertex_of, minlength=model.num_vertices).clamp(min=1))
+        self.register_buffer("fill_ids", tensor(fill_ids, torch.long))
+        self.register_buffer("fill", fill)
 
     def position_map(self, vertices: torch.Tensor) -> torch.Tensor:
         """vertices (B, N, 3) -> (B, 3, S, S) their surface points at the texels (zeros outside the islands)."""
@@ -304,21 +318,19 @@ class UVLayout(torch.nn.Module):
         return (unit * self.covered[None, ..., None]).permute(0, 3, 1, 2)
 
     def to_vertices(self, uv_map: torch.Tensor) -> torch.Tensor:
-        """uv_map (B, C, S, S) -> (B, N, C): bilinear samples at each vertex's uvs from the texels inside the islands
-        only (the taps renormalised by their coverage: a vertex on an island's border never reads the map outside
-        it, where nothing supervises the map), averaged over a seam vertex's several uvs."""
-        import torch.nn.functional as functional
-
-        grid = self.vertex_uv[None, None].expand(uv_map.shape[0], 1, -1, 2)
-        covered = self.covered[None, None].to(uv_map.dtype).expand(uv_map.shape[0], 1, -1, -1)
-        sample = lambda image: functional.grid_sample(  # noqa: E731
-            image, grid, align_corners=False, padding_mode="border"
-        )[:, :, 0]
-        weight = sample(covered)
-        samples = torch.where(weight > 1e-3, sample(uv_map * covered) / weight.clamp(min=1e-3), sample(uv_map))
+        """uv_map (B, C, S, S) -> (B, N, C): bilinear samples at each vertex's uvs from the texels of the uv's own
+        island only (the taps renormalised: a vertex on an island's border reads neither the unsupervised map
+        outside it nor a neighbouring island), averaged over a seam vertex's several uvs; vertices on islands too
+        small for a texel interpolated from their mesh neighbours."""
+        flat = uv_map.flatten(2)  # (B, C, S*S)
+        samples = (flat[:, :, self.tap_index] * self.tap_weight).sum(-1)  # (B, C, P)
         total = uv_map.new_zeros(uv_map.shape[0], uv_map.shape[1], self.num_vertices)
         total = total.index_add(2, self.vertex_of, samples)
-        return (total / self.uv_count).permute(0, 2, 1)
+        values = (total / self.uv_count).permute(0, 2, 1)
+        if len(self.fill_ids):
+            filled = torch.stack([torch.sparse.mm(self.fill, value) for value in values])
+            values = values.index_copy(1, self.fill_ids, filled)
+        return values
 
     def upsample(self, uv_map: torch.Tensor, size: int) -> torch.Tensor:
         """uv_map (B, C, S, S) -> (B, C, size, size) bilinearly from the texels inside the islands only (renormalised
@@ -332,6 +344,62 @@ class UVLayout(torch.nn.Module):
         )
         weight = scale(covered)
         return torch.where(weight > 1e-3, scale(uv_map * covered) / weight.clamp(min=1e-3), scale(uv_map))
+
+
+def _island_taps(grid: np.ndarray, uv_ids: np.ndarray, uv_faces: np.ndarray, raster) -> tuple[np.ndarray, np.ndarray]:
+    """The bilinear taps of sample points grid (P, 2) (grid_sample's [-1, 1], align_corners=False) of uvs `uv_ids`
+    (P,) on the S x S raster of the layout (`UVRaster`; uv_faces (F, 3)): (P, 4) flat texel indices and (P, 4)
+    weights, each tap weighted only if its texel lies on the uv's own island (a connected part of the UV layout),
+    renormalised to sum to 1 (0 where no tap qualifies)."""
+    from scipy import sparse
+    from scipy.sparse.csgraph import connected_components
+
+    count = int(uv_faces.max()) + 1
+    edges = np.r_[uv_faces[:, [0, 1]], uv_faces[:, [1, 2]], uv_faces[:, [2, 0]]]
+    graph = sparse.coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(count, count))
+    _, island = connected_components(graph, directed=False)
+    size = raster.face.shape[0]
+    texel_island = np.where(raster.covered, island[uv_faces[np.maximum(raster.face, 0), 0]], -1)
+    pixel = (grid + 1) * size / 2 - 0.5  # (column, row), texel centres at integers
+    low = np.floor(pixel).astype(int)
+    fraction = pixel - low
+    index, weight = [], []
+    for dx, dy in ((0, 0), (1, 0), (0, 1), (1, 1)):
+        column, row = low[:, 0] + dx, low[:, 1] + dy
+        inside = (column >= 0) & (column < size) & (row >= 0) & (row < size)
+        column, row = np.clip(column, 0, size - 1), np.clip(row, 0, size - 1)
+        tap = np.where(dx, fraction[:, 0], 1 - fraction[:, 0]) * np.where(dy, fraction[:, 1], 1 - fraction[:, 1])
+        same = inside & (texel_island[row, column] == island[uv_ids])
+        index.append(row * size + column)
+        weight.append(tap * same)
+    index, weight = np.stack(index, 1), np.stack(weight, 1)
+    total = weight.sum(1, keepdims=True)
+    return index, np.where(total > 1e-6, weight / np.maximum(total, 1e-6), 0.0).astype(np.float32)
+
+
+def _harmonic_fill(faces: np.ndarray, count: int, free: np.ndarray) -> tuple[np.ndarray, torch.Tensor]:
+    """(ids of the `free` (N,) vertices, their harmonic interpolation from the other vertices as a sparse (F, N)
+    torch matrix): the uniform Laplacian zero at the free vertices, the others fixed (`smplxlite.mesh.harmonic`'s
+    system, solved once for every fixed value). A part with no fixed vertex gets zeros."""
+    from scipy import sparse
+    from scipy.sparse.linalg import spsolve
+
+    from smplxlite.mesh import adjacency
+
+    ids = np.flatnonzero(free)
+    if len(ids) == 0:
+        return ids, torch.sparse_coo_tensor(torch.zeros((2, 0), dtype=torch.long), torch.zeros(0), (0, count))
+    neighbours = adjacency(faces, count)
+    laplacian = (sparse.diags(np.asarray(neighbours.sum(1)).ravel()) - neighbours).tocsr()
+    fixed = np.flatnonzero(~free)
+    system = (laplacian[ids][:, ids] + 1e-9 * sparse.eye(len(ids))).tocsc()
+    weights = sparse.csr_matrix(spsolve(system, -laplacian[ids][:, fixed].tocsc()))
+    weights = weights.tocoo()
+    indices = np.vstack([weights.row, fixed[weights.col]])
+    matrix = torch.sparse_coo_tensor(
+        indices, weights.data.astype(np.float32), (len(ids), count), check_invariants=False
+    )
+    return ids, matrix.coalesce()
 
 
 def _joint_index(model: BodyModel, name: str) -> int:
