@@ -41,8 +41,19 @@ def calibrate_session(root: str | os.PathLike, settings: CalibrationSettings) ->
     then adjust all cameras and board poses jointly and put the world where settings.anchor says (the floor view
     takes no part in the adjustment: its board may differ from rig.yaml's). Returns (cameras by name with their
     roles, report). Stops before detecting anything when settings.anchor is 'floor' and the session has no
-    floor.yaml."""
-    root = Path(root)
+    floor.yaml.
+
+    OpenCV runs single-threaded here: threaded, the same session gave camera centres that differed by up to 0.3 mm
+    from run to run (1.2 mm in a clean-clone test run); single-threaded, it gives the same cameras every time."""
+    previous = cv2.getNumThreads()
+    cv2.setNumThreads(1)
+    try:
+        return _calibrate_session(Path(root), settings)
+    finally:
+        cv2.setNumThreads(previous)
+
+
+def _calibrate_session(root: Path, settings: CalibrationSettings) -> tuple[dict[str, Camera], dict]:
     rig = read_rig(root / "rig.yaml")
     board = charuco_board(rig.board)
     floor_file = root / "floor.yaml"
