@@ -28,7 +28,7 @@ from smplxlite.avatar import AvatarSettings
 from smplxlite.avatar.data import AvatarDataset, load_dataset
 from smplxlite.avatar.model import AvatarCVAE
 from smplxlite.avatar.rig import AvatarRig
-from smplxlite.avatar.train import ImageTerms, step_losses, training_views
+from smplxlite.avatar.train import ImageTerms, step_loss, training_views
 from smplxlite.body.model import load_body_model
 from smplxlite.io.tables import read_summary
 from smplxlite.render import UNLIT, TexturedMesh, render
@@ -89,11 +89,8 @@ def _step_time(model, dataset: AvatarDataset, settings: AvatarSettings, steps: i
     for step in range(steps + 3):
         started = time.perf_counter()
         index = train[step % len(train) : step % len(train) + 1]
-        prediction = rig.predict(network, index, centre, generator=torch.Generator().manual_seed(step))
-        terms = step_losses(rig, prediction, index, settings, step)
-        if image_terms is not None:
-            terms.update(image_terms(prediction, index, np.array([0])))
-        loss = sum(settings.weight(name) * value for name, value in terms.items() if name != "kl_raw")
+        generator = torch.Generator().manual_seed(step)
+        loss, _ = step_loss(rig, network, settings, step, index, np.array([0]), centre, generator, image_terms)
         optimiser.zero_grad()
         loss.backward()
         optimiser.step()

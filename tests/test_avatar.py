@@ -279,6 +279,20 @@ def test_a_frame_without_a_texture_is_skipped_and_counted(lite, tmp_path):
     assert not dataset.face_valid.any()  # no triangulation folder: no face keypoints, not a failure
 
 
+def test_the_workflow_lists_the_avatar_keys_and_supervisions_of_the_library():
+    # common.smk writes them out (importing the avatar package at every workflow start would load torch)
+    import re
+
+    from smplxlite.avatar import DRIVING_KEYS, SUPERVISIONS
+
+    text = (Path(__file__).parents[1] / "workflow" / "rules" / "common.smk").read_text()
+    listed = {
+        name: re.findall(r'"(\w+)"', re.search(name + r" = \(([^)]*)\)", text).group(1))
+        for name in ("DRIVING_KEYS", "SUPERVISIONS")
+    }
+    assert tuple(listed["DRIVING_KEYS"]) == DRIVING_KEYS and tuple(listed["SUPERVISIONS"]) == tuple(SUPERVISIONS)
+
+
 def _train(lite, tmp_path, settings: AvatarSettings, out: str = "out", checkpoints: str = "checkpoints", training=None):
     """Train on tmp_path/dataset.npz into tmp_path/out, checkpoints in tmp_path/checkpoints."""
     return train_avatar(

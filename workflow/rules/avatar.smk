@@ -177,7 +177,7 @@ if DRIVE is not None:
             uv_masks=expand(
                 "results/{subject}/avatar_data/uv_mask.png", subject=avatar_subjects()
             ),
-            cameras=drive_calibration(),
+            cameras=drive_calibration(DRIVE),
             lite_model=lite_model_file(),
         output:
             drive=directory("results/avatar_drive"),

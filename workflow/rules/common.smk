@@ -354,19 +354,29 @@ def drive_sequence():
     return first.subject, first.action
 
 
+# smplxlite.avatar's DRIVING_KEYS and SUPERVISIONS, written out: importing that package loads torch, 2 s at every start
+DRIVING_KEYS = (
+    "drive_subject",
+    "drive_action",
+    "drive_camera",
+    "drive_frames",
+    "ablation",
+)
+
+
 def avatar_training_settings(wildcards):
     """The avatar settings that training and evaluation read: not where the sequence is driven or whether the
     ablation runs, so that changing those reruns neither."""
-    skip = {"drive_subject", "drive_action", "drive_camera", "drive_frames", "ablation"}
     return {
-        key: value for key, value in config.get("avatar", {}).items() if key not in skip
+        key: value
+        for key, value in config.get("avatar", {}).items()
+        if key not in DRIVING_KEYS
     }
 
 
-def drive_calibration():
-    """cameras.json of the driving sequence's calibration."""
-    subject, action = drive_sequence()
-    return calibration_file(SimpleNamespace(subject=subject, action=action))
+def drive_calibration(sequence):
+    """cameras.json of the calibration of the driving sequence (subject, action)."""
+    return calibration_file(SimpleNamespace(subject=sequence[0], action=sequence[1]))
 
 
 SUPERVISIONS = ("texture", "image", "both")

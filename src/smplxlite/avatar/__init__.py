@@ -18,10 +18,14 @@ __all__ = [
     "AvatarDataset",
     "AvatarError",
     "AvatarSettings",
+    "DRIVING_KEYS",
     "SUPERVISIONS",
     "build_dataset",
     "load_dataset",
 ]
+
+# avatar settings that choose what the run drives and whether the ablation runs: they change no training or evaluation
+DRIVING_KEYS = ("drive_subject", "drive_action", "drive_camera", "drive_frames", "ablation")
 
 # the appendix's ablation: which terms supervise the texture, with its weights (lambda_G stays 0.5)
 SUPERVISIONS = {

@@ -98,6 +98,22 @@ class AvatarDataset:
         return np.where(valid.sum(0) > 0, total / np.maximum(valid.sum(0), 1), 0.0).astype(np.float32)
 
 
+def check_uv_size(dataset: AvatarDataset, path, uv_size: int) -> None:
+    """A dataset made at another UV size than avatar.uv_size is an AvatarError naming the file and the fix."""
+    if dataset.uv_size != uv_size:
+        raise AvatarError(f"{path}: dataset UV size {dataset.uv_size}, avatar.uv_size {uv_size}; rerun avatar_dataset")
+
+
+def segmentation_folder(folders: list, frame: int):
+    """The segmentation chunk folder among `folders` that holds the RGB masks of `frame`, None when none does."""
+    return next((folder for folder in folders if list((Path(folder) / "rgb").glob(f"*/{frame:06d}.png"))), None)
+
+
+def folder_with(folders: list, name: str):
+    """The first of `folders` that holds a file `name`, None when none does."""
+    return next((folder for folder in folders if (Path(folder) / name).is_file()), None)
+
+
 def save_dataset(path, dataset: AvatarDataset) -> None:
     """Write a dataset file atomically."""
     from smplxlite.io.atomic import atomic_path
@@ -142,8 +158,8 @@ def build_dataset(
     for action in actions:
         fit = read_body_fit(Path(action.body_fit) / "fit.npz")
         for frame in action.frames:
-            lited_dir = _folder_with(action.lited, f"{frame:06d}_offsets.npy")
-            textured_dir = _folder_with(action.lited_textured, f"{frame:06d}_seen.png")
+            lited_dir = folder_with(action.lited, f"{frame:06d}_offsets.npy")
+            textured_dir = folder_with(action.lited_textured, f"{frame:06d}_seen.png")
             if lited_dir is None or textured_dir is None:
                 skipped.append(f"{action.action}/{frame}")
                 log.warning(
@@ -430,7 +446,7 @@ def _face_in_head_frame(keypoints: np.ndarray | None, head: np.ndarray) -> tuple
 def _keypoints_of(folders: list, frame: int) -> np.ndarray | None:
     from smplxlite.io.keypoints import KeypointsError, read_keypoints3d
 
-    folder = _folder_with(folders, f"{frame:06d}.json")
+    folder = folder_with(folders, f"{frame:06d}.json")
     if folder is None:
         return None
     try:
@@ -438,10 +454,6 @@ def _keypoints_of(folders: list, frame: int) -> np.ndarray | None:
     except KeypointsError as error:  # a frame without a person has no keypoints: its face map is empty
         log.warning("frame %d: %s; no face keypoints", frame, error)
         return None
-
-
-def _folder_with(folders: list, name: str):
-    return next((folder for folder in folders if (Path(folder) / name).is_file()), None)
 
 
 def _resize(image: np.ndarray, size: int, interpolation: int) -> np.ndarray:

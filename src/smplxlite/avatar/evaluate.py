@@ -27,7 +27,14 @@ import numpy as np
 import torch
 
 from smplxlite.avatar import AvatarSettings
-from smplxlite.avatar.data import AvatarError, filled_mean_texture, load_dataset
+from smplxlite.avatar.data import (
+    AvatarError,
+    check_uv_size,
+    filled_mean_texture,
+    folder_with,
+    load_dataset,
+    segmentation_folder,
+)
 from smplxlite.avatar.rig import AvatarRig
 from smplxlite.avatar.train import load_network
 from smplxlite.evaluation import score_rows
@@ -83,7 +90,7 @@ def evaluate_avatar(
     dataset = load_dataset(dataset_path)
     model = load_body_model(lite_model_path)
     rig = AvatarRig(model, dataset, device)
-    _check_uv_size(dataset, dataset_path, settings)
+    check_uv_size(dataset, dataset_path, settings.uv_size)
     network = load_network(Path(model_dir) / "model.pt", settings, model.num_vertices, device)
     mean_full = torch.as_tensor(filled_mean_texture(model, Path(mean_texture_path).parent), device=device)
     calibrations = {action.cameras: read_cameras_json(action.cameras) for action in actions}
@@ -104,14 +111,9 @@ def evaluate_avatar(
         capture = captures[action_name]
         names = capture.rig.cameras_with_role("rgb")
         lens = {name: capture.rig.cameras[name].lens for name in names}
-        segmentation = next(
-            (f for f in action.segmentation if list((Path(f) / "rgb").glob(f"*/{frame:06d}.png"))), None
-        )
-        oracle_path = next(
-            (Path(f) / f"{frame:06d}.obj" for f in action.lited_textured if (Path(f) / f"{frame:06d}.obj").is_file()),
-            None,
-        )
-        if segmentation is None or oracle_path is None:
+        segmentation = segmentation_folder(action.segmentation, frame)
+        oracle_dir = folder_with(action.lited_textured, f"{frame:06d}.obj")
+        if segmentation is None or oracle_dir is None:
             raise AvatarError(f"{action_name} frame {frame}: no segmentation or Lite-D texture among the inputs")
         views = load_views(capture, segmentation, calibrations[action.cameras], names, frame, action.cameras)
         if not views:
@@ -123,7 +125,7 @@ def evaluate_avatar(
         for view in views:
             if (action.cameras, view.name) not in rays:
                 rays[(action.cameras, view.name)] = camera_rays(view.camera)
-        oracle = read_mesh(oracle_path)
+        oracle = read_mesh(Path(oracle_dir) / f"{frame:06d}.obj")
         centres = torch.as_tensor(np.array([view.camera.centre for view in views]), dtype=torch.float32, device=device)
         meshes = _mode_meshes(rig, network, row, centres, mean_full, oracle, settings.seed)
         meta = {"action": action_name, "actions": str(dataset.split[row]), "frame": frame}
@@ -165,21 +167,12 @@ def _mode_meshes(rig: AvatarRig, network, row: int, centres, mean_full, oracle, 
         for mode, z in (("reconstruction", None), ("driving", latent)):
             prediction = rig.predict(network, [row], centres[:1], z=z)
             textures = [
-                _full_texture(
-                    rig, mean_full, rig.texture_for(network, prediction, [row], centres[k : k + 1]) - rig.mean_texture
-                )
+                _full_texture(rig, mean_full, rig.residual_for(network, prediction, [row], centres[k : k + 1]))
                 for k in range(count)
             ]
             result[mode] = (prediction.posed[0].cpu().numpy(), textures)
     result["oracle"] = (oracle.vertices, [torch.as_tensor(oracle.texture, dtype=torch.float32)] * count)
     return result
-
-
-def _check_uv_size(dataset, path, settings: AvatarSettings) -> None:
-    if dataset.uv_size != settings.uv_size:
-        raise AvatarError(
-            f"{path}: dataset UV size {dataset.uv_size}, avatar.uv_size {settings.uv_size}; rerun avatar_dataset"
-        )
 
 
 def _full_texture(rig: AvatarRig, mean_full: torch.Tensor, residual: torch.Tensor) -> torch.Tensor:
@@ -364,7 +357,7 @@ def drive_avatars(
     renders = {}
     for subject, (dataset_path, model_dir, mean_path) in sorted(avatars.items()):
         dataset = load_dataset(dataset_path)
-        _check_uv_size(dataset, dataset_path, settings)
+        check_uv_size(dataset, dataset_path, settings.uv_size)
         rig = AvatarRig(model, dataset, device, driver=driver, rows=rows)
         network = load_network(Path(model_dir) / "model.pt", settings, model.num_vertices, device)
         mean_full = torch.as_tensor(filled_mean_texture(model, Path(mean_path).parent), device=device)

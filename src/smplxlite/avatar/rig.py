@@ -80,19 +80,17 @@ class AvatarRig:
             rows = np.arange(len(driver.frames)) if rows is None else rows
             source = driver
             betas = np.repeat(dataset.betas[train[:1]], len(rows), axis=0)
-            v_shaped = np.repeat(dataset.v_shaped[train[:1]], len(rows), axis=0)  # replaced by _posing's below
+            v_shaped = None  # the subject's shape with the driver's expression, from the posing below
             face = (driver.face[rows] - driver.face_mean()) * driver.face_valid[rows][..., None]
             self.offsets = self.texture = self.texture_mask = None
         self.rows = rows
         self.count = len(rows)
-        self.v_shaped = tensor(v_shaped)
         self.pose = tensor(source.pose[rows])
         self.face = tensor(face)
         self.transforms, self.pose_offsets, posed_v_shaped = self._posing(
             tensor(betas), tensor(source.expression[rows]), self.pose, tensor(source.transl[rows])
         )
-        if driver is not None:  # the subject's shape with the driver's expression, as the joints were placed
-            self.v_shaped = posed_v_shaped
+        self.v_shaped = posed_v_shaped if v_shaped is None else tensor(v_shaped)
         self.target = None
         if self.offsets is not None:
             self.target = torch.cat(
@@ -176,6 +174,6 @@ class AvatarRig:
             hidden=hidden,
         )
 
-    def texture_for(self, network: AvatarCVAE, prediction: Prediction, index, centres: torch.Tensor) -> torch.Tensor:
-        """The texture (B, 3, S, S) of an already decoded batch seen from other camera centres (B, 3)."""
-        return self.mean_texture + network.texture(prediction.hidden, self.view(np.atleast_1d(index), centres))
+    def residual_for(self, network: AvatarCVAE, prediction: Prediction, index, centres: torch.Tensor) -> torch.Tensor:
+        """The texture residual (B, 3, S, S) of an already decoded batch seen from other camera centres (B, 3)."""
+        return network.texture(prediction.hidden, self.view(np.atleast_1d(index), centres))

@@ -31,7 +31,7 @@ import numpy as np
 import torch
 
 from smplxlite.avatar import AvatarSettings
-from smplxlite.avatar.data import AvatarError, load_dataset
+from smplxlite.avatar.data import AvatarError, check_uv_size, load_dataset, segmentation_folder
 from smplxlite.avatar.model import AvatarCVAE, kl_per_dimension
 from smplxlite.avatar.rig import AvatarRig
 from smplxlite.body.model import load_body_model
@@ -70,22 +70,17 @@ def training_views(actions: list[dict], holdout_views: tuple[str, ...]) -> Train
     rig = read_capture(first["capture"]).rig
     names, _ = split_views(rig.cameras_with_role("rgb"), holdout_views, first["capture"])
     cameras = dict(zip(names, select_cameras(read_cameras_json(first["cameras"]), names, first["cameras"])))
+    captures, calibrations = {}, {}  # each action's capture and calibration read once, not once per frame
 
     def views(action: str, frame: int) -> list:
         entry = by_name[action]
-        segmentation = next(
-            (f for f in entry["segmentation"] if list((Path(f) / "rgb").glob(f"*/{frame:06d}.png"))), None
-        )
+        segmentation = segmentation_folder(entry["segmentation"], frame)
         if segmentation is None:
             raise AvatarError(f"{action} frame {frame}: no segmentation masks among the inputs")
-        return load_views(
-            read_capture(entry["capture"]),
-            segmentation,
-            read_cameras_json(entry["cameras"]),
-            names,
-            frame,
-            entry["cameras"],
-        )
+        if action not in captures:
+            captures[action] = read_capture(entry["capture"])
+            calibrations[action] = read_cameras_json(entry["cameras"])
+        return load_views(captures[action], segmentation, calibrations[action], names, frame, entry["cameras"])
 
     return TrainingViews(cameras, views)
 
@@ -106,6 +101,7 @@ def train_avatar(
     torch.manual_seed(settings.seed)
     device = settings.torch_device()
     dataset = load_dataset(dataset_path)
+    check_uv_size(dataset, dataset_path, settings.uv_size)
     model = load_body_model(lite_model_path)
     rig = AvatarRig(model, dataset, device)
     train_rows = dataset.rows("train")
@@ -116,11 +112,6 @@ def train_avatar(
         np.array([training.cameras[name].centre for name in names]), dtype=torch.float32, device=device
     )
     network = AvatarCVAE(settings.uv_size, settings.channels, settings.latent_size, settings.condition).to(device)
-    if dataset.uv_size != settings.uv_size:
-        raise AvatarError(
-            f"{dataset_path}: dataset UV size {dataset.uv_size}, avatar.uv_size {settings.uv_size}; "
-            "rerun avatar_dataset"
-        )
     optimiser = torch.optim.AdamW(network.parameters(), lr=settings.learning_rate)
     scheduler = torch.optim.lr_scheduler.ExponentialLR(optimiser, gamma=settings.lr_gamma)
     per_frame = len(names) if settings.views_per_frame <= 0 else min(settings.views_per_frame, len(names))
@@ -160,11 +151,7 @@ def train_avatar(
             started = time.perf_counter()
             generator = torch.Generator(device=device).manual_seed(settings.seed * 1_000_003 + step)
             index, cameras = batch[:, 0], batch[:, 1]
-            prediction = rig.predict(network, index, centres[cameras], generator=generator)
-            terms = step_losses(rig, prediction, index, settings, step)
-            if image_terms is not None:
-                terms.update(image_terms(prediction, index, cameras))
-            loss = sum(settings.weight(name) * value for name, value in terms.items() if name != "kl_raw")
+            loss, terms = step_loss(rig, network, settings, step, index, cameras, centres, generator, image_terms)
             if not torch.isfinite(loss):
                 last = f"{checkpoint_path} (step {state['saved_step']})" if state["saved_step"] else "none yet"
                 batch_names = ", ".join(
@@ -245,6 +232,28 @@ def load_network(path, settings: AvatarSettings, num_vertices: int, device: str 
     return network.to(device).eval()
 
 
+def step_loss(
+    rig: AvatarRig,
+    network: AvatarCVAE,
+    settings: AvatarSettings,
+    step: int,
+    index,
+    cameras,
+    centres,
+    generator,
+    image_terms=None,
+) -> tuple[torch.Tensor, dict]:
+    """One training step's loss (weighted by `settings.weight`) and its unweighted terms: frames `index` (rig rows)
+    seen from cameras `cameras` (positions in `centres` (C, 3)), the posterior's noise from `generator`, the image
+    terms when `image_terms` (an `ImageTerms`) is given."""
+    prediction = rig.predict(network, index, centres[cameras], generator=generator)
+    terms = step_losses(rig, prediction, index, settings, step)
+    if image_terms is not None:
+        terms.update(image_terms(prediction, index, cameras))
+    loss = sum(settings.weight(name) * value for name, value in terms.items() if name != "kl_raw")
+    return loss, terms
+
+
 def step_losses(rig: AvatarRig, prediction, index, settings: AvatarSettings, step: int) -> dict:
     """The unweighted terms of one training step of frames `index` (module docstring): geometry, laplacian,
     texture, kl (with free bits and warm-up) and kl_raw (without, logged only); `settings.weight` weighs them."""
@@ -273,14 +282,14 @@ class ImageTerms:
         self.rig, self.training, self.names = rig, training, names
         self.edges = shared_edges(np.asarray(rig.faces.cpu()))
 
-    @lru_cache(maxsize=256)  # noqa: B019  (one rig per training run: the cache lives as long as the run)
-    def _pixels(self, row: int, camera: str):
+    @lru_cache(maxsize=32)  # noqa: B019  (one rig per training run: the cache lives as long as the run)
+    def _pixels(self, row: int) -> dict:
+        """{camera: ViewPixels} of a dataset row's captured views, loaded once for all its cameras."""
         from smplxlite.texture.refine import ViewPixels
 
         dataset = self.rig.dataset
         views = self.training.views(str(dataset.actions[row]), int(dataset.frames[row]))
-        view = next((v for v in views if v.name == camera), None)
-        return None if view is None else ViewPixels(view, margin=8)
+        return {view.name: ViewPixels(view, margin=8) for view in views}
 
     def __call__(self, prediction, index, cameras) -> dict:
         from smplxlite.geometry import Projection
@@ -290,7 +299,7 @@ class ImageTerms:
         device = prediction.posed.device
         image = mask = prediction.posed.new_zeros(())
         for b, (row, camera) in enumerate(zip(index, cameras)):
-            pixels = self._pixels(int(self.rig.rows[row]), self.names[camera])
+            pixels = self._pixels(int(self.rig.rows[row])).get(self.names[camera])
             if pixels is None:
                 continue
             vertices = prediction.posed[b]
