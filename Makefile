@@ -1,6 +1,7 @@
 # Two commands do all set-up on a fresh machine:
 #   make demo   build .venv if missing, then run the whole pipeline on the embedded synthetic capture
 #   make test   build .venv if missing, then run the test suite
+#   make report the HTML report of the last run (results/report.html)
 SHELL := /bin/bash
 PYTHON ?= python3
 VENV := .venv
@@ -8,13 +9,20 @@ BIN := $(VENV)/bin
 CORES ?= all
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test lint format venv sysdeps clean
+.PHONY: demo test report lint format venv sysdeps testdeps clean
 
 demo: sysdeps $(STAMP)
 	$(BIN)/snakemake --profile profiles/local --cores $(CORES)
-	@$(BIN)/python -m smplxlite.workflow.summary
+	$(BIN)/snakemake --profile profiles/local --report results/report.html
+	@cat results/report/summary.txt
+	@echo "Open the report: $(CURDIR)/results/report.html"
 
-test: sysdeps $(STAMP)
+# the HTML report of the last run: tables, pictures and time per rule, by stage and subject
+report: $(STAMP)
+	$(BIN)/snakemake --profile profiles/local --report results/report.html
+	@echo "report: $(CURDIR)/results/report.html"
+
+test: sysdeps testdeps $(STAMP)
 	$(BIN)/python -m pytest
 
 lint: $(STAMP)
@@ -43,6 +51,10 @@ $(STAMP): requirements.txt requirements-dev.txt pyproject.toml
 # System libraries that wheels link against but do not ship: libusb-1.0 for open3d.
 sysdeps:
 	@bash .ci/sysdeps.sh
+
+# What the tests need beyond the environment: chromium for the report, SLURM and munge for the cluster test.
+testdeps:
+	@bash .ci/testdeps.sh
 
 clean:
 	rm -rf results logs .snakemake

@@ -9,6 +9,9 @@ min_version("9.0")
 configfile: "config/config.yaml"
 
 
+report: "workflow/report/workflow.rst"
+
+
 include: "workflow/rules/common.smk"
 include: "workflow/rules/body_model.smk"  # the body model file (docs/body_models.md)
 include: "workflow/rules/synthetic.smk"  # 0 synthetic capture
@@ -25,9 +28,19 @@ include: "workflow/rules/lite.smk"  # 9 Lite model transfer
 include: "workflow/rules/lited.smk"  # 10 Lite-D fit
 include: "workflow/rules/evaluation.smk"  # 12 dataset evaluation
 include: "workflow/rules/avatar.smk"  # 13 avatar
+include: "workflow/rules/report.smk"  # 14 run summary and report
+
+
+# seconds of table writing: on a cluster they run where the workflow runs, not as jobs
+localrules:
+    all,
+    dataset_evaluation,
+    avatar_tables,
+    run_summary,
 
 
 rule all:
     default_target: True
     input:
-        all_targets(),
+        # the run summary comes after every target of the run (all_targets(), workflow/rules/common.smk)
+        "results/report/summary.txt",

@@ -1,4 +1,7 @@
-# Conda environment of every rule for `--sdm conda` on clusters; same pins as requirements.txt.
+# Conda environment of every rule for `--sdm conda` on clusters; same pins as requirements.txt. It holds the
+# dependencies only: Snakemake creates it from a copy under .snakemake/conda/, where a relative path to this
+# repository would point elsewhere, so jobs import the project's library through the PYTHONPATH that
+# workflow/rules/common.smk sets to the folder the workflow was parsed with.
 name: smplxlite
 channels:
   - conda-forge
@@ -23,5 +26,4 @@ dependencies:
       - xatlas==0.0.11
       - pytorch-msssim==1.0.0
       - pillow==13.0.0
-      # the project's own library, from the repository that holds this file
-      - -e ../
+      - matplotlib==3.11.2

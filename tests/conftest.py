@@ -83,3 +83,14 @@ def tiny_calibration(tmp_path_factory):
     root = tmp_path_factory.mktemp("tiny") / "calibration"
     generate_calibration(SyntheticSettings.from_config({"preset": "tiny"}, seed=5), root)
     return root
+
+
+@pytest.fixture(scope="session")
+def tiny_run(tmp_path_factory):
+    """The tiny configuration run end to end by a local Snakemake in a temporary copy of the workflow, once per test
+    session: its working directory. Tests that change it work on a copy."""
+    from tests.workflow_runs import copy_workflow, snakemake
+
+    workdir = copy_workflow(tmp_path_factory.mktemp("tiny_run"))
+    snakemake(workdir, "--configfile=config/tiny/config.yaml", timeout=1800)
+    return workdir

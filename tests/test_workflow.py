@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import json
+import os
 import re
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -16,30 +16,12 @@ import yaml
 from smplxlite.io.lited import read_lited
 from smplxlite.io.tables import read_summary, write_summary
 from tests.test_capture_layout import make_capture
-
-REPO = Path(__file__).resolve().parents[1]
-WORKFLOW_FILES = ("Snakefile", "workflow", "config", "envs", "profiles")
-
-
-def snakemake(workdir: Path, *args: str, check: bool = True) -> subprocess.CompletedProcess:
-    result = subprocess.run(
-        [sys.executable, "-m", "snakemake", "--cores", "1", *args],
-        cwd=workdir,
-        capture_output=True,
-        text=True,
-        timeout=600,
-    )
-    if check and result.returncode != 0:
-        raise AssertionError(f"snakemake {' '.join(args)} failed:\n{result.stdout}\n{result.stderr}")
-    return result
+from tests.workflow_runs import REPO, copy_workflow, snakemake
 
 
 @pytest.fixture
 def workdir(tmp_path):
-    for name in WORKFLOW_FILES:
-        source = REPO / name
-        (shutil.copytree if source.is_dir() else shutil.copy)(source, tmp_path / name)
-    return tmp_path
+    return copy_workflow(tmp_path)
 
 
 def write_config(workdir: Path, **changes) -> Path:
@@ -105,8 +87,8 @@ def test_paper_preset_dry_run_builds_the_full_job_graph(workdir):
 
 
 @pytest.mark.slow
-def test_tiny_config_runs_from_captures_to_avatars_and_evaluation_then_reruns_nothing(workdir):
-    snakemake(workdir, "--configfile=config/tiny/config.yaml")
+def test_tiny_config_runs_from_captures_to_avatars_and_evaluation_then_reruns_nothing(tiny_run):
+    workdir = tiny_run
     for action in ("greeting", "walking"):
         report = json.loads((workdir / "results" / "s01" / action / "capture_check" / "000000.json").read_text())
         assert report["frames"] == [0, 1, 2]
@@ -292,3 +274,30 @@ def test_the_run_summary_names_fits_and_lited_results(tmp_path):
         "1 of 2 frames fitted, chamfer to the scan 4.00 mm (from 9.00 mm at the body fit), 60% of vertices matched"
         in lines
     )
+
+
+def test_the_conda_environment_holds_the_pinned_dependencies_and_no_path():
+    # Snakemake creates it from a copy under .snakemake/conda/, where a relative path would point elsewhere
+    environment = yaml.safe_load((REPO / "envs" / "smplxlite.yaml").read_text())
+    pip = next(entry["pip"] for entry in environment["dependencies"] if isinstance(entry, dict))
+    assert not [line for line in pip if line.startswith(("-", ".", "/", "file:"))]
+    requirements = [
+        line.strip() for line in (REPO / "requirements.txt").read_text().splitlines() if "==" in line.split("#")[0]
+    ]
+    # the jobs run the stages' scripts; Snakemake and its executor plugins run where the workflow runs
+    assert sorted(pip) == sorted(pin for pin in requirements if not pin.startswith("snakemake"))
+
+
+def test_jobs_import_the_library_the_workflow_was_parsed_with(tmp_path):
+    from smplxlite.workflow import export_library_path
+
+    folder = export_library_path()
+    bare = subprocess.run(  # -S: no site-packages, as in an environment without the project installed
+        [sys.executable, "-S", "-c", "import smplxlite, sys; sys.stdout.write(smplxlite.__file__)"],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        env={"PYTHONPATH": os.environ["PYTHONPATH"]},
+    )
+    assert bare.returncode == 0, bare.stderr
+    assert Path(bare.stdout).resolve() == REPO / "src" / "smplxlite" / "__init__.py" and folder == str(REPO / "src")

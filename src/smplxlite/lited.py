@@ -31,6 +31,7 @@ import scipy.sparse as sparse
 from scipy.sparse.csgraph import dijkstra
 from scipy.sparse.linalg import splu
 
+from smplxlite.logs import Progress
 from smplxlite.mesh import (
     adjacency,
     boundary_edges,
@@ -534,10 +535,12 @@ def lited_chunk(
     )
     out_dir = Path(out_dir)
     rows = []
+    progress = Progress("Lite-D frames", len(frames), log)
     for count, frame in enumerate(frames, start=1):
         if not has_scan(scans_dir, frame):
             log.warning("frame %d: no scan (%s); no Lite-D fit", frame, scan_path(scans_dir, frame))
             rows.append({"frame": frame, "fitted": False})
+            progress.step()
             continue
         scan = read_scan(scans_dir, frame)
         at = index[frame]
@@ -580,4 +583,5 @@ def lited_chunk(
             result.seconds["stage1"],
             result.seconds["stage2"],
         )
+        progress.step()
     return write_summary(out_dir, "lited", rows)

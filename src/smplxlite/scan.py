@@ -12,6 +12,7 @@ import numpy as np
 
 from smplxlite.geometry import Camera, depth_to_points
 from smplxlite.io.meshes import Mesh
+from smplxlite.logs import Progress
 from smplxlite.mesh import holes
 from smplxlite.settings import schema_settings
 
@@ -136,6 +137,7 @@ def scan_chunk(depth_dir, frames: list[int], settings: ScanSettings, out_dir) ->
     cameras = read_rectified_cameras(depth_dir)
     rows = []
     out_dir.mkdir(parents=True, exist_ok=True)
+    progress = Progress("scan frames", len(frames), log)
     for frame in frames:
         views = [(read_depth(depth_dir, name, frame)[0], camera) for name, camera in cameras.items()]
         cloud = fuse(views, settings)
@@ -192,4 +194,5 @@ def scan_chunk(depth_dir, frames: list[int], settings: ScanSettings, out_dir) ->
                 settings.min_points,
             )
         rows.append(row)
+        progress.step()
     write_summary(out_dir, "scan", rows)

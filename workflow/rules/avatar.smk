@@ -23,7 +23,8 @@ rule avatar_dataset:
     conda:
         "../../envs/smplxlite.yaml"
     resources:
-        mem_mb=4000,
+        mem_mb=measured_mem_mb("avatar_dataset"),
+        runtime=measured_runtime("avatar_dataset"),
     params:
         actions=avatar_actions,
         mean_texture_dir=subpath(input.mean_texture, parent=True),
@@ -48,7 +49,8 @@ rule avatar:
         "../../envs/smplxlite.yaml"
     threads: 2
     resources:
-        mem_mb=6000,
+        mem_mb=measured_mem_mb("avatar"),
+        runtime=measured_runtime("avatar"),
     params:
         actions=avatar_actions,
         settings=avatar_training_settings,
@@ -75,7 +77,14 @@ rule avatar_evaluation:
             "results/{subject}/{action}/lited_textured/{chunk}"
         ),
     output:
-        evaluation=directory("results/{subject}/avatar_evaluation"),
+        evaluation=report(
+            directory("results/{subject}/avatar_evaluation"),
+            patterns=["{figure,compare}.png"],
+            caption="../report/avatar_evaluation.rst",
+            category="13 Avatar",
+            subcategory="{subject}",
+            labels={"subject": "{subject}", "figure": "captured vs rendered"},
+        ),
     log:
         "logs/{subject}/avatar_evaluation.log",
     benchmark:
@@ -84,7 +93,8 @@ rule avatar_evaluation:
         "../../envs/smplxlite.yaml"
     threads: 2
     resources:
-        mem_mb=4000,
+        mem_mb=measured_mem_mb("avatar_evaluation"),
+        runtime=measured_runtime("avatar_evaluation"),
     params:
         actions=avatar_actions,
         settings=avatar_training_settings,
@@ -102,6 +112,9 @@ use rule avatar as avatar_ablation with:
         "logs/{subject}/avatar_ablation/{supervision}.log",
     benchmark:
         "results/benchmarks/{subject}/avatar_ablation/{supervision}.tsv"
+    resources:
+        mem_mb=measured_mem_mb("avatar_ablation"),
+        runtime=measured_runtime("avatar_ablation"),
     params:
         actions=avatar_actions,
         settings=avatar_training_settings,
@@ -132,6 +145,9 @@ use rule avatar_evaluation as avatar_ablation_evaluation with:
         "logs/{subject}/avatar_ablation/{supervision}_evaluation.log",
     benchmark:
         "results/benchmarks/{subject}/avatar_ablation/{supervision}_evaluation.tsv"
+    resources:
+        mem_mb=measured_mem_mb("avatar_ablation_evaluation"),
+        runtime=measured_runtime("avatar_ablation_evaluation"),
 
 
 rule avatar_tables:
@@ -141,7 +157,12 @@ rule avatar_tables:
         ),
         ablation=ablation_evaluations(),
     output:
-        table="results/evaluation/avatar.tsv",
+        table=report(
+            "results/evaluation/avatar.tsv",
+            caption="../report/avatar_tables.rst",
+            category="13 Avatar",
+            labels={"table": "per subject, mode, cameras (Tab. II, III)"},
+        ),
         markdown="results/evaluation/avatar.md",
     log:
         "logs/evaluation/avatar.log",
@@ -150,7 +171,8 @@ rule avatar_tables:
     conda:
         "../../envs/smplxlite.yaml"
     resources:
-        mem_mb=2000,
+        mem_mb=measured_mem_mb("avatar_tables"),
+        runtime=measured_runtime("avatar_tables"),
     params:
         subjects=avatar_subjects(),
         ablation=ablation_keys(),
@@ -180,7 +202,13 @@ if DRIVE is not None:
             cameras=drive_calibration(DRIVE),
             lite_model=lite_model_file(),
         output:
-            drive=directory("results/avatar_drive"),
+            drive=report(
+                directory("results/avatar_drive"),
+                patterns=["{name,contact_sheet}.png", "{name,drive}.gif"],
+                caption="../report/avatar_drive.rst",
+                category="13 Avatar",
+                labels={"figure": "driven by one sequence", "file": "{name}"},
+            ),
         log:
             "logs/avatar_drive.log",
         benchmark:
@@ -188,7 +216,8 @@ if DRIVE is not None:
         conda:
             "../../envs/smplxlite.yaml"
         resources:
-            mem_mb=4000,
+            mem_mb=measured_mem_mb("avatar_drive"),
+            runtime=measured_runtime("avatar_drive"),
         params:
             subjects=avatar_subjects(),
             action=DRIVE[1],

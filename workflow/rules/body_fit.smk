@@ -8,7 +8,18 @@ rule body_fit:
         cameras=calibration_file,
         body_model=body_model_file(),
     output:
-        body_fit=directory("results/{subject}/{action}/body_fit"),
+        body_fit=report(
+            directory("results/{subject}/{action}/body_fit"),
+            patterns=["{table,summary}.tsv"],
+            caption="../report/body_fit.rst",
+            category="8 Body fit",
+            subcategory="{subject}",
+            labels={
+                "subject": "{subject}",
+                "action": "{action}",
+                "table": "per frame",
+            },
+        ),
     log:
         "logs/{subject}/{action}/body_fit.log",
     benchmark:
@@ -17,7 +28,8 @@ rule body_fit:
         "../../envs/smplxlite.yaml"
     threads: 2
     resources:
-        mem_mb=6000,
+        mem_mb=measured_mem_mb("body_fit"),
+        runtime=measured_runtime("body_fit"),
     params:
         frames=action_frames,
         settings=lookup(within=config, dpath="body_fit"),

@@ -12,7 +12,8 @@ rule body_model_anny:
     conda:
         "../../envs/smplxlite.yaml"
     resources:
-        mem_mb=6000,
+        mem_mb=measured_mem_mb("body_model_anny"),
+        runtime=measured_runtime("body_model_anny"),
     params:
         settings=lookup(within=config, dpath="body_model/anny"),
         seed=lookup(within=config, dpath="seed"),
@@ -32,7 +33,8 @@ rule body_model_smplx:
     conda:
         "../../envs/smplxlite.yaml"
     resources:
-        mem_mb=4000,
+        mem_mb=measured_mem_mb("body_model_smplx"),
+        runtime=measured_runtime("body_model_smplx"),
     params:
         regions=lookup(within=config, dpath="body_model/smplx/regions"),
         num_expression=lookup(within=config, dpath="body_model/smplx/num_expression"),

@@ -8,7 +8,12 @@ rule calibration:
         cameras="results/calibration/{session}/cameras.json",
         intri="results/calibration/{session}/intri.yml",
         extri="results/calibration/{session}/extri.yml",
-        report="results/calibration/{session}/report.json",
+        report=report(
+            "results/calibration/{session}/report.json",
+            caption="../report/calibration.rst",
+            category="1 Calibration",
+            labels={"session": "{session}", "file": "report"},
+        ),
     log:
         "logs/calibration/{session}.log",
     benchmark:
@@ -16,7 +21,8 @@ rule calibration:
     conda:
         "../../envs/smplxlite.yaml"
     resources:
-        mem_mb=3000,
+        mem_mb=measured_mem_mb("calibration"),
+        runtime=measured_runtime("calibration"),
     params:
         settings=lookup(within=config, dpath="calibration"),
     script:

@@ -1,4 +1,6 @@
 # Sheet loading, config validation, wildcard constraints and input functions shared by every rule file.
+import functools
+import os
 import re
 from pathlib import Path
 from types import SimpleNamespace
@@ -7,7 +9,16 @@ import pandas as pd
 from snakemake.utils import validate
 
 from smplxlite.settings import CONFIG_SCHEMA
-from smplxlite.workflow import frame_chunks
+from smplxlite.workflow import (
+    capture_files,
+    chunk_fingerprint,
+    export_library_path,
+    frame_chunks,
+)
+from smplxlite.workflow.resources import JobCost, job_units, read_job_costs
+
+# jobs import the library this workflow was parsed with, also from an environment that lacks it (`--sdm conda`)
+export_library_path()
 
 # the config schema lives in the library: it is also where every stage's settings take their defaults
 validate(config, schema=str(CONFIG_SCHEMA))
@@ -50,6 +61,7 @@ for key, row in captures.iterrows():
         )
 
 
+@functools.cache
 def _session_id(path):
     """A calibration session's name in results/calibration/: its folder and parent, e.g. demo_calibration."""
     return re.sub(r"[^A-Za-z0-9_-]", "-", "_".join(Path(path).parts[-2:]))
@@ -70,8 +82,15 @@ wildcard_constraints:
     supervision="texture|image|both",
 
 
+# rows by (subject, action) as named tuples: a dict lookup and an attribute per job instead of a DataFrame index
+# lookup and a Series attribute (the paper's DAG has 7000 jobs)
+CAPTURE_ROWS = {
+    (row.subject, row.action): row for row in captures.itertuples(index=False)
+}
+
+
 def capture_row(wildcards):
-    return captures.loc[(wildcards.subject, wildcards.action)]
+    return CAPTURE_ROWS[(wildcards.subject, wildcards.action)]
 
 
 def capture_dir(wildcards):
@@ -112,6 +131,28 @@ def chunk_frames(wildcards):
     return CHUNKS[(wildcards.subject, wildcards.action)][wildcards.chunk]
 
 
+CAPTURE_FILES = {}
+
+
+def _capture_files(capture):
+    """capture_files of a capture, listed once per run; a capture not generated yet is not remembered."""
+    if capture not in CAPTURE_FILES:
+        files = capture_files(capture)
+        if not files:
+            return files
+        CAPTURE_FILES[capture] = files
+    return CAPTURE_FILES[capture]
+
+
+def chunk_files_fingerprint(wildcards):
+    """A digest of the size and modification time of the {chunk}'s view files and the capture's shared files
+    (Snakemake evaluates it when the job runs or a later run plans, so a generated capture exists by then).
+    """
+    return chunk_fingerprint(
+        _capture_files(capture_dir(wildcards)), chunk_frames(wildcards)
+    )
+
+
 def body_model_file(name=None):
     """The converted body model that the stages use (config body_model.name)."""
     return f"resources/body_models/{name or config['body_model']['name']}/model.npz"
@@ -124,6 +165,7 @@ def lite_model_file(name=None):
     )
 
 
+@functools.cache
 def captures_on_disk():
     """Rows that are generated (under synthetic.root) or whose capture folder holds a rig.yaml. Other rows are
     reported, not silently dropped: their stages join the run once the capture exists.
@@ -175,6 +217,17 @@ def calibrations():
     return available
 
 
+# the per-chunk folders of the dataset (docs/architecture.md): scans and their textures, 3D keypoints, Lite-D fits and
+# their textures
+DATASET_CHUNK_STAGES = (
+    "scan",
+    "scan_textured",
+    "triangulation",
+    "lited",
+    "lited_textured",
+)
+
+
 def all_targets():
     return [
         body_model_file(),
@@ -183,16 +236,20 @@ def all_targets():
         *per_chunk(
             "results/{subject}/{action}/capture_check/{chunk}.json", captures_on_disk()
         ),
-        *per_chunk(
-            "results/{subject}/{action}/scan/{chunk}", captures_with_calibration()
-        ),
+        # every artifact of the dataset is a target, so that deleting one regenerates it (Snakemake leaves a missing
+        # file alone when nothing that is asked for needs it)
+        *[
+            path
+            for stage in DATASET_CHUNK_STAGES
+            for path in per_chunk(
+                f"results/{{subject}}/{{action}}/{stage}/{{chunk}}",
+                captures_with_calibration(),
+            )
+        ],
         *[
             f"results/{subject}/{action}/body_fit"
             for subject, action in captures_with_calibration().index
         ],
-        *per_chunk(
-            "results/{subject}/{action}/lited/{chunk}", captures_with_calibration()
-        ),
         *[
             f"results/{subject}/avatar_data/mean_texture.png"
             for subject in subjects_with_training()
@@ -242,6 +299,7 @@ def evaluated_actions():
     ]
 
 
+@functools.cache
 def captures_with_calibration():
     """Capture rows on disk (or generated) whose calibration session exists or is generated."""
     rows = captures_on_disk()
@@ -254,6 +312,7 @@ def captures_with_calibration():
     ]  # .loc: a list of no booleans selects no rows, not no columns
 
 
+@functools.cache
 def subject_rows(subject):
     """The capture rows of `subject` on disk with a calibration, in captures.tsv order."""
     rows = captures_with_calibration()
@@ -394,3 +453,45 @@ def ablation_evaluations():
         f"results/{subject}/avatar_ablation/{kind}/evaluation"
         for subject, kind in ablation_keys()
     ]
+
+
+# Resource requests from measured costs (workflow/resources.tsv, written by benchmarks/resources.py); a rule not
+# measured yet asks for what UNMEASURED gives. Every retry asks for more (docs/scaling.md).
+RULES_DIR = Path(workflow.basedir) / "workflow" / "rules"
+JOB_COSTS = read_job_costs(RULES_DIR.parent / "resources.tsv")
+UNMEASURED = JobCost(unit="frame", seconds_per_unit=60.0, max_rss_mb=2000.0, jobs=0)
+
+
+ACTION_FRAMES = {
+    key: row.last_frame - row.first_frame + 1 for key, row in CAPTURE_ROWS.items()
+}
+
+
+def job_frames(wildcards):
+    """The frames a job covers: its chunk's, its action's, its subject's, or every capture's."""
+    if hasattr(wildcards, "chunk"):
+        return len(chunk_frames(wildcards))
+    if hasattr(wildcards, "action"):
+        return ACTION_FRAMES[(wildcards.subject, wildcards.action)]
+    return sum(
+        frames
+        for (subject, _), frames in ACTION_FRAMES.items()
+        if not hasattr(wildcards, "subject") or subject == wildcards.subject
+    )
+
+
+def measured_mem_mb(rule):
+    """A resources callable: the memory (MB) of `rule`'s jobs, its measured peak with a margin, times the attempt."""
+    cost = JOB_COSTS.get(rule, UNMEASURED)
+    return lambda wildcards, attempt: cost.mem_mb(attempt)
+
+
+def measured_runtime(rule):
+    """A resources callable: the wall time (minutes) of `rule`'s job, its measured seconds per frame (or per job,
+    or per frame and avatar epoch) times the job's count, with a margin, times the attempt.
+    """
+    cost = JOB_COSTS.get(rule, UNMEASURED)
+    epochs = config["avatar"]["epochs"]
+    return lambda wildcards, attempt: cost.runtime(
+        job_units(cost.unit, job_frames(wildcards), epochs), attempt
+    )

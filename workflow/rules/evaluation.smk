@@ -19,7 +19,8 @@ rule evaluation:
     conda:
         "../../envs/smplxlite.yaml"
     resources:
-        mem_mb=3000,
+        mem_mb=measured_mem_mb("evaluation"),
+        runtime=measured_runtime("evaluation"),
     params:
         frames=action_frames,
         holdout_views=lookup(within=config, dpath="texture/holdout_views"),
@@ -31,8 +32,18 @@ rule dataset_evaluation:
     input:
         evaluations=evaluated_actions(),
     output:
-        subjects="results/evaluation/subjects.tsv",
-        actions="results/evaluation/actions.tsv",
+        subjects=report(
+            "results/evaluation/subjects.tsv",
+            caption="../report/dataset_evaluation.rst",
+            category="12 Dataset evaluation",
+            labels={"table": "per subject (Tab. I)"},
+        ),
+        actions=report(
+            "results/evaluation/actions.tsv",
+            caption="../report/dataset_evaluation.rst",
+            category="12 Dataset evaluation",
+            labels={"table": "per action"},
+        ),
         frames="results/evaluation/frames.tsv",
         markdown="results/evaluation/dataset.md",
     log:
@@ -42,7 +53,8 @@ rule dataset_evaluation:
     conda:
         "../../envs/smplxlite.yaml"
     resources:
-        mem_mb=2000,
+        mem_mb=measured_mem_mb("dataset_evaluation"),
+        runtime=measured_runtime("dataset_evaluation"),
     params:
         captures=[list(key) for key in captures_with_calibration().index],
     script:

@@ -4,16 +4,20 @@
 rule keypoints2d:
     input:
         capture=capture_dir,
+        checked="results/{subject}/{action}/capture_check/{chunk}.json",
     output:
         keypoints2d=directory("results/{subject}/{action}/keypoints2d/{chunk}"),
     log:
         "logs/{subject}/{action}/keypoints2d/{chunk}.log",
     benchmark:
         "results/benchmarks/{subject}/{action}/keypoints2d/{chunk}.tsv"
+    group:
+        "capture"
     conda:
         "../../envs/smplxlite.yaml"
     resources:
-        mem_mb=2000,
+        mem_mb=measured_mem_mb("keypoints2d"),
+        runtime=measured_runtime("keypoints2d"),
     params:
         frames=chunk_frames,
         settings=lookup(within=config, dpath="keypoints2d"),

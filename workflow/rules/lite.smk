@@ -16,7 +16,8 @@ rule lite:
     conda:
         "../../envs/smplxlite.yaml"
     resources:
-        mem_mb=4000,
+        mem_mb=measured_mem_mb("lite"),
+        runtime=measured_runtime("lite"),
     params:
         settings=lookup(within=config, dpath="lite"),
     script:

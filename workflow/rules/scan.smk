@@ -10,10 +10,13 @@ rule scan:
         "logs/{subject}/{action}/scan/{chunk}.log",
     benchmark:
         "results/benchmarks/{subject}/{action}/scan/{chunk}.tsv"
+    group:
+        "capture"
     conda:
         "../../envs/smplxlite.yaml"
     resources:
-        mem_mb=4000,
+        mem_mb=measured_mem_mb("scan"),
+        runtime=measured_runtime("scan"),
     params:
         frames=chunk_frames,
         settings=lookup(within=config, dpath="scan"),

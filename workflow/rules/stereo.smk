@@ -12,10 +12,13 @@ rule stereo:
         "logs/{subject}/{action}/stereo/{chunk}.log",
     benchmark:
         "results/benchmarks/{subject}/{action}/stereo/{chunk}.tsv"
+    group:
+        "capture"
     conda:
         "../../envs/smplxlite.yaml"
     resources:
-        mem_mb=3000,
+        mem_mb=measured_mem_mb("stereo"),
+        runtime=measured_runtime("stereo"),
     params:
         frames=chunk_frames,
         settings=lookup(within=config, dpath="stereo"),

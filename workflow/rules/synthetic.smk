@@ -6,7 +6,18 @@ rule synthetic_capture:
     input:
         body_model=body_model_file("anny"),
     output:
-        capture=directory(SYNTHETIC_CAPTURE),
+        capture=report(
+            directory(SYNTHETIC_CAPTURE),
+            patterns=["{sheet,contact_sheet}.png"],
+            caption="../report/capture.rst",
+            category="0 Capture",
+            subcategory="{subject}",
+            labels={
+                "subject": "{subject}",
+                "action": "{action}",
+                "figure": "contact sheet",
+            },
+        ),
     log:
         "logs/synthetic/{subject}/{action}.log",
     benchmark:
@@ -14,7 +25,8 @@ rule synthetic_capture:
     conda:
         "../../envs/smplxlite.yaml"
     resources:
-        mem_mb=4000,
+        mem_mb=measured_mem_mb("synthetic_capture"),
+        runtime=measured_runtime("synthetic_capture"),
     params:
         settings=lookup(within=config, dpath="synthetic"),
         seed=lookup(within=config, dpath="seed"),
@@ -33,7 +45,8 @@ rule synthetic_calibration:
     conda:
         "../../envs/smplxlite.yaml"
     resources:
-        mem_mb=4000,
+        mem_mb=measured_mem_mb("synthetic_calibration"),
+        runtime=measured_runtime("synthetic_calibration"),
     params:
         settings=lookup(within=config, dpath="synthetic"),
         seed=lookup(within=config, dpath="seed"),

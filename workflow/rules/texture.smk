@@ -9,16 +9,26 @@ rule scan_texture:
         segmentation="results/{subject}/{action}/segmentation/{chunk}",
         scan="results/{subject}/{action}/scan/{chunk}",
     output:
-        scan_textured=directory("results/{subject}/{action}/scan_textured/{chunk}"),
+        scan_textured=report(
+            directory("results/{subject}/{action}/scan_textured/{chunk}"),
+            patterns=["{table,summary}.tsv"],
+            caption="../report/scan_texture.rst",
+            category="5 Textured scans",
+            subcategory="{subject}",
+            labels={"subject": "{subject}", "action": "{action}", "chunk": "{chunk}"},
+        ),
     log:
         "logs/{subject}/{action}/scan_texture/{chunk}.log",
     benchmark:
         "results/benchmarks/{subject}/{action}/scan_texture/{chunk}.tsv"
+    group:
+        "capture"
     conda:
         "../../envs/smplxlite.yaml"
     threads: 2
     resources:
-        mem_mb=4000,
+        mem_mb=measured_mem_mb("scan_texture"),
+        runtime=measured_runtime("scan_texture"),
     params:
         frames=chunk_frames,
         settings=lookup(within=config, dpath="texture"),
@@ -34,16 +44,26 @@ rule lited_texture:
         segmentation="results/{subject}/{action}/segmentation/{chunk}",
         lited="results/{subject}/{action}/lited/{chunk}",
     output:
-        lited_textured=directory("results/{subject}/{action}/lited_textured/{chunk}"),
+        lited_textured=report(
+            directory("results/{subject}/{action}/lited_textured/{chunk}"),
+            patterns=["{table,summary}.tsv"],
+            caption="../report/lited_texture.rst",
+            category="11 Lite-D textures",
+            subcategory="{subject}",
+            labels={"subject": "{subject}", "action": "{action}", "chunk": "{chunk}"},
+        ),
     log:
         "logs/{subject}/{action}/lited_texture/{chunk}.log",
     benchmark:
         "results/benchmarks/{subject}/{action}/lited_texture/{chunk}.tsv"
+    group:
+        "fit"
     conda:
         "../../envs/smplxlite.yaml"
     threads: 2
     resources:
-        mem_mb=4000,
+        mem_mb=measured_mem_mb("lited_texture"),
+        runtime=measured_runtime("lited_texture"),
     params:
         frames=chunk_frames,
         settings=lookup(within=config, dpath="texture"),
@@ -67,6 +87,7 @@ rule mean_texture:
     conda:
         "../../envs/smplxlite.yaml"
     resources:
-        mem_mb=2000,
+        mem_mb=measured_mem_mb("mean_texture"),
+        runtime=measured_runtime("mean_texture"),
     script:
         "../scripts/mean_texture.py"

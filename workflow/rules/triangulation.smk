@@ -11,10 +11,13 @@ rule triangulation:
         "logs/{subject}/{action}/triangulation/{chunk}.log",
     benchmark:
         "results/benchmarks/{subject}/{action}/triangulation/{chunk}.tsv"
+    group:
+        "capture"
     conda:
         "../../envs/smplxlite.yaml"
     resources:
-        mem_mb=2000,
+        mem_mb=measured_mem_mb("triangulation"),
+        runtime=measured_runtime("triangulation"),
     params:
         frames=chunk_frames,
         settings=lookup(within=config, dpath="triangulation"),

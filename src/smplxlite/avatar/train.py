@@ -23,6 +23,7 @@ import hashlib
 import json
 import logging
 import math
+import os
 import time
 from functools import lru_cache
 from pathlib import Path
@@ -130,7 +131,7 @@ def train_avatar(
     writer = _tensorboard(Path(checkpoint_dir) / "tensorboard")
     log.info(
         "training: %d frames x %d cameras = %d samples per epoch, %d epochs, %d steps (from step %d), UV %d, "
-        "%d parameters, on %s",
+        "%d parameters, on %s (device %s; CUDA_VISIBLE_DEVICES=%s)",
         len(train_rows),
         per_frame,
         samples,
@@ -140,6 +141,8 @@ def train_avatar(
         settings.uv_size,
         sum(p.numel() for p in network.parameters()),
         device,
+        settings.device,
+        os.environ.get("CUDA_VISIBLE_DEVICES", "unset"),
     )
     progress = Progress("avatar training steps", total_steps - step, log)
     network.train()

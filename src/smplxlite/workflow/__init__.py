@@ -3,6 +3,10 @@
 
 from __future__ import annotations
 
+import hashlib
+import os
+from pathlib import Path
+
 
 def frame_chunks(first: int, last: int, frames_per_job: int) -> dict[str, list[int]]:
     """Split the inclusive frame range first..last into chunks of `frames_per_job` frames.
@@ -17,3 +21,68 @@ def frame_chunks(first: int, last: int, frames_per_job: int) -> dict[str, list[i
         f"{start:06d}": list(range(start, min(start + frames_per_job, last + 1)))
         for start in range(first, last + 1, frames_per_job)
     }
+
+
+def export_library_path() -> str:
+    """Put the folder this package is imported from first on PYTHONPATH, for the jobs this process starts.
+
+    A job's script then imports the same library as the workflow that planned it, also in an environment that holds
+    the dependencies only (`--sdm conda` deploys envs/smplxlite.yaml, which cannot name this repository: Snakemake
+    creates it from a copy under .snakemake/conda/). Returns that folder."""
+    folder = str(Path(__file__).resolve().parents[2])
+    paths = [path for path in os.environ.get("PYTHONPATH", "").split(os.pathsep) if path]
+    if folder not in paths:
+        os.environ["PYTHONPATH"] = os.pathsep.join([folder, *paths])
+    return folder
+
+
+def capture_files(root: str | os.PathLike) -> dict[str | None, list[tuple[str, int, int]]]:
+    """The files of a capture that the stages read, with their size and modification time, by frame.
+
+    Returns {frame name ('000012'): [(path relative to `root`, bytes, mtime in ns)]} for the per-frame files
+    (`<folder>/<camera>/<frame>.<ext>`: images, annotations), and under None the files that every frame shares
+    (rig.yaml, the background plates `background/<kind>/<camera>.png`). The synthetic truth (gt/), which no stage
+    reads, and other top-level files (the contact sheet) are left out. An empty dict where `root` is not a folder (a
+    capture not generated yet). One stat per file."""
+    root = Path(root)
+    files: dict[str | None, list[tuple[str, int, int]]] = {}
+    if not root.is_dir():
+        return files
+    for entry in _scan(root):
+        if entry.is_file() and entry.name == "rig.yaml":
+            files.setdefault(None, []).append(_stat_entry(entry, root))
+        elif entry.is_dir() and entry.name not in _NOT_READ:
+            for camera in _scan(Path(entry.path)):
+                if camera.is_file():
+                    files.setdefault(None, []).append(_stat_entry(camera, root))
+                    continue
+                for view in _scan(Path(camera.path)):
+                    stem = view.name.split(".", 1)[0]
+                    frame = stem if len(stem) == 6 and stem.isdigit() else None
+                    files.setdefault(frame, []).append(_stat_entry(view, root))
+    return files
+
+
+def chunk_fingerprint(files: dict[str | None, list[tuple[str, int, int]]], frames: list[int]) -> str:
+    """A digest of the shared files and of every file of `frames` in `capture_files`' listing: it changes when one
+    of them is written, replaced, added or removed. '' where the listing is empty."""
+    if not files:
+        return ""
+    digest = hashlib.sha1()
+    for key in (None, *(f"{frame:06d}" for frame in frames)):
+        for name, size, mtime in sorted(files.get(key, ())):
+            digest.update(f"{name}\t{size}\t{mtime}\n".encode())
+    return digest.hexdigest()
+
+
+_NOT_READ = {"gt"}
+
+
+def _scan(folder: Path) -> list[os.DirEntry]:
+    with os.scandir(folder) as entries:
+        return sorted(entries, key=lambda entry: entry.name)
+
+
+def _stat_entry(entry: os.DirEntry, root: Path) -> tuple[str, int, int]:
+    stat = entry.stat()
+    return Path(entry.path).relative_to(root).as_posix(), stat.st_size, stat.st_mtime_ns

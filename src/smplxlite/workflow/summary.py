@@ -60,9 +60,18 @@ def summarise(root: Path) -> list[str]:
     if avatar.is_file():
         lines.append(f"  avatar tables    {avatar.with_suffix('.tsv')}:")
         lines += ["", *avatar.read_text().splitlines(), ""]
+    costs = root / "results" / "report" / "rule_costs.png"
+    if costs.is_file():
+        lines.append(f"  time and memory  {costs} ({costs.with_suffix('.tsv').name}: per rule)")
     report = root / "results" / "report.html"
-    if report.is_file():
-        lines.append(f"  report           {report}")
+    lines.append(
+        f"  report           {report}"
+        + (
+            ""
+            if report.is_file()
+            else " (written by `snakemake --report results/report.html`: `make demo` and `make report`)"
+        )
+    )
     if (root / "logs").is_dir():
         lines.append(f"  logs             {root / 'logs'} (one per job)")
     if (root / "results" / "benchmarks").is_dir():
