@@ -1,0 +1,101 @@
+"""Incremental reruns of the tiny run: what Snakemake plans after a parameter changes, a capture row is added, an
+output is deleted or an input image is rewritten. Each test works on a copy of the tiny run (its .snakemake metadata
+and file times included) and reads the jobs of a dry run."""
+
+from __future__ import annotations
+
+import os
+import re
+import shutil
+from collections import Counter
+from pathlib import Path
+
+import pytest
+import yaml
+
+from tests.workflow_runs import snakemake
+
+TINY = "--configfile=config/tiny/config.yaml"
+# what follows any change to a subject's data: its avatar, the run's tables and the run summary
+AVATAR_AND_TABLES = {"avatar_dataset", "avatar", "avatar_evaluation", "avatar_tables", "avatar_drive"}
+RUN = {"dataset_evaluation", "run_summary", "all"}
+
+
+@pytest.fixture
+def run_copy(tiny_run, tmp_path):
+    copy = tmp_path / "run"
+    shutil.copytree(tiny_run, copy, symlinks=True)
+    return copy
+
+
+def planned_jobs(workdir: Path, *args: str) -> list[tuple[str, dict]]:
+    """(rule, wildcards) of every job that a dry run plans."""
+    output = snakemake(workdir, "-n", *args).stdout
+    jobs = []
+    # jobs of a group (workflow/rules: `group:`) are listed indented under their group
+    for block in re.split(r"\n(?=\s*(?:local)?rule \w+:)", output):
+        rule = re.match(r"\s*(?:local)?rule (\w+):", block)
+        if rule is None:
+            continue
+        wildcards = re.search(r"^\s+wildcards: (.+)$", block, flags=re.MULTILINE)
+        pairs = [item.split("=", 1) for item in wildcards.group(1).split(", ")] if wildcards else []
+        jobs.append((rule.group(1), dict(pairs)))
+    return jobs
+
+
+def rules_of(jobs) -> Counter:
+    return Counter(rule for rule, _ in jobs)
+
+
+def once(rules) -> Counter:
+    return Counter(dict.fromkeys(rules, 1))
+
+
+def actions_of(jobs) -> set[str]:
+    return {wildcards["action"] for _, wildcards in jobs if "action" in wildcards}
+
+
+@pytest.mark.slow
+def test_a_changed_parameter_reruns_its_stage_and_what_depends_on_it(run_copy):
+    config = yaml.safe_load((run_copy / "config" / "tiny" / "config.yaml").read_text())
+    config["lited"] = {"weight_smooth": 20.0}
+    changed = run_copy / "config" / "changed.yaml"
+    changed.write_text(yaml.safe_dump(config))
+    jobs = planned_jobs(run_copy, f"--configfile={changed}")
+    assert rules_of(jobs) == once(AVATAR_AND_TABLES | RUN | {"mean_texture"}) + Counter(
+        {"lited": 2, "lited_texture": 2, "evaluation": 2}
+    )
+
+
+@pytest.mark.slow
+def test_a_new_capture_row_runs_only_its_jobs(run_copy):
+    sheet = run_copy / "config" / "tiny" / "captures.tsv"
+    with sheet.open("a") as rows:
+        rows.write("s01\tposing\tresources/captures/tiny/s01/posing\tresources/captures/tiny/calibration\t0\t2\ttest\n")
+    jobs = planned_jobs(run_copy, TINY)
+    per_action = {"synthetic_capture", "capture_check", "segmentation", "stereo", "scan", "scan_texture"}
+    per_action |= {"keypoints2d", "triangulation", "body_fit", "lited", "lited_texture", "evaluation"}
+    # a test action: the mean texture, over the training actions, stays
+    assert rules_of(jobs) == once(per_action | AVATAR_AND_TABLES | RUN)
+    assert actions_of(jobs) == {"posing"}
+
+
+@pytest.mark.slow
+def test_a_deleted_output_reruns_its_job_and_what_depends_on_it(run_copy):
+    shutil.rmtree(run_copy / "results" / "s01" / "walking" / "triangulation" / "000000")
+    jobs = planned_jobs(run_copy, TINY)
+    chain = {"triangulation", "body_fit", "lited", "lited_texture", "evaluation"}
+    assert rules_of(jobs) == once(chain | AVATAR_AND_TABLES | RUN)
+    assert actions_of(jobs) == {"walking"}
+
+
+@pytest.mark.slow
+def test_a_rewritten_input_image_reruns_its_chunks_chain(run_copy):
+    image = run_copy / "resources" / "captures" / "tiny" / "s01" / "greeting" / "rgb" / "rgb00" / "000001.png"
+    stat = image.stat()
+    os.utime(image, ns=(stat.st_atime_ns, stat.st_mtime_ns + 10**9))
+    jobs = planned_jobs(run_copy, TINY)
+    chain = {"capture_check", "segmentation", "stereo", "scan", "scan_texture", "keypoints2d", "triangulation"}
+    chain |= {"body_fit", "lited", "lited_texture", "evaluation", "mean_texture"}
+    assert rules_of(jobs) == once(chain | AVATAR_AND_TABLES | RUN)
+    assert actions_of(jobs) == {"greeting"}
