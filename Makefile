@@ -54,7 +54,7 @@ sysdeps:
 
 # What the tests need beyond the environment: chromium for the report, SLURM and munge for the cluster test.
 testdeps:
-	@bash .ci/testdeps.sh
+	@bash .ci/sysdeps.sh --test
 
 clean:
 	rm -rf results logs .snakemake

@@ -1,9 +1,9 @@
 #!/usr/bin/env bash
 # Starts a single-node SLURM on this machine for the SLURM test (tests/test_slurm.py): munge, slurmctld and slurmd
 # started directly (no systemd); partitions `cpu` and `gpu` hold this machine with all its cores, most of its memory
-# and one stand-in GPU. Needs root and Debian's slurmctld, slurmd and munge (.ci/testdeps.sh). Safe to run twice:
-# a SLURM that already answers is left as it is; `--restart` rewrites the configuration and restarts the daemons.
-# Prints the reason and exits non-zero when SLURM cannot be started.
+# and one stand-in GPU. Needs root and Debian's slurmctld, slurmd and munge (.ci/sysdeps.sh --test installs them).
+# Safe to run twice: a SLURM that already answers is left as it is; `--restart` rewrites the configuration and
+# restarts the daemons. Prints the reason and exits non-zero when SLURM cannot be started.
 set -euo pipefail
 
 die() {
@@ -18,7 +18,7 @@ fi
 
 [ "$(id -u)" = 0 ] || die "needs root to start slurmctld, slurmd and munged"
 for program in slurmctld slurmd sbatch munged; do
-	command -v "$program" >/dev/null || die "$program not found: run .ci/testdeps.sh (installs slurmctld, slurmd, slurm-client, munge)"
+	command -v "$program" >/dev/null || die "$program not found: run .ci/sysdeps.sh --test (installs slurmctld, slurmd, slurm-client, munge)"
 done
 
 node=$(hostname -s)

@@ -29,7 +29,7 @@ CHROMIUM_FLAGS = (
 
 def chromium(*args: str, profile) -> subprocess.CompletedProcess:
     program = shutil.which("chromium")
-    assert program, "chromium not found: run .ci/testdeps.sh (installs Debian's chromium)"
+    assert program, "chromium not found: run .ci/sysdeps.sh --test (installs Debian's chromium)"
     return subprocess.run(
         [program, *CHROMIUM_FLAGS, f"--user-data-dir={profile}", *args],
         capture_output=True,
