@@ -128,6 +128,7 @@ def test_tiny_config_runs_from_captures_to_avatars_and_evaluation_then_reruns_no
         views = read_summary(workdir / "results" / "s01" / action / "evaluation", "evaluation_views")
         assert set(views.model) == {"scan", "lited"} and set(views.split) == {"train", "holdout"}
         assert len(views) == 3 * 2 * 4  # frames x models x RGB cameras
+        assert (workdir / "results" / "s01" / action / "evaluation" / "compare.png").is_file()
     assert (workdir / "resources" / "body_models" / "anny_lite" / "lite.json").is_file()
     for name in ("mean_texture.png", "uv_mask.png"):
         assert (workdir / "results" / "s01" / "avatar_data" / name).is_file()

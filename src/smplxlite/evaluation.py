@@ -64,6 +64,17 @@ def score_views(
     return scores
 
 
+def side_by_side(images: list[np.ndarray], margin: int = 8) -> np.ndarray:
+    """Images (H, W, 3) of one size cropped to the bounding box of their non-black pixels, side by side."""
+    stack = np.stack(images)
+    rows, columns = np.nonzero(stack.max(axis=(0, 3)) > 0)
+    if len(rows) == 0:
+        return np.concatenate(images, axis=1)
+    top, bottom = max(rows.min() - margin, 0), rows.max() + margin + 1
+    left, right = max(columns.min() - margin, 0), columns.max() + margin + 1
+    return np.concatenate([image[top:bottom, left:right] for image in images], axis=1)
+
+
 def score_rows(frame: int, model: str, scores: list[ViewScore], lens: dict, holdout_views) -> list[dict]:
     """Rows of the 'evaluation_views' table for one frame and model: lens by camera name (rig.yaml's), split by
     `holdout_views`."""
@@ -104,15 +115,17 @@ def evaluate_action(
     """Stage 12 for one (subject, action): every textured scan and textured Lite-D of `frames` (stages 5 and 11,
     their chunk folders in frame order) rendered into every RGB camera and scored against the captured image and the
     segmentation stage's mask (folders per chunk); the chamfer distance of each Lite-D mesh to its textured scan.
-    Writes out_dir/views.tsv (table 'evaluation_views': frame, model, camera, lens, split, PSNR, SSIM) and
-    out_dir/geometry.tsv (table 'evaluation_geometry'), atomically as one folder. A frame missing either textured
-    mesh is reported and left out."""
+    Writes out_dir/views.tsv (table 'evaluation_views': frame, model, camera, lens, split, PSNR, SSIM),
+    out_dir/geometry.tsv (table 'evaluation_geometry') and out_dir/compare.png (the first evaluated frame in the
+    first held-out camera: captured, textured scan, textured Lite-D, and the Lite-D render laid over the captured
+    view), atomically as one folder. A frame missing either textured mesh is reported and left out."""
     from pathlib import Path
 
     from smplxlite.geometry import camera_rays
     from smplxlite.io.atomic import atomic_folder
     from smplxlite.io.cameras import read_cameras_json
     from smplxlite.io.capture import read_capture
+    from smplxlite.io.images import write_image
     from smplxlite.io.meshes import read_mesh
     from smplxlite.io.tables import write_summary
     from smplxlite.logs import Progress
@@ -126,6 +139,7 @@ def evaluate_action(
     lens = {name: capture.rig.cameras[name].lens for name in names}
     rays = {name: camera_rays(cameras[name]) for name in names if name in cameras}
     view_rows, geometry_rows = [], []
+    picture = None
     progress = Progress(f"evaluation of {capture_root}", len(frames), log)
     for frame in frames:
         found = {}
@@ -145,16 +159,33 @@ def evaluate_action(
         if segmentation is None:
             raise EvaluationError(f"frame {frame}: no segmentation masks in {', '.join(map(str, segmentation_dirs))}")
         views = load_views(capture, segmentation, cameras, names, frame, str(calibration_path))
+        scores = {}
         for model, mesh in found.items():
             textured = TexturedMesh.from_arrays(mesh.vertices, mesh.faces, mesh.uvs, mesh.uv_faces, mesh.texture)
-            view_rows += score_rows(frame, model, score_views([textured], views, rays=rays), lens, holdout_views)
+            scores[model] = score_views([textured], views, keep_images=picture is None, rays=rays)
+            view_rows += score_rows(frame, model, scores[model], lens, holdout_views)
+        if picture is None:
+            picture = _comparison(views, scores, holdout_views)
         geometry = chamfer(found["lited"], found["scan"], samples=chamfer_samples)
         geometry_rows.append({"frame": frame} | {key: geometry[key] for key in _GEOMETRY})
         progress.step()
     with atomic_folder(out_dir) as staging:
         views_table = write_summary(staging, "evaluation_views", view_rows)
         geometry_table = write_summary(staging, "evaluation_geometry", geometry_rows)
+        if picture is not None:
+            write_image(staging / "compare.png", picture)
     return views_table, geometry_table
+
+
+def _comparison(views, scores: dict, holdout_views) -> np.ndarray:
+    """Captured | textured scan | textured Lite-D | the Lite-D render over the captured view, in the first held-out
+    camera (else the first), each inside the union of the captured and rendered masks."""
+    chosen = next((k for k, view in enumerate(views) if view.name in holdout_views), 0)
+    view, scan, lited = views[chosen], scores["scan"][chosen], scores["lited"][chosen]
+    union = view.mask | scan.mask | lited.mask
+    captured = np.where(union[..., None], view.image, 0.0)
+    overlay = np.where(lited.mask[..., None], 0.5 * view.image + 0.5 * lited.image, captured)
+    return side_by_side([captured, scan.image, lited.image, overlay])
 
 
 _GEOMETRY = ("chamfer_mm", "accuracy_mm", "completeness_mm")

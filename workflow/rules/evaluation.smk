@@ -11,7 +11,18 @@ rule evaluation:
             "results/{subject}/{action}/lited_textured/{chunk}"
         ),
     output:
-        evaluation=directory("results/{subject}/{action}/evaluation"),
+        evaluation=report(
+            directory("results/{subject}/{action}/evaluation"),
+            patterns=["{figure,compare}.png"],
+            caption="../report/evaluation.rst",
+            category="12 Dataset evaluation",
+            subcategory="{subject}",
+            labels={
+                "subject": "{subject}",
+                "action": "{action}",
+                "figure": "fits over the capture",
+            },
+        ),
     log:
         "logs/{subject}/{action}/evaluation.log",
     benchmark:

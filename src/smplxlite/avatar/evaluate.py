@@ -37,7 +37,7 @@ from smplxlite.avatar.data import (
 )
 from smplxlite.avatar.rig import AvatarRig
 from smplxlite.avatar.train import load_network
-from smplxlite.evaluation import score_rows
+from smplxlite.evaluation import score_rows, side_by_side
 
 if TYPE_CHECKING:
     import pandas
@@ -152,7 +152,7 @@ def evaluate_avatar(
         views_table = write_summary(staging, "avatar_views", view_rows)
         geometry_table = write_summary(staging, "avatar_geometry", geometry_rows)
         if picture:
-            write_image(staging / "compare.png", _side_by_side([picture[name] for name in ("captured", *MODES)]))
+            write_image(staging / "compare.png", side_by_side([picture[name] for name in ("captured", *MODES)]))
     return views_table, geometry_table
 
 
@@ -188,17 +188,6 @@ def _score(vertices, faces, model, texture, view, rays):
 
     mesh = TexturedMesh.from_arrays(vertices, faces, model.vt, model.ft, texture.detach().cpu().numpy())
     return score_views([mesh], [view], keep_images=True, rays={view.name: rays})[0]
-
-
-def _side_by_side(images: list[np.ndarray], margin: int = 8) -> np.ndarray:
-    """Images (H, W, 3) of one size cropped to the bounding box of their non-black pixels, side by side."""
-    stack = np.stack(images)
-    rows, columns = np.nonzero(stack.max(axis=(0, 3)) > 0)
-    if len(rows) == 0:
-        return np.concatenate(images, axis=1)
-    top, bottom = max(rows.min() - margin, 0), rows.max() + margin + 1
-    left, right = max(columns.min() - margin, 0), columns.max() + margin + 1
-    return np.concatenate([image[top:bottom, left:right] for image in images], axis=1)
 
 
 def avatar_tables(evaluation_dirs: dict, out_dir, ablation_dirs: dict | None = None) -> "pandas.DataFrame":
@@ -371,9 +360,9 @@ def drive_avatars(
         renders[subject] = images
         log.info("drove %s with %d frames of %s", subject, rig.count, driver_action)
     subjects = sorted(renders)
-    frames = [_side_by_side([renders[s][k] for s in subjects], margin=4) for k in range(len(rows))]
+    frames = [side_by_side([renders[s][k] for s in subjects], margin=4) for k in range(len(rows))]
     columns = np.linspace(0, len(rows) - 1, min(6, len(rows))).round().astype(int)
-    sheet_rows = [_side_by_side([renders[s][k] for k in columns], margin=4) for s in subjects]
+    sheet_rows = [side_by_side([renders[s][k] for k in columns], margin=4) for s in subjects]
     width = max(r.shape[1] for r in sheet_rows)
     sheet = np.concatenate([np.pad(r, ((0, 0), (0, width - r.shape[1]), (0, 0))) for r in sheet_rows], axis=0)
     with atomic_folder(out_dir) as staging:
