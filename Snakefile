@@ -42,5 +42,6 @@ localrules:
 rule all:
     default_target: True
     input:
-        # the run summary comes after every target of the run (all_targets(), workflow/rules/common.smk)
+        # the targets themselves, not only through the summary: a deleted one is then regenerated
+        all_targets(),
         "results/report/summary.txt",

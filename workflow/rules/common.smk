@@ -229,6 +229,14 @@ DATASET_CHUNK_STAGES = (
 
 
 def all_targets():
+    """Every target of the run: what the run makes once, every capture check, and every artifact of the dataset, so
+    that deleting one regenerates it (Snakemake leaves a missing file alone when nothing that is asked for needs
+    it)."""
+    return run_targets() + dataset_artifacts()
+
+
+def run_targets():
+    """The body and Lite models, the calibrations, the capture checks, the mean textures and the run's tables."""
     return [
         body_model_file(),
         lite_model_file(),
@@ -236,20 +244,6 @@ def all_targets():
         *per_chunk(
             "results/{subject}/{action}/capture_check/{chunk}.json", captures_on_disk()
         ),
-        # every artifact of the dataset is a target, so that deleting one regenerates it (Snakemake leaves a missing
-        # file alone when nothing that is asked for needs it)
-        *[
-            path
-            for stage in DATASET_CHUNK_STAGES
-            for path in per_chunk(
-                f"results/{{subject}}/{{action}}/{stage}/{{chunk}}",
-                captures_with_calibration(),
-            )
-        ],
-        *[
-            f"results/{subject}/{action}/body_fit"
-            for subject, action in captures_with_calibration().index
-        ],
         *[
             f"results/{subject}/avatar_data/mean_texture.png"
             for subject in subjects_with_training()
@@ -265,6 +259,34 @@ def all_targets():
             else []
         ),
     ]
+
+
+def dataset_artifacts():
+    """The per-chunk folders of the dataset and the body fits of every capture with a calibration."""
+    return [
+        *[
+            path
+            for stage in DATASET_CHUNK_STAGES
+            for path in per_chunk(
+                f"results/{{subject}}/{{action}}/{stage}/{{chunk}}",
+                captures_with_calibration(),
+            )
+        ],
+        *[
+            f"results/{subject}/{action}/body_fit"
+            for subject, action in captures_with_calibration().index
+        ],
+    ]
+
+
+def summary_inputs():
+    """What the run summary waits for: the run's targets; the dataset evaluation's tables wait for every artifact,
+    so with them the artifacts are not listed twice (at the paper's scale 4500 paths fewer to resolve).
+    """
+    targets = run_targets()
+    if "results/evaluation/dataset.md" in targets:
+        return targets
+    return targets + dataset_artifacts()
 
 
 def training_chunks(pattern):

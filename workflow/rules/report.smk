@@ -5,7 +5,7 @@
 
 rule run_summary:
     input:
-        outputs=all_targets(),
+        outputs=summary_inputs(),
     output:
         summary="results/report/summary.txt",
         costs=report(
