@@ -43,7 +43,7 @@ def test_the_report_holds_the_tables_and_pictures_by_stage_and_opens_in_a_browse
     report = tmp_path / "report.html"
     snakemake(tiny_run, f"--report={report}", "--configfile=config/tiny/config.yaml")
     html = report.read_text()
-    for category in ("0 Capture", "8 Body fit", "10 Lite-D", "12 Dataset evaluation", "13 Avatar", "14 Run"):
+    for category in ("00 Capture", "08 Body fit", "10 Lite-D", "12 Dataset evaluation", "13 Avatar", "14 Run"):
         assert category in html, category
     for result in ("subjects.tsv", "compare.png", "contact_sheet.png", "drive.gif", "rule_costs.png"):
         assert result in html, result

@@ -12,7 +12,7 @@ rule body_fit:
             directory("results/{subject}/{action}/body_fit"),
             patterns=["{table,summary}.tsv"],
             caption="../report/body_fit.rst",
-            category="8 Body fit",
+            category="08 Body fit",
             subcategory="{subject}",
             labels={
                 "subject": "{subject}",

@@ -11,7 +11,7 @@ rule calibration:
         report=report(
             "results/calibration/{session}/report.json",
             caption="../report/calibration.rst",
-            category="1 Calibration",
+            category="01 Calibration",
             labels={"session": "{session}", "file": "report"},
         ),
     log:

@@ -10,7 +10,7 @@ rule synthetic_capture:
             directory(SYNTHETIC_CAPTURE),
             patterns=["{sheet,contact_sheet}.png"],
             caption="../report/capture.rst",
-            category="0 Capture",
+            category="00 Capture",
             subcategory="{subject}",
             labels={
                 "subject": "{subject}",

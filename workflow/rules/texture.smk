@@ -13,7 +13,7 @@ rule scan_texture:
             directory("results/{subject}/{action}/scan_textured/{chunk}"),
             patterns=["{table,summary}.tsv"],
             caption="../report/scan_texture.rst",
-            category="5 Textured scans",
+            category="05 Textured scans",
             subcategory="{subject}",
             labels={"subject": "{subject}", "action": "{action}", "chunk": "{chunk}"},
         ),
