@@ -302,3 +302,40 @@ def test_jobs_import_the_library_the_workflow_was_parsed_with(tmp_path):
     )
     assert bare.returncode == 0, bare.stderr
     assert Path(bare.stdout).resolve() == REPO / "src" / "smplxlite" / "__init__.py" and folder == str(REPO / "src")
+
+
+def test_a_chunks_fingerprint_changes_with_its_own_view_files_and_the_shared_ones_only(tmp_path):
+    from smplxlite.workflow import capture_files, chunk_fingerprint
+
+    files = {
+        "rig.yaml": "rig",
+        "rgb/rgb00/000000.png": "a",
+        "rgb/rgb00/000001.png": "b",
+        "annots/rgb00/000001_keypoints.json": "{}",
+        "background/rgb/rgb00.png": "plate",
+        "gt/masks/rgb00/000000.png": "truth",
+        "contact_sheet.png": "sheet",
+    }
+    for name, text in files.items():
+        (tmp_path / name).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / name).write_text(text)
+    listing = capture_files(tmp_path)
+    assert sorted(name for name, _, _ in listing["000001"]) == [
+        "annots/rgb00/000001_keypoints.json",
+        "rgb/rgb00/000001.png",
+    ]
+    assert sorted(name for name, _, _ in listing[None]) == ["background/rgb/rgb00.png", "rig.yaml"]
+    assert all("gt/" not in name for entries in listing.values() for name, _, _ in entries)
+    before = {frame: chunk_fingerprint(listing, [frame]) for frame in (0, 1)}
+
+    def touched(name):
+        stat = (tmp_path / name).stat()
+        os.utime(tmp_path / name, ns=(stat.st_atime_ns, stat.st_mtime_ns + 10**9))
+        return {frame: chunk_fingerprint(capture_files(tmp_path), [frame]) for frame in (0, 1)}
+
+    after = touched("rgb/rgb00/000001.png")
+    assert after[0] == before[0] and after[1] != before[1]
+    after_plate = touched("background/rgb/rgb00.png")
+    assert after_plate[0] != before[0] and after_plate[1] != after[1]
+    assert touched("gt/masks/rgb00/000000.png") == after_plate  # the truth is never read by a stage
+    assert capture_files(tmp_path / "not_generated_yet") == {} and chunk_fingerprint({}, [0]) == ""

@@ -7,7 +7,7 @@
 #   pulls from, and an S3-compatible bucket (pods share no file system: every input and output goes through it).
 executor: kubernetes
 jobs: 100
-container-image: "registry.example.org/smplxlite:latest"
+container-image: "<your-registry>/smplxlite:latest"
 default-storage-provider: s3
 default-storage-prefix: "s3://smplxlite-runs/run-1"
 kubernetes-namespace: "default"
@@ -15,10 +15,8 @@ rerun-incomplete: true
 keep-going: true
 show-failed-logs: true
 retries: 2
-# the same groups as on SLURM: one pod per group of per-chunk chains; cores and resources are the size of one node
+# the same groups as on SLURM: one pod per group of per-chunk chains, packed to the cores of one node
 cores: 16
-resources:
-  - mem_mb=64000
 group-components:
   - capture=10
   - fit=10

@@ -15,11 +15,10 @@ show-failed-logs: true
 printshellcmds: true
 latency-wait: 60
 retries: 2
-# The size of one compute node: a group job is packed to fit it (SLURM leaves a job that asks for more than any
-# node has pending forever). Set these to your nodes'.
+# The cores of one compute node: a group job is packed to fit them (SLURM leaves a job that asks for more CPUs than
+# any node has pending forever). Set it to your nodes'. (A `resources: mem_mb=...` here would cap the memory of all
+# running jobs together, not of one node.)
 cores: 16
-resources:
-  - mem_mb=64000
 # per-chunk jobs of a few minutes run as one submission per group of chains (rule `group:` in workflow/rules)
 group-components:
   - capture=10

@@ -164,7 +164,7 @@ def evaluate_action(
             textured = TexturedMesh.from_arrays(mesh.vertices, mesh.faces, mesh.uvs, mesh.uv_faces, mesh.texture)
             scores[model] = score_views([textured], views, keep_images=picture is None, rays=rays)
             view_rows += score_rows(frame, model, scores[model], lens, holdout_views)
-        if picture is None:
+        if picture is None and views:
             picture = _comparison(views, scores, holdout_views)
         geometry = chamfer(found["lited"], found["scan"], samples=chamfer_samples)
         geometry_rows.append({"frame": frame} | {key: geometry[key] for key in _GEOMETRY})

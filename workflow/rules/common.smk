@@ -135,13 +135,21 @@ CAPTURE_FILES = {}
 
 
 def _capture_files(capture):
-    """capture_files of a capture, listed once per run; a capture not generated yet is not remembered."""
-    if capture not in CAPTURE_FILES:
+    """capture_files of a capture, listed once per run and state of its folder: a capture generated again during
+    the run (a new .snakemake_timestamp) or given files (a new folder time) is listed again; one not generated yet
+    is not remembered."""
+    folder = Path(capture)
+    stamp = folder / ".snakemake_timestamp"
+    key = (
+        capture,
+        *(path.stat().st_mtime_ns for path in (folder, stamp) if path.exists()),
+    )
+    if key not in CAPTURE_FILES:
         files = capture_files(capture)
         if not files:
             return files
-        CAPTURE_FILES[capture] = files
-    return CAPTURE_FILES[capture]
+        CAPTURE_FILES[key] = files
+    return CAPTURE_FILES[key]
 
 
 def chunk_files_fingerprint(wildcards):
@@ -478,10 +486,10 @@ def ablation_evaluations():
 
 
 # Resource requests from measured costs (workflow/resources.tsv, written by benchmarks/resources.py); a rule not
-# measured yet asks for what UNMEASURED gives. Every retry asks for more (docs/scaling.md).
+# measured yet asks for what UNMEASURED gives: an hour and 3000 MB per job. Every retry asks for more (docs/scaling.md).
 RULES_DIR = Path(workflow.basedir) / "workflow" / "rules"
 JOB_COSTS = read_job_costs(RULES_DIR.parent / "resources.tsv")
-UNMEASURED = JobCost(unit="frame", seconds_per_unit=60.0, max_rss_mb=2000.0, jobs=0)
+UNMEASURED = JobCost(unit="job", seconds_per_unit=1200.0, max_rss_mb=2000.0, jobs=0)
 
 
 ACTION_FRAMES = {

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import re
 from pathlib import Path
 
 
@@ -28,8 +29,11 @@ def export_library_path() -> str:
 
     A job's script then imports the same library as the workflow that planned it, also in an environment that holds
     the dependencies only (`--sdm conda` deploys envs/smplxlite.yaml, which cannot name this repository: Snakemake
-    creates it from a copy under .snakemake/conda/). Returns that folder."""
+    creates it from a copy under .snakemake/conda/). Returns that folder; an installed (not editable) package's
+    site-packages is left off PYTHONPATH."""
     folder = str(Path(__file__).resolve().parents[2])
+    if Path(folder).name in ("site-packages", "dist-packages"):
+        return folder  # an installed package: putting its folder first would shadow a job environment's own
     paths = [path for path in os.environ.get("PYTHONPATH", "").split(os.pathsep) if path]
     if folder not in paths:
         os.environ["PYTHONPATH"] = os.pathsep.join([folder, *paths])
@@ -57,9 +61,8 @@ def capture_files(root: str | os.PathLike) -> dict[str | None, list[tuple[str, i
                     files.setdefault(None, []).append(_stat_entry(camera, root))
                     continue
                 for view in _scan(Path(camera.path)):
-                    stem = view.name.split(".", 1)[0]
-                    frame = stem if len(stem) == 6 and stem.isdigit() else None
-                    files.setdefault(frame, []).append(_stat_entry(view, root))
+                    frame = _FRAME_NAME.match(view.name)
+                    files.setdefault(frame and frame.group(1), []).append(_stat_entry(view, root))
     return files
 
 
@@ -76,6 +79,8 @@ def chunk_fingerprint(files: dict[str | None, list[tuple[str, int, int]]], frame
 
 
 _NOT_READ = {"gt"}
+# a per-frame file starts with the frame's six digits: 000012.png, 000012.json, 000012_keypoints.json
+_FRAME_NAME = re.compile(r"^(\d{6})(?!\d)")
 
 
 def _scan(folder: Path) -> list[os.DirEntry]:
