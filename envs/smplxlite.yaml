@@ -17,6 +17,7 @@ dependencies:
       - pyyaml==6.0.4
       - jsonschema==4.26.0
       - open3d-cpu==0.20.0
+      - plyfile==1.1.5
       - opencv-contrib-python-headless==5.0.0.93
       - openimageio==3.2.2.0
       - anny==0.6.2

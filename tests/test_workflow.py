@@ -208,7 +208,7 @@ def test_bad_config_is_rejected_at_start_up(workdir, changes, message):
     "row, message",
     [
         ("s1\tjump\tcap\tcal\t0\t4\tvalidation", "'validation' is not one of ['train', 'test']"),
-        ("s1\tjump\tcap\tcal\t5\t4\ttrain", "s1/jump: frame range 5..4 is empty"),
+        ("s1\tjump\tcap\tcal\t5\t4\ttrain", "row 1 (s1/jump): first_frame 5 is after last_frame 4"),
         ("s 1\tjump\tcap\tcal\t0\t4\ttrain", "does not match"),
     ],
 )

@@ -11,6 +11,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from smplxlite.errors import SmplxliteError
 from smplxlite.metrics import masked_psnr, masked_ssim
 from smplxlite.render import UNLIT, Lighting, TexturedMesh, render
 
@@ -191,7 +192,7 @@ def _comparison(views, scores: dict, holdout_views) -> np.ndarray:
 _GEOMETRY = ("chamfer_mm", "accuracy_mm", "completeness_mm")
 
 
-class EvaluationError(ValueError):
+class EvaluationError(SmplxliteError):
     """An evaluation input is missing; the message names the frame and the folders."""
 
 

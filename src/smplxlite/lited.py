@@ -31,6 +31,7 @@ import scipy.sparse as sparse
 from scipy.sparse.csgraph import dijkstra
 from scipy.sparse.linalg import splu
 
+from smplxlite.errors import SmplxliteError
 from smplxlite.logs import Progress
 from smplxlite.mesh import (
     adjacency,
@@ -51,7 +52,7 @@ if TYPE_CHECKING:
 log = logging.getLogger(__name__)
 
 
-class LitedError(ValueError):
+class LitedError(SmplxliteError):
     """A Lite-D fit that cannot proceed; the message says why."""
 
 

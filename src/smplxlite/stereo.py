@@ -14,6 +14,7 @@ import logging
 import cv2
 import numpy as np
 
+from smplxlite.errors import SmplxliteError
 from smplxlite.geometry import Rectification, rectify_pair
 from smplxlite.settings import schema_settings
 
@@ -21,7 +22,7 @@ log = logging.getLogger(__name__)
 MAX_DISPARITIES = 512  # SGBM's cost grows with the search range; wider ranges mean a depth_range far beyond the volume
 
 
-class StereoError(ValueError):
+class StereoError(SmplxliteError):
     """A stereo pair cannot be rectified or matched; the message names the pair."""
 
 

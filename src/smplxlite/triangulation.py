@@ -33,6 +33,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from smplxlite.body.keypoints import BODY, FACE, LEFT_HAND, RIGHT_HAND
+from smplxlite.errors import SmplxliteError
 from smplxlite.geometry import Camera, project_many
 from smplxlite.io.cameras import read_cameras_json, select_cameras
 from smplxlite.io.keypoints import read_views, write_annots, write_keypoints3d
@@ -48,7 +49,7 @@ log = logging.getLogger(__name__)
 ROUND_HYPOTHESES = 4096  # hypotheses per round below which rounds draw more per keypoint (a speed knob only)
 
 
-class TriangulationError(ValueError):
+class TriangulationError(SmplxliteError):
     """Inputs of triangulation that do not fit together; the message says which."""
 
 

@@ -5,7 +5,6 @@ import re
 from pathlib import Path
 from types import SimpleNamespace
 
-import pandas as pd
 from snakemake.utils import validate
 
 from smplxlite.settings import CONFIG_SCHEMA
@@ -15,6 +14,7 @@ from smplxlite.workflow import (
     export_library_path,
     frame_chunks,
 )
+from smplxlite.workflow.sheet import read_captures
 from smplxlite.workflow.resources import JobCost, job_units, read_job_costs
 
 # jobs import the library this workflow was parsed with, also from an environment that lacks it (`--sdm conda`)
@@ -23,12 +23,7 @@ export_library_path()
 # the config schema lives in the library: it is also where every stage's settings take their defaults
 validate(config, schema=str(CONFIG_SCHEMA))
 
-captures = pd.read_csv(config["captures"], sep="\t", dtype=str, comment="#").fillna("")
-validate(captures, schema="../schemas/captures.schema.yaml")
-captures = captures.astype({"first_frame": int, "last_frame": int})
-if captures.duplicated(["subject", "action"]).any():
-    raise ValueError(f"{config['captures']}: each (subject, action) must appear once")
-captures = captures.set_index(["subject", "action"], drop=False)
+captures = read_captures(config["captures"])
 
 
 def _chunks_of(key, row):

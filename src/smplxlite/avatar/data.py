@@ -29,6 +29,7 @@ import torch
 from smplxlite.body.keypoints import FACE
 from smplxlite.body.lbs import LBS, axis_angle_to_matrix
 from smplxlite.body.model import BodyModel
+from smplxlite.errors import SmplxliteError
 from smplxlite.mesh import rasterize_uv
 
 log = logging.getLogger(__name__)
@@ -38,7 +39,7 @@ FACE_RADIUS = 0.03
 HEAD_JOINT = "head"
 
 
-class AvatarError(ValueError):
+class AvatarError(SmplxliteError):
     """An avatar input, checkpoint or setting is wrong: the message names the subject, file or step and the fix."""
 
 

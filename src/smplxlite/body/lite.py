@@ -31,13 +31,14 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from smplxlite.body.model import BodyModel
+from smplxlite.errors import SmplxliteError
 from smplxlite.mesh import adjacency, boundary_edges, face_neighbours, grow, half_edges, harmonic
 from smplxlite.settings import schema_settings
 
 log = logging.getLogger(__name__)
 
 
-class LiteError(ValueError):
+class LiteError(SmplxliteError):
     """The transfer cannot proceed; the message says why."""
 
 

@@ -18,11 +18,14 @@ from __future__ import annotations
 
 import json
 import os
+import zipfile
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from smplxlite.errors import SmplxliteError
 from smplxlite.io.atomic import atomic_path
 
 ARRAY_KEYS = (
@@ -57,7 +60,19 @@ REGION_NAMES = (
 )
 
 
-class BodyModelError(ValueError):
+_FLOATS, _INTEGERS, _NAMES = "f", "iu", "U"
+_KIND_NAMES = {_FLOATS: "floating point", _INTEGERS: "integers", _NAMES: "strings"}
+_ARRAY_KINDS = {
+    **dict.fromkeys(
+        ("v_template", "shapedirs", "exprdirs", "posedirs", "J_regressor", "weights", "vt", "keypoint_regressor"),
+        _FLOATS,
+    ),
+    **dict.fromkeys(("f", "ft", "parents", "regions"), _INTEGERS),
+    **dict.fromkeys(("joint_names", "keypoint_names", "region_names"), _NAMES),
+}
+
+
+class BodyModelError(SmplxliteError):
     """A body model file is missing keys or has inconsistent shapes; the message names the file and the key."""
 
 
@@ -140,7 +155,7 @@ class BodyModel:
             raise BodyModelError(f"{where}: weights must be non-negative with rows summing to 1")
         if self.regions.min() < 0 or self.regions.max() >= len(self.region_names):
             raise BodyModelError(f"{where}: regions has labels outside region_names")
-        for key in ("v_template", "shapedirs", "exprdirs", "posedirs", "J_regressor", "weights", "keypoint_regressor"):
+        for key in (key for key, kind in _ARRAY_KINDS.items() if kind == _FLOATS):
             if not np.all(np.isfinite(getattr(self, key))):
                 raise BodyModelError(f"{where}: {key} has non-finite values")
 
@@ -150,12 +165,22 @@ def load_body_model(path: str | os.PathLike) -> BodyModel:
     path = Path(path)
     if not path.is_file():
         raise BodyModelError(f"{path}: body model file not found")
-    with np.load(path, allow_pickle=False) as data:
-        missing = [key for key in (*ARRAY_KEYS, "meta") if key not in data.files]
-        if missing:
-            raise BodyModelError(f"{path}: missing keys {', '.join(missing)}")
-        arrays = {key: data[key] for key in ARRAY_KEYS}
-        meta = json.loads(str(data["meta"]))
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            missing = [key for key in (*ARRAY_KEYS, "meta") if key not in data.files]
+            if missing:
+                raise BodyModelError(f"{path}: missing keys {', '.join(missing)}")
+            arrays = {key: data[key] for key in ARRAY_KEYS}
+            meta = json.loads(str(data["meta"]))
+    except (OSError, EOFError, ValueError, zipfile.BadZipFile, zlib.error) as error:
+        if isinstance(error, BodyModelError):
+            raise
+        raise BodyModelError(f"{path}: not a readable body model file (npz of arrays, no pickles): {error}") from error
+    if not isinstance(meta, dict):
+        raise BodyModelError(f"{path}: meta must be a JSON object, found {type(meta).__name__}")
+    for key, kinds in _ARRAY_KINDS.items():
+        if arrays[key].dtype.kind not in kinds:
+            raise BodyModelError(f"{path}: {key} has dtype {arrays[key].dtype}, expected {_KIND_NAMES[kinds]}")
     model = BodyModel(**arrays, meta=meta)
     model.validate(str(path))
     return model
@@ -164,17 +189,8 @@ def load_body_model(path: str | os.PathLike) -> BodyModel:
 def save_body_model(path: str | os.PathLike, model: BodyModel) -> None:
     """Validate and write a body model file atomically (compressed npz, float32 arrays, no pickles)."""
     model.validate(str(path))
-    floats = ("v_template", "shapedirs", "exprdirs", "posedirs", "J_regressor", "weights", "vt", "keypoint_regressor")
-    arrays = {}
-    for key in ARRAY_KEYS:
-        value = np.asarray(getattr(model, key))
-        if key in floats:
-            value = value.astype(np.float32)
-        elif key in ("f", "ft", "parents", "regions"):
-            value = value.astype(np.int32)
-        else:
-            value = value.astype(str)
-        arrays[key] = value
+    stored = {_FLOATS: np.float32, _INTEGERS: np.int32, _NAMES: str}
+    arrays = {key: np.asarray(getattr(model, key)).astype(stored[_ARRAY_KINDS[key]]) for key in ARRAY_KEYS}
     with atomic_path(path) as temporary:
         np.savez_compressed(temporary, **arrays, meta=np.array(json.dumps(model.meta, sort_keys=True)))
 

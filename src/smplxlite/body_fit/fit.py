@@ -29,6 +29,7 @@ from smplxlite.body.lbs import LBS, axis_angle_to_matrix, matrix_to_axis_angle
 from smplxlite.body.model import BodyModel
 from smplxlite.body_fit.keypoint_model import JointGroups, joint_groups, keypoint_body_model
 from smplxlite.body_fit.losses import LIMBS, acceleration, geman_mcclure, limb_lengths
+from smplxlite.errors import SmplxliteError
 from smplxlite.geometry import Camera, Projection
 from smplxlite.settings import schema_settings
 
@@ -38,7 +39,7 @@ TORSO = [1, 2, 5, 8, 9, 12]  # neck, shoulders, mid hip, hips (body25)
 STAGES = ("shape", "global", "body", "hands_face", "refine")
 
 
-class BodyFitError(ValueError):
+class BodyFitError(SmplxliteError):
     """Inputs of the fit that do not fit together; the message says which."""
 
 

@@ -21,6 +21,7 @@ from scipy.optimize import least_squares
 from scipy.sparse import lil_matrix
 from scipy.spatial.transform import Rotation
 
+from smplxlite.errors import SmplxliteError
 from smplxlite.geometry import Camera, distort
 from smplxlite.io.capture import Board
 from smplxlite.settings import schema_settings
@@ -35,7 +36,7 @@ FLOOR_AXES = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
 _PNP_CORNERS = 4
 
 
-class CalibrationError(ValueError):
+class CalibrationError(SmplxliteError):
     """Calibration failed for named cameras; `problems` lists one line per camera."""
 
     def __init__(self, where: str, problems: list[str]):

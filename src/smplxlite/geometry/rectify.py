@@ -8,10 +8,11 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from smplxlite.errors import SmplxliteError
 from smplxlite.geometry.camera import Camera
 
 
-class RectificationError(ValueError):
+class RectificationError(SmplxliteError):
     """Two cameras that cannot be rectified as a pair; the message names the pair."""
 
 

@@ -33,6 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
+from smplxlite.errors import SmplxliteError
 from smplxlite.io.atomic import atomic_path
 
 # smplx.SMPLX's pose arrays: name and the joints of SMPL-X's 55 that each holds
@@ -48,7 +49,7 @@ SMPLX_POSE_PARTS = {
 _COMMON_KEYS = ("frames", "model", "joint_names", "pose", "global_orient", "transl", "betas", "expression", "keypoints")
 
 
-class BodyFitFileError(ValueError):
+class BodyFitFileError(SmplxliteError):
     """A body fit file is missing, lacks a key or has inconsistent shapes; the message names the file and key."""
 
 

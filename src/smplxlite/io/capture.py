@@ -20,6 +20,7 @@ from pathlib import Path
 import jsonschema
 import yaml
 
+from smplxlite.errors import SmplxliteError
 from smplxlite.io.atomic import write_text_atomic
 from smplxlite.io.images import ImageFileError, check_image_complete, image_size, read_image
 
@@ -28,7 +29,7 @@ _log = logging.getLogger(__name__)
 _FRAME_FILE = re.compile(r"^(\d{6})\.(png|jpg|jpeg)$", re.IGNORECASE)
 
 
-class CaptureError(ValueError):
+class CaptureError(SmplxliteError):
     """A capture is incomplete or inconsistent. `problems` lists each one, naming the file and what is wrong."""
 
     def __init__(self, root: Path, problems: list[str], shown: int = 20):
@@ -231,7 +232,7 @@ def _read_yaml(path: Path, schema: str) -> dict:
         raise CaptureError(path.parent, [f"{path}: {schema}.yaml not found"])
     try:
         data = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as error:
+    except (yaml.YAMLError, UnicodeDecodeError) as error:
         raise CaptureError(path.parent, [f"{path}: not valid YAML: {error}"]) from error
     validator = jsonschema.Draft202012Validator(_schema(schema))
     problems = [

@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from smplxlite.errors import SmplxliteError
 from smplxlite.geometry import Camera
 from smplxlite.io.cameras import CameraFileError, read_cameras_json, write_cameras_json
 from smplxlite.io.images import ImageFileError, read_exr_channels, write_image
@@ -26,7 +27,7 @@ CONFIDENCE_CHANNEL = "confidence"
 RECTIFIED_FILE = "rectified.json"
 
 
-class DepthFileError(ValueError):
+class DepthFileError(SmplxliteError):
     """A depth folder's file is missing or malformed; the message names the file, the camera and the frame."""
 
 

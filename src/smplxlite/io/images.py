@@ -12,6 +12,7 @@ import cv2
 import numpy as np
 import OpenImageIO as oiio
 
+from smplxlite.errors import SmplxliteError
 from smplxlite.io.atomic import atomic_path
 
 _PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
@@ -19,7 +20,7 @@ _PNG_END = b"IEND\xaeB`\x82"
 _JPEG_START, _JPEG_END = b"\xff\xd8", b"\xff\xd9"
 
 
-class ImageFileError(ValueError):
+class ImageFileError(SmplxliteError):
     """An image file is missing, unreadable, truncated or of the wrong size; the message names the file."""
 
 
@@ -83,7 +84,7 @@ def image_size(path: str | os.PathLike) -> tuple[int, int]:
     path = Path(path)
     reader = oiio.ImageInput.open(str(path))
     if reader is None:
-        raise ImageFileError(f"{path}: not a readable image ({oiio.geterror()})")
+        raise ImageFileError(f"{path}: not a readable image ({_oiio_message(oiio.geterror)})")
     spec = reader.spec()
     reader.close()
     return spec.width, spec.height
@@ -126,15 +127,27 @@ def _read_exr(path: Path) -> np.ndarray:
 def _read_exr_named(path: Path) -> tuple[list[str], np.ndarray]:
     reader = oiio.ImageInput.open(str(path))
     if reader is None:
-        raise ImageFileError(f"{path}: not a readable EXR ({oiio.geterror()})")
-    names = list(reader.spec().channelnames)
-    pixels = reader.read_image(format="float")
-    error = reader.geterror()
-    reader.close()
+        raise ImageFileError(f"{path}: not a readable EXR ({_oiio_message(oiio.geterror)})")
+    try:  # OpenImageIO hands a damaged header's names to Python as they are, which may not decode
+        names = list(reader.spec().channelnames)
+        pixels = reader.read_image(format="float")
+        error = _oiio_message(reader.geterror)
+    except UnicodeDecodeError as decode_error:
+        raise ImageFileError(f"{path}: damaged EXR header ({decode_error})") from decode_error
+    finally:
+        reader.close()
     if pixels is None or error:
         raise ImageFileError(f"{path}: cannot read EXR pixels ({error})")
     pixels = np.asarray(pixels, dtype=np.float32)
     return names, pixels[:, :, None] if pixels.ndim == 2 else pixels
+
+
+def _oiio_message(geterror) -> str:
+    """An OpenImageIO error message; one that quotes a damaged file's bytes may not decode as UTF-8."""
+    try:
+        return geterror()
+    except UnicodeDecodeError:
+        return "an error message that is not valid UTF-8"
 
 
 def _write_exr(path: Path, image: np.ndarray, channel_names: tuple[str, ...] | None = None) -> None:
@@ -149,6 +162,7 @@ def _write_exr(path: Path, image: np.ndarray, channel_names: tuple[str, ...] | N
         if "Z" in channel_names:
             spec.z_channel = list(channel_names).index("Z")
     spec.attribute("compression", "zip")
+    spec.attribute("DateTime", "")  # no write time in the header (OpenEXR's capDate): equal maps make equal files
     if not writer.open(str(path), spec) or not writer.write_image(np.ascontiguousarray(image)):
         error = writer.geterror()
         writer.close()

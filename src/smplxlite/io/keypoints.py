@@ -47,6 +47,7 @@ from pathlib import Path
 import numpy as np
 
 from smplxlite.body.keypoints import BODY, FACE, LEFT_HAND, NUM_KEYPOINTS, RIGHT_HAND
+from smplxlite.errors import SmplxliteError
 from smplxlite.io.atomic import write_text_atomic
 
 log = logging.getLogger(__name__)
@@ -78,7 +79,7 @@ _KEYPOINTS3D_LAYOUTS = {
 }
 
 
-class KeypointsError(ValueError):
+class KeypointsError(SmplxliteError):
     """A keypoint file is missing, unreadable or malformed; the message names the file and what was expected."""
 
 

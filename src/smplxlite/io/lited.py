@@ -16,11 +16,12 @@ from pathlib import Path
 
 import numpy as np
 
+from smplxlite.errors import SmplxliteError
 from smplxlite.io.atomic import atomic_path
 from smplxlite.io.meshes import Mesh, MeshFileError, read_mesh, write_mesh
 
 
-class LitedFileError(ValueError):
+class LitedFileError(SmplxliteError):
     """A Lite-D file is missing or does not fit its mesh; the message names the file and the frame."""
 
 

@@ -12,11 +12,12 @@ from pathlib import Path
 
 import numpy as np
 
+from smplxlite.errors import SmplxliteError
 from smplxlite.io.atomic import atomic_path, write_text_atomic
 from smplxlite.io.images import read_image, write_image
 
 
-class MeshFileError(ValueError):
+class MeshFileError(SmplxliteError):
     """A mesh file is missing, unreadable or malformed; the message names the file and the line."""
 
 
@@ -78,17 +79,57 @@ def write_mesh(path: str | os.PathLike, mesh: Mesh) -> None:
 
 
 def _read_ply(path: Path) -> Mesh:
-    import open3d as o3d
+    # plyfile, not open3d: open3d's reader crashes the process on some malformed files (tests/test_fuzz_readers.py)
+    from plyfile import PlyData, PlyParseError
 
-    mesh = o3d.io.read_triangle_mesh(str(path))
-    if len(mesh.vertices) == 0:
-        raise MeshFileError(f"{path}: no vertices (unreadable or empty PLY)")
-    return Mesh(
-        vertices=np.asarray(mesh.vertices),
-        faces=np.asarray(mesh.triangles),
-        vertex_colors=np.asarray(mesh.vertex_colors) if mesh.has_vertex_colors() else None,
-        vertex_normals=np.asarray(mesh.vertex_normals) if mesh.has_vertex_normals() else None,
-    )
+    try:
+        try:  # triangles read as one (F, 3) array; polygons of other sizes take plyfile's slower general path
+            ply = PlyData.read(str(path), known_list_len={"face": {"vertex_indices": 3}})
+        except PlyParseError:
+            ply = PlyData.read(str(path))
+    except (PlyParseError, ValueError, EOFError, UnicodeDecodeError, MemoryError) as error:
+        raise MeshFileError(f"{path}: not a readable PLY file: {error}") from error
+    elements = {element.name: element.data for element in ply.elements}
+    vertex = elements.get("vertex")
+    if vertex is None or not {"x", "y", "z"} <= set(vertex.dtype.names or ()):
+        raise MeshFileError(f"{path}: no vertex element with x, y, z properties")
+    colors = _ply_columns(vertex, ("red", "green", "blue"))
+    if colors is not None and vertex.dtype["red"].kind in "ui":
+        colors = colors / np.iinfo(vertex.dtype["red"]).max
+    faces = _ply_triangles(path, elements.get("face"))
+    try:  # the Mesh checks the face ids against the vertices
+        mesh = Mesh(
+            vertices=_ply_columns(vertex, ("x", "y", "z")),
+            faces=faces,
+            vertex_colors=colors,
+            vertex_normals=_ply_columns(vertex, ("nx", "ny", "nz")),
+        )
+    except MeshFileError as error:
+        raise MeshFileError(f"{path}: {error}") from error
+    return _checked(path, mesh)
+
+
+def _ply_columns(vertex: np.ndarray, names: tuple[str, ...]) -> np.ndarray | None:
+    """(N, len(names)) float64 of a PLY vertex element's properties `names`, or None when one is absent."""
+    if not set(names) <= set(vertex.dtype.names):
+        return None
+    return np.stack([np.asarray(vertex[name], dtype=np.float64) for name in names], axis=1)
+
+
+def _ply_triangles(path: Path, face: np.ndarray | None) -> np.ndarray:
+    """(F, 3) vertex ids of a PLY face element; polygons of more than 3 corners are split into fans."""
+    if face is None or len(face) == 0:
+        return np.zeros((0, 3), dtype=np.int64)
+    name = next((name for name in ("vertex_indices", "vertex_index") if name in face.dtype.names), None)
+    if name is None:
+        raise MeshFileError(f"{path}: the face element has no vertex_indices property")
+    polygons = face[name]
+    if polygons.dtype != object:
+        return polygons.astype(np.int64).reshape(-1, 3)
+    short = [index for index, polygon in enumerate(polygons) if len(polygon) < 3]
+    if short:
+        raise MeshFileError(f"{path}: face {short[0]} has {len(polygons[short[0]])} corners ({len(short)} such faces)")
+    return np.concatenate([np.c_[np.full(len(p) - 2, p[0]), p[1:-1], p[2:]].astype(np.int64) for p in polygons], axis=0)
 
 
 def _write_ply(path: Path, mesh: Mesh) -> None:
@@ -128,10 +169,13 @@ def _write_obj(path: Path, mesh: Mesh) -> None:
 
 
 def _read_obj(path: Path) -> Mesh:
-    text = path.read_text()
+    try:
+        text = path.read_text()
+    except UnicodeDecodeError as error:
+        raise MeshFileError(f"{path}: not a text OBJ file: {error}") from error
     fast = _read_obj_triangles(path, text)
     if fast is not None:
-        return fast
+        return _checked(path, fast)
     vertices, uvs, faces, uv_faces = [], [], [], []
     texture_file = None
     for number, line in enumerate(text.splitlines(), start=1):
@@ -140,9 +184,9 @@ def _read_obj(path: Path) -> Mesh:
             continue
         try:
             if fields[0] == "v":
-                vertices.append([float(value) for value in fields[1:4]])
+                vertices.append([float(value) for value in _exactly(fields[1:4], 3, "x y z")])
             elif fields[0] == "vt":
-                uvs.append([float(value) for value in fields[1:3]])
+                uvs.append([float(value) for value in _exactly(fields[1:3], 2, "u v")])
             elif fields[0] == "f":
                 corners = [corner.split("/") for corner in fields[1:]]
                 ids = [_obj_index(corner[0], len(vertices)) for corner in corners]
@@ -159,13 +203,31 @@ def _read_obj(path: Path) -> Mesh:
     uv_faces = np.asarray(uv_faces, dtype=np.int64).reshape(-1, 3)
     has_uvs = len(uvs) > 0 and len(uv_faces) > 0 and uv_faces.min() >= 0
     texture = read_image(texture_file)[:, :, :3] if has_uvs and texture_file is not None else None
-    return Mesh(
+    mesh = Mesh(
         vertices=np.asarray(vertices),
         faces=np.asarray(faces),
         uvs=np.asarray(uvs) if has_uvs else None,
         uv_faces=uv_faces if has_uvs else None,
         texture=texture,
     )
+    return _checked(path, mesh)
+
+
+def _exactly(values: list[str], count: int, what: str) -> list[str]:
+    if len(values) < count:
+        raise ValueError(f"expected {what}")
+    return values
+
+
+def _checked(path: Path, mesh: Mesh) -> Mesh:
+    """`mesh` as read from `path`, refused when it has no vertices or non-finite coordinates."""
+    if len(mesh.vertices) == 0:
+        raise MeshFileError(f"{path}: no vertices (empty mesh file)")
+    for name in ("vertices", "uvs"):
+        values = getattr(mesh, name)
+        if values is not None and not np.all(np.isfinite(values)):
+            raise MeshFileError(f"{path}: {int(np.sum(~np.isfinite(values).all(axis=1)))} {name} are not finite")
+    return mesh
 
 
 def _read_obj_triangles(path: Path, text: str) -> Mesh | None:
@@ -216,7 +278,11 @@ def _obj_index(token: str, count: int) -> int:
 def _texture_from_mtl(mtl_path: Path) -> Path | None:
     if not mtl_path.is_file():
         return None
-    for line in mtl_path.read_text().splitlines():
+    try:
+        text = mtl_path.read_text()
+    except UnicodeDecodeError as error:
+        raise MeshFileError(f"{mtl_path}: not a text MTL file: {error}") from error
+    for line in text.splitlines():
         fields = line.split()
         if len(fields) >= 2 and fields[0] == "map_Kd":
             return mtl_path.with_name(" ".join(fields[1:]))

@@ -11,10 +11,11 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+from smplxlite.errors import SmplxliteError
 from smplxlite.io.meshes import Mesh, MeshFileError, read_mesh, write_mesh
 
 
-class ScanFileError(ValueError):
+class ScanFileError(SmplxliteError):
     """A scan file is missing or malformed; the message names the file and the frame."""
 
 

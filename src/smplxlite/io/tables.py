@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from smplxlite.errors import SmplxliteError
 from smplxlite.io.atomic import write_text_atomic
 
 if TYPE_CHECKING:
@@ -151,7 +152,7 @@ TABLES = {
 }
 
 
-class TableFileError(ValueError):
+class TableFileError(SmplxliteError):
     """A table is missing, unreadable or lacks columns of its contract; the message names the file."""
 
 

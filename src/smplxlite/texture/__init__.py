@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from smplxlite.errors import SmplxliteError
 from smplxlite.geometry import Camera
 from smplxlite.io.meshes import Mesh
 from smplxlite.mesh import pad_islands, rasterize_uv
@@ -49,7 +50,7 @@ __all__ = [
 log = logging.getLogger(__name__)
 
 
-class TextureError(ValueError):
+class TextureError(SmplxliteError):
     """A texture cannot be made: a camera without calibration, a held-out camera the rig lacks; the message names
     it and the frame."""
 

@@ -9,12 +9,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from smplxlite.errors import SmplxliteError
 from smplxlite.mesh.uv import per_triangle_atlas
 
 log = logging.getLogger(__name__)
 
 
-class AtlasError(ValueError):
+class AtlasError(SmplxliteError):
     """No atlas could be built for a mesh; the message names the frame."""
 
 
