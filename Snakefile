@@ -31,6 +31,11 @@ include: "workflow/rules/avatar.smk"  # 13 avatar
 include: "workflow/rules/report.smk"  # 14 run summary and report
 
 
+# a read-only or full results folder stops the run here, named, rather than in Snakemake's preparation of a job
+onstart:
+    check_writable("results", "logs")
+
+
 # seconds of table writing: on a cluster they run where the workflow runs, not as jobs
 localrules:
     all,

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import os
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -88,9 +91,12 @@ def tiny_calibration(tmp_path_factory):
 @pytest.fixture(scope="session")
 def tiny_run(tmp_path_factory):
     """The tiny configuration run end to end by a local Snakemake in a temporary copy of the workflow, once per test
-    session: its working directory. Tests that change it work on a copy."""
+    session: its working directory. Tests that change it work on a copy. SMPLXLITE_TINY_RUN names the working
+    directory of a finished tiny run to take instead, for a developer rerunning the tests that use it."""
     from tests.workflow_runs import copy_workflow, snakemake
 
+    if os.environ.get("SMPLXLITE_TINY_RUN"):
+        return Path(os.environ["SMPLXLITE_TINY_RUN"])
     workdir = copy_workflow(tmp_path_factory.mktemp("tiny_run"))
     snakemake(workdir, "--configfile=config/tiny/config.yaml", timeout=1800)
     return workdir

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import shutil
 import subprocess
 import sys
@@ -20,8 +21,19 @@ def copy_workflow(destination: Path) -> Path:
     return destination
 
 
+@functools.cache
+def start_test_slurm() -> None:
+    """Snakemake's SLURM executor plugin runs `scontrol show config` each time Snakemake starts, and where a SLURM
+    client is installed but no controller answers, that waits about 10 s. Where a client is installed, start the
+    tests' single-node SLURM once (.ci/slurm.sh, the SLURM test's; it leaves a running one as it is), so that a start
+    takes a second. Where it cannot start (not root), the runs only start slower."""
+    if shutil.which("sacct") is not None:
+        subprocess.run(["bash", str(REPO / ".ci" / "slurm.sh")], capture_output=True, timeout=600)
+
+
 def snakemake(workdir: Path, *args: str, check: bool = True, timeout: int = 600) -> subprocess.CompletedProcess:
     """Run `snakemake --cores 1 *args` in `workdir`; with `check`, fail with its output when it fails."""
+    start_test_slurm()
     result = subprocess.run(
         [sys.executable, "-m", "snakemake", "--cores", "1", *args],
         cwd=workdir,

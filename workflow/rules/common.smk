@@ -10,6 +10,7 @@ from snakemake.utils import validate
 from smplxlite.settings import CONFIG_SCHEMA
 from smplxlite.workflow import (
     capture_files,
+    check_writable,
     chunk_fingerprint,
     export_library_path,
     frame_chunks,

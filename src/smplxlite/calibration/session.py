@@ -138,6 +138,15 @@ def import_calibration(root: str | os.PathLike) -> tuple[dict[str, Camera], dict
     else:
         raise CalibrationError(str(root), ["no cameras.json and no intri.yml + extri.yml to import"])
     if rig is not None:
+        missing = [name for name in rig.cameras if name not in cameras]
+        if missing:
+            raise CalibrationError(
+                str(source),
+                [
+                    f"no calibration for camera(s) {', '.join(missing)} of rig.yaml; the file calibrates "
+                    f"{', '.join(cameras)}: is it the calibration of another rig?"
+                ],
+            )
         cameras = {
             name: dataclasses.replace(camera, role=rig.cameras[name].role) if name in rig.cameras else camera
             for name, camera in cameras.items()

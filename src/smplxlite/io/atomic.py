@@ -4,11 +4,22 @@ target only when complete."""
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
 import shutil
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
+
+from smplxlite.errors import SmplxliteError
+
+# a writer that fails with less than this free beside its output ran out of space, whatever its own error says
+# (OpenImageIO, open3d and OpenCV report a failed write without the system's reason)
+LOW_SPACE_BYTES = 1 << 20
+
+
+class OutputSpaceError(SmplxliteError):
+    """An output could not be written for want of space; the message names the file, the folder and what is free."""
 
 
 @contextlib.contextmanager
@@ -27,6 +38,9 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     try:
         yield temporary
         os.replace(temporary, target)
+    except Exception as error:
+        _raise_if_out_of_space(target, error)
+        raise
     finally:
         temporary.unlink(missing_ok=True)
 
@@ -48,5 +62,18 @@ def atomic_folder(path: str | os.PathLike) -> Iterator[Path]:
         yield temporary
         shutil.rmtree(target, ignore_errors=True)
         os.replace(temporary, target)
+    except Exception as error:
+        _raise_if_out_of_space(target, error)
+        raise
     finally:
         shutil.rmtree(temporary, ignore_errors=True)
+
+
+def _raise_if_out_of_space(target: Path, error: Exception) -> None:
+    """Raise OutputSpaceError for `error`, a failed write of `target`, when the disk is full: the system said so
+    (ENOSPC), or under LOW_SPACE_BYTES are free beside it (the writer's temporary file still holds its part)."""
+    free = shutil.disk_usage(target.parent).free
+    if (isinstance(error, OSError) and error.errno == errno.ENOSPC) or free < LOW_SPACE_BYTES:
+        raise OutputSpaceError(
+            f"{target}: no space left on the device ({free} bytes free in {target.parent}): {error}"
+        ) from error

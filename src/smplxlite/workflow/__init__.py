@@ -6,7 +6,10 @@ from __future__ import annotations
 import hashlib
 import os
 import re
+import tempfile
 from pathlib import Path
+
+from smplxlite.errors import SmplxliteError
 
 
 def frame_chunks(first: int, last: int, frames_per_job: int) -> dict[str, list[int]]:
@@ -38,6 +41,26 @@ def export_library_path() -> str:
     if folder not in paths:
         os.environ["PYTHONPATH"] = os.pathsep.join([folder, *paths])
     return folder
+
+
+class OutputFolderError(SmplxliteError):
+    """A folder the run writes to cannot be written; the message names it and what the system said."""
+
+
+def check_writable(*folders: str | os.PathLike) -> None:
+    """Raise OutputFolderError for the first of `folders` (made where missing) in which no file can be created: a
+    read-only mount, a folder of another user. The workflow calls it before the first job, so that such
+    a folder stops the run with one message instead of failing in Snakemake's own preparation of a job."""
+    for folder in map(Path, folders):
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+            with tempfile.TemporaryFile(dir=folder):
+                pass
+        except OSError as error:
+            raise OutputFolderError(
+                f"{folder}: the run cannot write there ({error.strerror}); make it writable, or run in a working "
+                "directory where it is"
+            ) from error
 
 
 def capture_files(root: str | os.PathLike) -> dict[str | None, list[tuple[str, int, int]]]:
