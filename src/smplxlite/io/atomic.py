@@ -7,7 +7,6 @@ import contextlib
 import errno
 import os
 import shutil
-import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -22,19 +21,27 @@ class OutputSpaceError(SmplxliteError):
     """An output could not be written for want of space; the message names the file, the folder and what is free."""
 
 
+def partial_name(path: str | os.PathLike) -> Path:
+    """The name an output is written under until it is complete: .partial.<name> beside it. One name per output,
+    not a random one, so that the rerun of a job killed mid-write (kill -9, a node lost) replaces what it left rather
+    than leaving it beside the output for ever; one job writes an output at a time (Snakemake's DAG)."""
+    path = Path(path)
+    return path.with_name(f".partial.{path.name}")
+
+
 @contextlib.contextmanager
 def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     """Yield a temporary path beside `path`; rename it onto `path` only if the block completes.
 
-    The temporary name keeps the suffix of `path` so that writers choosing the format by extension
+    The temporary name, partial_name(path), ends like `path` so that writers choosing the format by extension
     (cv2, OpenImageIO, open3d, numpy) behave as for the final name. On an exception the temporary file is removed,
-    so an interrupted job never leaves a plausible output behind.
+    so an interrupted job never leaves a plausible output behind; one that a killed job left is replaced by the
+    next write of the same file.
     """
     target = Path(path)
     target.parent.mkdir(parents=True, exist_ok=True)
-    handle, temporary = tempfile.mkstemp(prefix=f".{target.stem}.", suffix="".join(target.suffixes), dir=target.parent)
-    os.close(handle)
-    temporary = Path(temporary)
+    temporary = partial_name(target)
+    temporary.unlink(missing_ok=True)
     try:
         yield temporary
         os.replace(temporary, target)
@@ -57,7 +64,9 @@ def atomic_folder(path: str | os.PathLike) -> Iterator[Path]:
     block completes, and is removed on an exception, so that an interrupted job never leaves a half-filled folder."""
     target = Path(path)
     target.parent.mkdir(parents=True, exist_ok=True)
-    temporary = Path(tempfile.mkdtemp(prefix=f".{target.name}.", dir=target.parent))
+    temporary = partial_name(target)
+    shutil.rmtree(temporary, ignore_errors=True)  # what a killed job left
+    temporary.mkdir()
     try:
         yield temporary
         shutil.rmtree(target, ignore_errors=True)
