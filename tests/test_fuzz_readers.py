@@ -6,10 +6,12 @@ Two kinds of mutation, both drawn by hypothesis and derandomized so that CI trie
 bytes (truncate, overwrite, insert, delete, zero a span: what a bad disk or an interrupted copy does) and, for the
 text formats, the parsed tree (a value replaced by another JSON value of any type, a key or item deleted, an item
 repeated: what another tool's or a person's edit does). SMPLXLITE_FUZZ_EXAMPLES sets the examples per test (default
-100); the figures of a run are in docs/reliability.md."""
+100); SMPLXLITE_FUZZ_COUNTS names a TSV file to which the examples tried per reader and how each ended are
+written (the figures in docs/reliability.md)."""
 
 from __future__ import annotations
 
+import collections
 import copy
 import io
 import json
@@ -313,6 +315,22 @@ def scratch(samples, tmp_path_factory) -> Path:
     return folder
 
 
+# (reader's sample, 'value' or 'error') -> examples
+COUNTS: collections.Counter = collections.Counter()
+
+
+@pytest.fixture(scope="module", autouse=True)
+def fuzz_counts():
+    """Write COUNTS to SMPLXLITE_FUZZ_COUNTS, where set, once the module's tests have run."""
+    yield
+    if os.environ.get("SMPLXLITE_FUZZ_COUNTS"):
+        rows = ["reader\tsample\texamples\tvalues\terrors"]
+        for name, reader in READERS.items():
+            values, errors = COUNTS[reader.sample, "value"], COUNTS[reader.sample, "error"]
+            rows.append(f"{name}\t{reader.sample}\t{values + errors}\t{values}\t{errors}")
+        Path(os.environ["SMPLXLITE_FUZZ_COUNTS"]).write_text("\n".join(rows) + "\n")
+
+
 def _read_mutated(reader: Reader, scratch: Path, data: bytes) -> None:
     """Write `data` in place of the reader's sample (beside the files it reads with it) and read it: a value must
     pass the reader's check, an error must be a SmplxliteError with a message."""
@@ -323,8 +341,10 @@ def _read_mutated(reader: Reader, scratch: Path, data: bytes) -> None:
         value = reader.read(path)
     except SmplxliteError as error:
         assert str(error).strip()
+        COUNTS[reader.sample, "error"] += 1
     else:
         reader.check(value)
+        COUNTS[reader.sample, "value"] += 1
     finally:
         path.write_bytes(original)
 

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import json
 import os
+import tokenize
 import zipfile
 import zlib
 from dataclasses import dataclass, field
@@ -172,7 +173,8 @@ def load_body_model(path: str | os.PathLike) -> BodyModel:
                 raise BodyModelError(f"{path}: missing keys {', '.join(missing)}")
             arrays = {key: data[key] for key in ARRAY_KEYS}
             meta = json.loads(str(data["meta"]))
-    except (OSError, EOFError, ValueError, zipfile.BadZipFile, zlib.error) as error:
+    # numpy parses an array's header as Python literals: a damaged one raises what the tokenizer raises
+    except (OSError, EOFError, ValueError, SyntaxError, tokenize.TokenError, zipfile.BadZipFile, zlib.error) as error:
         if isinstance(error, BodyModelError):
             raise
         raise BodyModelError(f"{path}: not a readable body model file (npz of arrays, no pickles): {error}") from error
