@@ -16,11 +16,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
 import pytest
 
-from smplxlite.io import Mesh, read_exr_channels, read_mesh, write_image, write_mesh
-from tests.workflow_runs import snakemake
+from smplxlite.io import Mesh, read_mesh, write_image, write_mesh
+from tests.workflow_runs import assert_same_output, snakemake, temporary_files
 
 pytestmark = pytest.mark.slow
 
@@ -406,7 +405,7 @@ def test_bad_input(fault, tiny_run, tmp_path):
         assert message in said, f"{fault.name}: {message!r} not in what the run said:\n{said[-8000:]}"
     for target in fault.targets:
         assert (work / target).exists() == (target not in fault.failed), f"{fault.name}: {target}"
-    assert not _temporary_files(work / "results"), f"{fault.name}: half-written files left"
+    assert not temporary_files(work / "results"), f"{fault.name}: half-written files left"
 
     if fault.mend is not None:
         fault.mend(work, tiny_run)
@@ -416,7 +415,7 @@ def test_bad_input(fault, tiny_run, tmp_path):
         _remove(work / stale)
     snakemake(work, configfile, *fault.targets, *fault.args)
     for target in fault.targets:
-        _assert_same_output(tiny_run / target, work / target)
+        assert_same_output(tiny_run / target, work / target)
 
 
 def _remove(path: Path) -> None:
@@ -456,61 +455,3 @@ def _tmpfs(work: Path, mount: tuple[str, str] | None) -> Iterator[None]:
         yield
     finally:
         subprocess.run(["umount", str(folder)], check=True)
-
-
-def _temporary_files(results: Path) -> list[Path]:
-    """Files under results/ with the atomic writers' temporary names (.<stem>.<random><suffix>)."""
-    return [path for path in results.rglob(".*") if path.name != ".snakemake_timestamp" and path.is_file()]
-
-
-# float arrays of two runs of a stage differ in their last bits where the stage sums in threads (Lite-D: 5e-13 m),
-# which can move the 7th digit that OBJ files keep
-FLOAT_TOLERANCE = {"rtol": 2e-6, "atol": 1e-9}
-TIME_COLUMNS = r"seconds|_s$"
-
-
-def _assert_same_output(expected: Path, actual: Path) -> None:
-    """The same files (a folder: the same names), each equal: arrays (npy, npz, EXR pixels, meshes) equal, floats
-    within FLOAT_TOLERANCE; tables equal but for their time columns; other files byte for byte."""
-    if expected.is_dir():
-        names = lambda folder: sorted(  # noqa: E731
-            str(path.relative_to(folder)) for path in folder.rglob("*") if path.name != ".snakemake_timestamp"
-        )
-        assert names(actual) == names(expected), actual
-        for name in names(expected):
-            if (expected / name).is_file():
-                _assert_same_output(expected / name, actual / name)
-        return
-    if expected.suffix == ".npz":
-        with np.load(expected) as want, np.load(actual) as got:
-            assert sorted(want.files) == sorted(got.files), actual
-            for key in want.files:
-                _assert_same_array(got[key], want[key], f"{actual}: {key}")
-    elif expected.suffix == ".npy":
-        _assert_same_array(np.load(actual), np.load(expected), str(actual))
-    elif expected.suffix == ".exr":
-        want, got = read_exr_channels(expected), read_exr_channels(actual)
-        assert list(got) == list(want), actual
-        for name in want:
-            _assert_same_array(got[name], want[name], f"{actual}: {name}")
-    elif expected.suffix in (".obj", ".ply"):
-        want, got = read_mesh(expected), read_mesh(actual)
-        for key in ("vertices", "faces", "uvs", "uv_faces", "texture"):
-            if getattr(want, key) is None:
-                assert getattr(got, key) is None, f"{actual}: {key}"
-            else:
-                _assert_same_array(getattr(got, key), getattr(want, key), f"{actual}: {key}")
-    elif expected.suffix == ".tsv":
-        want, got = (pd.read_csv(path, sep="\t") for path in (expected, actual))
-        times = want.columns[want.columns.str.contains(TIME_COLUMNS)]
-        pd.testing.assert_frame_equal(got.drop(columns=times), want.drop(columns=times), obj=str(actual))
-    else:
-        assert actual.read_bytes() == expected.read_bytes(), actual
-
-
-def _assert_same_array(got: np.ndarray, want: np.ndarray, where: str) -> None:
-    assert got.dtype == want.dtype and got.shape == want.shape, where
-    if want.dtype.kind == "f":
-        np.testing.assert_allclose(got, want, **FLOAT_TOLERANCE, err_msg=where)
-    else:
-        np.testing.assert_array_equal(got, want, err_msg=where)
