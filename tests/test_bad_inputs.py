@@ -321,7 +321,7 @@ FAULTS = [
     Fault(
         "empty scan PLY",
         empty_scan,
-        LITED,
+        LITED[:1],
         LITED[:1],
         ("000001.ply: no vertices",),
         "lited fails for the chunk",

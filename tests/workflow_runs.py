@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import functools
+import re
 import shutil
 import subprocess
 import sys
@@ -10,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+from scipy.spatial import cKDTree
 
 from smplxlite.io import read_exr_channels, read_mesh
 
@@ -51,6 +53,32 @@ def snakemake(workdir: Path, *args: str, check: bool = True, timeout: int = 600)
     return result
 
 
+# columns of the stages' tables that hold measured times, not results
+TIME_COLUMNS = r"seconds|_s$"
+
+
+def different_files(expected, actual, ignored: str = TIME_COLUMNS) -> list[str]:
+    """Files of `expected` (a file or a folder) whose bytes differ in `actual`; a table is compared without the
+    columns matching `ignored` (default: its times, measured, not computed) and in any row order."""
+    files = sorted(path for path in expected.rglob("*") if path.is_file()) if expected.is_dir() else [expected]
+    different = []
+    for want in files:
+        if want.name == ".snakemake_timestamp":
+            continue
+        got = actual / want.relative_to(expected) if expected.is_dir() else actual
+        if not got.is_file():
+            different.append(str(got))
+        elif want.suffix == ".tsv":
+            tables = [pd.read_csv(path, sep="\t") for path in (want, got)]
+            tables = [table.drop(columns=table.columns[table.columns.str.contains(ignored)]) for table in tables]
+            tables = [table.sort_values(list(table.columns)).reset_index(drop=True) for table in tables]
+            if not tables[0].equals(tables[1]):
+                different.append(str(got))
+        elif want.read_bytes() != got.read_bytes():
+            different.append(str(got))
+    return different
+
+
 def temporary_files(results: Path) -> list[Path]:
     """Files and folders under results/ with hidden names: the atomic writers' temporaries
     (smplxlite.io.atomic.partial_name), Snakemake's own timestamps left out."""
@@ -60,7 +88,6 @@ def temporary_files(results: Path) -> list[Path]:
 # float arrays of two runs of a stage differ in their last bits where the stage sums in threads (Lite-D: 5e-13 m),
 # which can move the 7th digit that OBJ files keep
 FLOAT_TOLERANCE = {"rtol": 2e-6, "atol": 1e-9}
-TIME_COLUMNS = r"seconds|_s$"
 
 
 def assert_same_output(expected: Path, actual: Path) -> None:
@@ -108,3 +135,86 @@ def _assert_same_array(got: np.ndarray, want: np.ndarray, where: str) -> None:
         np.testing.assert_allclose(got, want, **FLOAT_TOLERANCE, err_msg=where)
     else:
         np.testing.assert_array_equal(got, want, err_msg=where)
+
+
+class RELATIVE(float):
+    """A tolerance that is a fraction of the expected value."""
+
+
+def same_scans(expected: Path, actual: Path) -> None:
+    """Open3D's Poisson builds its octree in threads: two runs give the same vertices (to 10 um, far below the scan's
+    millimetres; measured 0.7 and 1.1 um) in another order, and their faces may differ by one in 10^4 (measured: 1 of
+    52 283), which moves a hole's measured width by up to 1 mm (measured 0.5 mm)."""
+    for want_path in sorted(expected.glob("*.ply")):
+        want, got = read_mesh(want_path), read_mesh(actual / want_path.name)
+        distance = max(
+            cKDTree(want.vertices).query(got.vertices)[0].max(), cKDTree(got.vertices).query(want.vertices)[0].max()
+        )
+        assert len(got.vertices) == len(want.vertices) and distance < 1e-5, f"{want_path.name}: {distance * 1e6:.2f} um"
+        assert abs(len(got.faces) - len(want.faces)) <= max(1, len(want.faces) // 10_000), want_path.name
+    _same_table(expected / "summary.tsv", actual / "summary.tsv", {"faces": RELATIVE(1e-4), "hole_mm": 1.0})
+
+
+def same_body_fits(expected: Path, actual: Path) -> None:
+    """L-BFGS over threaded float sums ends at slightly other parameters (betas differ by up to 0.01): the fit's
+    distances to the keypoints agree within 0.5 mm (measured 0.21 mm)."""
+    _same_table(expected / "summary.tsv", actual / "summary.tsv", {"_mm": 0.5})
+
+
+def same_textures(expected: Path, actual: Path) -> None:
+    """The refinement's threaded sums move a few vertices and texels apart: PSNR within 0.01 dB (measured 6e-4),
+    SSIM within 0.001, the photometric loss within 1 % (measured 0.12 %), the mean vertex 0.01 mm apart (measured
+    0.002) and none over 5 mm (measured 3.7 mm), the mean texel 0.001 apart (measured 4e-5)."""
+    tolerances = {"psnr": 0.01, "ssim": 0.001, "move_mm": 0.01, "photometric": RELATIVE(0.01)}
+    _same_table(expected / "summary.tsv", actual / "summary.tsv", tolerances)
+    for want_path in sorted(expected.glob("*.obj")):
+        want, got = read_mesh(want_path), read_mesh(actual / want_path.name)
+        moved = np.linalg.norm(got.vertices - want.vertices, axis=1)
+        assert moved.mean() < 1e-5 and moved.max() < 5e-3, f"{want_path.name}: {moved.mean() * 1e3:.4f} mm"
+        assert np.abs(got.texture - want.texture).mean() < 1e-3, want_path.name
+
+
+def same_avatars(expected: Path, actual: Path) -> None:
+    """CPU training is not bitwise repeatable (threaded convolutions): the logged losses and KL agree within 0.1 %
+    (measured 0.06 %), the raw KL before free bits, of values near 0.01, within 1 % (measured 0.4 %), and the KL per
+    latent dimension (values of 0.0001 to 0.03) within 0.001 (measured 0.00014); the weights are not compared."""
+    losses = {"kl_raw": RELATIVE(1e-2), "loss|geometry|texture|laplacian|kl": RELATIVE(1e-3)}
+    _same_table(expected / "training.tsv", actual / "training.tsv", losses)
+    _same_table(expected / "latent.tsv", actual / "latent.tsv", {"kl|mu_variance": 1e-3})
+
+
+def same_lited_metrics(expected: Path, actual: Path) -> None:
+    """Lite-D starts from the body fit, and a rerun body fit ends at slightly other parameters: the fits' distances
+    to the scan agree within 1 mm (measured 0.47 mm), their F-score and matched share within 0.01 (measured 0.003),
+    their distortions (values of 0.05 to 0.14) within 0.03 (measured 0.009 and 0.011 in two runs), their flipped
+    faces exactly."""
+    tolerances = {"_mm$": 1.0, "fscore|matched": 0.01, "distortion": 0.03}
+    _same_table(expected / "summary.tsv", actual / "summary.tsv", tolerances)
+
+
+# how the outputs of two runs of a rule's job on the same input are compared (docs/reliability.md, repeatability)
+RUN_TO_RUN = {
+    "scan": same_scans,
+    "body_fit": same_body_fits,
+    "lited": assert_same_output,
+    "scan_texture": same_textures,
+    "avatar": same_avatars,
+}
+
+
+def _same_table(expected: Path, actual: Path, tolerances: dict[str, float]) -> None:
+    """The same rows and columns; the columns matching a pattern of `tolerances` within its tolerance (absolute, or
+    a RELATIVE one: a fraction of the expected value), the other columns but time columns equal."""
+    want, got = pd.read_csv(expected, sep="\t"), pd.read_csv(actual, sep="\t")
+    assert list(got.columns) == list(want.columns) and len(got) == len(want), actual
+    for column in want.columns:
+        if re.search(TIME_COLUMNS, column):
+            continue
+        pattern = next((pattern for pattern in tolerances if re.search(pattern, column)), None)
+        if pattern is None:
+            pd.testing.assert_series_equal(got[column], want[column], obj=f"{actual}: {column}")
+            continue
+        difference = (got[column] - want[column]).abs()
+        tolerance = tolerances[pattern]
+        allowed = tolerance * want[column].abs() if isinstance(tolerance, RELATIVE) else tolerance
+        assert (difference <= allowed + 1e-12).all(), f"{actual}: {column} differs by {difference.max()}"
