@@ -1,4 +1,5 @@
-"""Triangle meshes: PLY (through open3d) and Wavefront OBJ + MTL + texture image with per-wedge UVs.
+"""Triangle meshes: PLY (written through open3d, read through plyfile) and Wavefront OBJ + MTL + texture image with
+per-wedge UVs.
 
 OBJ is written and parsed here because the open3d and trimesh OBJ writers merge or rename UV wedges and textures,
 while other tools (Blender, MeshLab, EasyMocap) expect exactly `f v/vt` with the texture named in the MTL.
