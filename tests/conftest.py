@@ -98,6 +98,5 @@ def tiny_run(tmp_path_factory):
     if os.environ.get("SMPLXLITE_TINY_RUN"):
         return Path(os.environ["SMPLXLITE_TINY_RUN"])
     workdir = copy_workflow(tmp_path_factory.mktemp("tiny_run"))
-    # both cores of a CI machine: the two actions' chains run side by side (4 min 20 s instead of 5 min 12 s)
-    snakemake(workdir, "--configfile=config/tiny/config.yaml", "--cores", "2", timeout=1800)
+    snakemake(workdir, "--configfile=config/tiny/config.yaml", timeout=1800)
     return workdir

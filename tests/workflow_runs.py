@@ -39,8 +39,7 @@ def start_test_slurm() -> None:
 
 
 def snakemake(workdir: Path, *args: str, check: bool = True, timeout: int = 600) -> subprocess.CompletedProcess:
-    """Run `snakemake --cores 1 *args` in `workdir` (a `--cores` in `args` overrides it); with `check`, fail with its
-    output when it fails."""
+    """Run `snakemake --cores 1 *args` in `workdir`; with `check`, fail with its output when it fails."""
     start_test_slurm()
     result = subprocess.run(
         [sys.executable, "-m", "snakemake", "--cores", "1", *args],
