@@ -169,15 +169,14 @@ def load_body_model(path: str | os.PathLike) -> BodyModel:
     try:
         with np.load(path, allow_pickle=False) as data:
             missing = [key for key in (*ARRAY_KEYS, "meta") if key not in data.files]
-            if missing:
-                raise BodyModelError(f"{path}: missing keys {', '.join(missing)}")
-            arrays = {key: data[key] for key in ARRAY_KEYS}
-            meta = json.loads(str(data["meta"]))
+            if not missing:
+                arrays = {key: data[key] for key in ARRAY_KEYS}
+                meta = json.loads(str(data["meta"]))
     # numpy parses an array's header as Python literals: a damaged one raises what the tokenizer raises
     except (OSError, EOFError, ValueError, SyntaxError, tokenize.TokenError, zipfile.BadZipFile, zlib.error) as error:
-        if isinstance(error, BodyModelError):
-            raise
         raise BodyModelError(f"{path}: not a readable body model file (npz of arrays, no pickles): {error}") from error
+    if missing:
+        raise BodyModelError(f"{path}: missing keys {', '.join(missing)}")
     if not isinstance(meta, dict):
         raise BodyModelError(f"{path}: meta must be a JSON object, found {type(meta).__name__}")
     for key, kinds in _ARRAY_KINDS.items():
