@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 from smplxlite.io import Mesh, read_mesh, write_image, write_mesh
-from tests.workflow_runs import assert_same_output, snakemake, temporary_files
+from tests.workflow_runs import assert_same_output, remove_output, snakemake, temporary_files
 
 pytestmark = pytest.mark.slow
 
@@ -391,7 +391,7 @@ def test_bad_input(fault, tiny_run, tmp_path):
     shutil.copytree(tiny_run, work, symlinks=True)
     fault.inject(work)
     for target in fault.targets:
-        _remove(work / target)
+        remove_output(work / target)
     started = time.time()
     configfile = "--configfile=config/tiny/config.yaml"
     # targets before --config, which takes every word after it
@@ -412,23 +412,16 @@ def test_bad_input(fault, tiny_run, tmp_path):
     for relative in fault.touched:
         _restore(tiny_run / relative, work / relative)
     for stale in fault.stale:
-        _remove(work / stale)
+        remove_output(work / stale)
     snakemake(work, configfile, *fault.targets, *fault.args)
     for target in fault.targets:
         assert_same_output(tiny_run / target, work / target)
 
 
-def _remove(path: Path) -> None:
-    if path.is_dir():
-        shutil.rmtree(path)
-    elif path.exists():
-        path.unlink()
-
-
 def _restore(source: Path, path: Path) -> None:
     """`path` made as `source`, as a person mends a file: written anew, so that its time says it changed; removed
     where `source` is absent."""
-    _remove(path)
+    remove_output(path)
     if source.is_dir():
         shutil.copytree(source, path, copy_function=shutil.copy)
     elif source.exists():

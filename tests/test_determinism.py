@@ -10,7 +10,14 @@ import shutil
 import pandas as pd
 import pytest
 
-from tests.workflow_runs import RUN_TO_RUN, TIME_COLUMNS, different_files, same_lited_metrics, snakemake
+from tests.workflow_runs import (
+    RUN_TO_RUN,
+    TIME_COLUMNS,
+    different_files,
+    remove_output,
+    same_lited_metrics,
+    snakemake,
+)
 
 pytestmark = pytest.mark.slow
 
@@ -26,8 +33,8 @@ GENERATED = "resources/captures/tiny/s01/greeting"
 def test_the_generator_and_the_calibration_repeat_their_outputs_byte_for_byte(tiny_run, tmp_path):
     work = tmp_path / "run"
     shutil.copytree(tiny_run, work, symlinks=True)
-    for output in map(work.joinpath, REPEATABLE.values()):
-        shutil.rmtree(output) if output.is_dir() else output.unlink()
+    for output in REPEATABLE.values():
+        remove_output(work / output)
     snakemake(work, "--configfile=config/tiny/config.yaml", *REPEATABLE.values())
     # then the generator, whose capture every stage above reads (so that it runs last)
     shutil.rmtree(work / GENERATED)

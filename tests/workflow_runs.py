@@ -57,6 +57,20 @@ def snakemake(workdir: Path, *args: str, check: bool = True, timeout: int = 600)
 TIME_COLUMNS = r"seconds|_s$"
 
 
+def results_table(path: Path, ignored: str = TIME_COLUMNS) -> pd.DataFrame:
+    """A stage's TSV table without the columns matching `ignored` (default: its measured times)."""
+    table = pd.read_csv(path, sep="\t")
+    return table.drop(columns=table.columns[table.columns.str.contains(ignored)])
+
+
+def remove_output(path: Path) -> None:
+    """Delete an output file or folder where it exists, so that the next run must make it."""
+    if path.is_dir():
+        shutil.rmtree(path)
+    elif path.exists():
+        path.unlink()
+
+
 def different_files(expected, actual, ignored: str = TIME_COLUMNS) -> list[str]:
     """Files of `expected` (a file or a folder) whose bytes differ in `actual`; a table is compared without the
     columns matching `ignored` (default: its times, measured, not computed) and in any row order."""
@@ -69,8 +83,7 @@ def different_files(expected, actual, ignored: str = TIME_COLUMNS) -> list[str]:
         if not got.is_file():
             different.append(str(got))
         elif want.suffix == ".tsv":
-            tables = [pd.read_csv(path, sep="\t") for path in (want, got)]
-            tables = [table.drop(columns=table.columns[table.columns.str.contains(ignored)]) for table in tables]
+            tables = [results_table(path, ignored) for path in (want, got)]
             tables = [table.sort_values(list(table.columns)).reset_index(drop=True) for table in tables]
             if not tables[0].equals(tables[1]):
                 different.append(str(got))
@@ -122,9 +135,7 @@ def assert_same_output(expected: Path, actual: Path) -> None:
             else:
                 _assert_same_array(getattr(got, key), getattr(want, key), f"{actual}: {key}")
     elif expected.suffix == ".tsv":
-        want, got = (pd.read_csv(path, sep="\t") for path in (expected, actual))
-        times = want.columns[want.columns.str.contains(TIME_COLUMNS)]
-        pd.testing.assert_frame_equal(got.drop(columns=times), want.drop(columns=times), obj=str(actual))
+        pd.testing.assert_frame_equal(results_table(actual), results_table(expected), obj=str(actual))
     else:
         assert actual.read_bytes() == expected.read_bytes(), actual
 
