@@ -79,7 +79,11 @@ def reconstruct(cloud, settings: ScanSettings) -> Reconstruction:
     import open3d as o3d
 
     if settings.method == "open3d":
-        mesh, densities = o3d.geometry.TriangleMesh.create_from_point_cloud_poisson(cloud, depth=settings.depth)
+        # one thread: its parallel octree solve gives another surface each run (a hole's width moved by 1.1 mm
+        # between two runs), and on a 30k-point scan is no faster on 2 cores (1.65 s against 1.70 s)
+        mesh, densities = o3d.geometry.TriangleMesh.create_from_point_cloud_poisson(
+            cloud, depth=settings.depth, n_threads=1
+        )
         densities = np.asarray(densities)
         mesh.remove_vertices_by_mask(densities < np.quantile(densities, settings.density_quantile))
     elif settings.method == "pymeshlab":
