@@ -24,12 +24,13 @@ from smplxlite.body.lbs import LBS
 from smplxlite.body.model import load_body_model
 from smplxlite.body_fit.fit import BodyFitSettings, fit_sequence
 from smplxlite.io.cameras import read_cameras_json
-from smplxlite.io.keypoints import read_keypoints3d, read_smpl
-from smplxlite.metrics import rigid_alignment
+from smplxlite.io.keypoints import read_keypoints3d
+from smplxlite.scoring import Alignment, true_body, world_alignment
 from smplxlite.testing import camera_ring as ring
 from smplxlite.testing import observe_points as observe
 from smplxlite.triangulation import TriangulationSettings, read_views, triangulate
 
+IDENTITY = Alignment(np.eye(3), np.zeros(3))
 COLUMNS = (
     "scenario",
     "capture",
@@ -60,15 +61,15 @@ def main() -> None:
     for capture in sorted(path.parent for path in Path(arguments.demo).glob("*/*/annots")):
         frames = sorted(int(path.stem) for path in (capture / "gt" / "body").glob("*.json"))
         names, views = read_views([capture / "annots"], frames)
-        truth = _truth_from_files(lbs, capture, frames)
+        truth = true_body(lbs, capture, frames)
         keypoints_truth = np.stack(
             [read_keypoints3d(capture / "gt" / "keypoints3d" / f"{f:06d}.json")[:, :3] for f in frames]
         )
         true_cameras = read_cameras_json(capture / "gt" / "cameras.json")
-        sources = {"true_cameras": (true_cameras, np.eye(4))}
+        sources = {"true_cameras": (true_cameras, IDENTITY)}
         if Path(arguments.calibration).is_file():
             calibrated = read_cameras_json(arguments.calibration)
-            sources["charuco_calibration"] = (calibrated, _alignment(calibrated, true_cameras))
+            sources["charuco_calibration"] = (calibrated, world_alignment(calibrated, true_cameras))
         for label, (cameras, to_truth) in sources.items():
             chosen = [cameras[name] for name in names]
             triangulated = triangulate(views, chosen, TriangulationSettings()).points
@@ -129,7 +130,7 @@ def _sequence(model, lbs, frames: int) -> None:
         keypoints,
         triangulated,
         seconds,
-        np.eye(4),
+        IDENTITY,
     )
 
 
@@ -142,7 +143,7 @@ def _row(scenario, name, cameras, lbs, fit, truth, keypoints_truth, triangulated
         pose=tensor(fit.pose),
         translation=tensor(fit.translation),
     )
-    move = lambda points: points @ to_truth[:3, :3].T + to_truth[:3, 3]  # noqa: E731
+    move = to_truth.points
     joint = np.linalg.norm(move(ours.joints.numpy()) - truth.joints.numpy(), axis=-1).mean() * 1000
     vertex = np.linalg.norm(move(ours.vertices.numpy()) - truth.vertices.numpy(), axis=-1).mean() * 1000
     error = np.linalg.norm(move(fit.keypoints) - keypoints_truth, axis=-1) * 1000
@@ -167,32 +168,6 @@ def _row(scenario, name, cameras, lbs, fit, truth, keypoints_truth, triangulated
         f"{jitter_tri:.2f}",
     ]
     print("\t".join(map(str, values)), flush=True)
-
-
-def _truth_from_files(lbs, capture: Path, frames: list[int]):
-    """The true body of each frame from gt/body (EasyMocap layout: vertices = R(Rh) body(poses) + Th)."""
-    from scipy.spatial.transform import Rotation
-
-    parameters = [read_smpl(capture / "gt" / "body" / f"{frame:06d}.json") for frame in frames]
-    tensor = lambda key: torch.tensor(np.stack([getattr(p, key) for p in parameters]), dtype=torch.float64)  # noqa: E731
-    pose = tensor("poses").reshape(len(frames), -1, 3).clone()
-    rotation = torch.tensor(Rotation.from_rotvec(np.stack([p.Rh for p in parameters])).as_matrix())
-    body = lbs(betas=tensor("shapes"), expression=tensor("expression"), pose=pose)
-    th = tensor("Th")
-    body.vertices = torch.einsum("fij,fnj->fni", rotation, body.vertices) + th[:, None]
-    body.joints = torch.einsum("fij,fnj->fni", rotation, body.joints) + th[:, None]
-    return body
-
-
-def _alignment(estimated: dict, truth: dict) -> np.ndarray:
-    """(4, 4) rigid transform from the estimated world to the true one, least squares over camera centres."""
-    names = sorted(set(estimated) & set(truth))
-    rotation, translation = rigid_alignment(
-        np.stack([estimated[name].centre for name in names]), np.stack([truth[name].centre for name in names])
-    )
-    transform = np.eye(4)
-    transform[:3, :3], transform[:3, 3] = rotation, translation
-    return transform
 
 
 if __name__ == "__main__":

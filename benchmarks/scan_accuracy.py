@@ -25,27 +25,19 @@ from smplxlite.io.images import read_image
 from smplxlite.io.meshes import read_mesh
 from smplxlite.io.scans import has_scan, read_scan
 from smplxlite.mesh import holes
-from smplxlite.metrics import chamfer, rigid_alignment, sample_surface
+from smplxlite.metrics import chamfer, sample_surface
 from smplxlite.render import RayScene
 from smplxlite.scan import ScanSettings, fuse, reconstruct
+from smplxlite.scoring import Alignment, seen_from, world_alignment
 from smplxlite.segmentation import SegmentationSettings, iou, ir_mask, rgb_mask
 from smplxlite.stereo import StereoSettings, pair_depth, rectify_pair
 
 
-def world_alignment(estimated: dict, truth: dict) -> tuple[np.ndarray, np.ndarray]:
-    """(rotation (3, 3), translation (3,)) of the rigid transform that best maps the estimated camera centres onto
-    the true ones."""
-    names = list(truth)
-    return rigid_alignment(np.array([estimated[n].centre for n in names]), np.array([truth[n].centre for n in names]))
-
-
-def calibration_errors(
-    estimated: dict, truth: dict, alignment: tuple[np.ndarray, np.ndarray]
-) -> tuple[float, float, float]:
+def calibration_errors(estimated: dict, truth: dict, alignment: Alignment) -> tuple[float, float, float]:
     """(max centre error mm, max rotation error degrees, median centre error mm) after `alignment`, the best rigid
     alignment of the centres (world_alignment)."""
     names = list(truth)
-    rotation, translation = alignment
+    rotation, translation = alignment.rotation, alignment.translation
     centres, angles = [], []
     for n in names:
         centres.append(np.linalg.norm(rotation @ estimated[n].centre + translation - truth[n].centre) * 1000)
@@ -54,11 +46,11 @@ def calibration_errors(
     return float(np.max(centres)), float(np.max(angles)), float(np.median(centres))
 
 
-def world_frame_errors(estimated: dict, truth: dict, alignment: tuple[np.ndarray, np.ndarray]) -> dict:
+def world_frame_errors(estimated: dict, truth: dict, alignment: Alignment) -> dict:
     """How far the calibrated world is from the truth's floor-aligned, y-up world, without aligning it: the angle
     (degrees) between the two up axes, the height (mm) of the calibrated floor plane y = 0 over the true floor at the
     true origin, and the camera centres' errors (mm, median and max) compared directly."""
-    rotation, translation = alignment  # x_truth = rotation @ x_estimated + translation
+    rotation, translation = alignment.rotation, alignment.translation  # x_truth = rotation @ x + translation
     up = rotation @ np.array([0.0, 1.0, 0.0])
     direct = [np.linalg.norm(estimated[n].centre - truth[n].centre) * 1000 for n in truth]
     return {
@@ -67,17 +59,6 @@ def world_frame_errors(estimated: dict, truth: dict, alignment: tuple[np.ndarray
         "direct_median_centre_mm": float(np.median(direct)),
         "direct_max_centre_mm": float(np.max(direct)),
     }
-
-
-def _seen_from(scene: RayScene, centre: np.ndarray, points: np.ndarray, tolerance: float = 0.003) -> np.ndarray:
-    """(P,) whether each of points (P, 3) on the scene's surface is in direct view of `centre` (nothing nearer on
-    the ray by more than `tolerance` metres)."""
-    directions = points - centre
-    distance = np.linalg.norm(directions, axis=1)
-    return (
-        scene.cast(np.broadcast_to(centre, points.shape).copy(), directions / distance[:, None]).distance
-        > distance - tolerance
-    )
 
 
 def main():
@@ -156,7 +137,7 @@ def main():
                 # the foreground that the right camera sees too: where matching can find depth at all
                 points = origins[hits.hit] + directions[hits.hit] * hits.distance[hits.hit, None]
                 both = np.zeros(len(origins), dtype=bool)
-                both[hits.hit] = _seen_from(scene, cameras[right].centre, points)
+                both[hits.hit] = seen_from(scene, cameras[right].centre, points)
                 both = both.reshape(depth.shape)
                 valid_both.append((valid & both).sum() / max(both.sum(), 1))
                 filtered, _ = pair_depth(
@@ -180,7 +161,7 @@ def main():
             seen = np.zeros(len(points), dtype=bool)
             for camera in cameras.values():
                 if camera.role == "ir":
-                    seen |= _seen_from(scene, camera.centre, points)
+                    seen |= seen_from(scene, camera.centre, points)
             whole, visible = chamfer(mesh, truth), chamfer(mesh, truth, truth_points=points[seen])
             other = chamfer(alternative, truth, truth_points=points[seen])
             pipeline = _pipeline_scan(Path(args.results), capture_root, frame, alignment)
@@ -218,8 +199,7 @@ def _pipeline_scan(results: Path, capture_root: Path, frame: int, alignment):
     if alignment is None or not found:
         return None
     mesh = read_scan(found[0], frame)
-    rotation, translation = alignment
-    mesh.vertices = mesh.vertices @ rotation.T + translation
+    mesh.vertices = alignment.points(mesh.vertices)
     return mesh
 
 
