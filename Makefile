@@ -22,8 +22,9 @@ report: $(STAMP)
 	$(BIN)/snakemake --profile profiles/local --report results/report.html
 	@echo "report: $(CURDIR)/results/report.html"
 
+# one test process per core, up to 4 (pytest-xdist); the tiny end-to-end run is made once, beside the other tests
 test: sysdeps testdeps $(STAMP)
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest --numprocesses logical --maxprocesses 4 --dist loadgroup --no-loadscope-reorder
 
 lint: $(STAMP)
 	$(BIN)/snakemake --lint

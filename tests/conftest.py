@@ -1,24 +1,54 @@
-"""Shared fixtures: small synthetic body models and an SMPL-X-shaped file of random arrays."""
+"""Shared fixtures: small synthetic body models, an SMPL-X-shaped file of random arrays, the tiny calibration
+session and the tiny end-to-end run; and the order and grouping of the tests for pytest-xdist (`make test` runs one
+test process per core): the files that several modules use are made once per session and shared by the processes,
+a module's tests stay in one process (its module fixtures are made once), and the tiny run is made in the background
+from the start while the tests that need it wait at the end."""
 
 from __future__ import annotations
 
+import fcntl
 import os
 from pathlib import Path
 
-import numpy as np
-import pytest
+# one thread per test process under pytest-xdist: the OpenMP threads of torch and of the BLAS wait by spinning, and
+# two processes of two spinning threads on 2 cores took the suite from 1050 to 1550 s of CPU
+if os.environ.get("PYTEST_XDIST_WORKER"):
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
 
 from smplxlite.testing import chain_body_model, random_smplx_arrays
 
 TINY_FIT_FRAMES = [0, 1, 2]
 
 
+def shared_root(tmp_path_factory) -> Path:
+    """The folder of this session's shared outputs: the one that pytest-xdist's processes have in common."""
+    base = tmp_path_factory.getbasetemp()
+    return base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base
+
+
+def shared_output(tmp_path_factory, name: str, make) -> Path:
+    """The file or folder `name` made by `make(path)` once per test session, by the first test process that asks;
+    the others wait for it under a lock."""
+    path = shared_root(tmp_path_factory) / "shared" / name
+    path.parent.mkdir(parents=True, exist_ok=True)
+    done = path.with_name(path.name + ".done")
+    with open(path.with_name(path.name + ".lock"), "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if not done.exists():
+            make(path)
+            done.touch()
+    return path
+
+
 @pytest.fixture(scope="session")
 def smplx_file(tmp_path_factory):
     """Path of an SMPLX_NEUTRAL.npz look-alike filled with random arrays."""
-    path = tmp_path_factory.mktemp("smplx") / "SMPLX_NEUTRAL.npz"
-    np.savez(path, **random_smplx_arrays())
-    return path
+    return shared_output(
+        tmp_path_factory, "smplx/SMPLX_NEUTRAL.npz", lambda path: np.savez(path, **random_smplx_arrays())
+    )
 
 
 @pytest.fixture
@@ -32,10 +62,11 @@ def anny_model_file(tmp_path_factory):
     from smplxlite.body.anny import AnnyConversionSettings, convert_anny
     from smplxlite.body.model import save_body_model
 
-    path = tmp_path_factory.mktemp("anny") / "model.npz"
-    body, _ = convert_anny(AnnyConversionSettings())
-    save_body_model(path, body)
-    return path
+    return shared_output(
+        tmp_path_factory,
+        "anny/model.npz",
+        lambda path: save_body_model(path, convert_anny(AnnyConversionSettings())[0]),
+    )
 
 
 @pytest.fixture(scope="session")
@@ -73,9 +104,11 @@ def anny_lite_file(anny_model_file, tmp_path_factory):
     """The Lite transfer of the open default model (default settings) and its report, made once per session."""
     from smplxlite.body.lite import LiteSettings, lite_model_to_file
 
-    out = tmp_path_factory.mktemp("lite")
-    lite_model_to_file(anny_model_file, LiteSettings(), out / "model.npz", out / "lite.json")
-    return out / "model.npz"
+    return shared_output(
+        tmp_path_factory,
+        "lite/model.npz",
+        lambda path: lite_model_to_file(anny_model_file, LiteSettings(), path, path.with_name("lite.json")),
+    )
 
 
 @pytest.fixture(scope="session")
@@ -83,20 +116,57 @@ def tiny_calibration(tmp_path_factory):
     """A ChArUco calibration session of the tiny synthetic rig, generated once per test session."""
     from smplxlite.synthetic import SyntheticSettings, generate_calibration
 
-    root = tmp_path_factory.mktemp("tiny") / "calibration"
-    generate_calibration(SyntheticSettings.from_config({"preset": "tiny"}, seed=5), root)
-    return root
+    settings = SyntheticSettings.from_config({"preset": "tiny"}, seed=5)
+    return shared_output(tmp_path_factory, "tiny/calibration", lambda path: generate_calibration(settings, path))
 
 
 @pytest.fixture(scope="session")
-def tiny_run(tmp_path_factory):
-    """The tiny configuration run end to end by a local Snakemake in a temporary copy of the workflow, once per test
-    session: its working directory. Tests that change it work on a copy. SMPLXLITE_TINY_RUN names the working
-    directory of a finished tiny run to take instead, for a developer rerunning the tests that use it."""
-    from tests.workflow_runs import copy_workflow, snakemake
-
+def tiny_run(tiny_run_builder):
+    """The tiny configuration run end to end by a local Snakemake in a temporary copy of the workflow, with every
+    gt/ folder out of reach while the stages ran (tests.workflow_runs.build_tiny_run), once per test session: its
+    working directory. Tests that change it work on a copy. SMPLXLITE_TINY_RUN names the working directory of a
+    finished tiny run to take instead, for a developer rerunning the tests."""
     if os.environ.get("SMPLXLITE_TINY_RUN"):
         return Path(os.environ["SMPLXLITE_TINY_RUN"])
-    workdir = copy_workflow(tmp_path_factory.mktemp("tiny_run"))
-    snakemake(workdir, "--configfile=config/tiny/config.yaml", timeout=1800)
-    return workdir
+    return tiny_run_builder.result()
+
+
+@pytest.fixture(scope="session")
+def tiny_run_inputs(tiny_run_builder):
+    """The tiny run's working directory as soon as its generated inputs are complete (resources/: the body models,
+    the captures without their gt/ and the calibration session), before its stages have run."""
+    if os.environ.get("SMPLXLITE_TINY_RUN"):
+        return Path(os.environ["SMPLXLITE_TINY_RUN"])
+    return tiny_run_builder.inputs()
+
+
+def _uses(item, fixture: str) -> bool:
+    return fixture in getattr(item, "fixturenames", ())
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_collection_modifyitems(config, items):
+    """Order: the tests that need only the tiny run's inputs first (the SLURM run, the longest), then the others,
+    then the tests on the tiny run, so that these wait for it as little as possible. A module's tests that do not use
+    the tiny run stay in one test process (xdist_group), so that its module fixtures are made once."""
+    early = [item for item in items if _uses(item, "tiny_run_inputs")]
+    late = [item for item in items if _uses(item, "tiny_run") and item not in early]
+    middle = [item for item in items if item not in early and item not in late]
+    for item in middle:
+        item.add_marker(pytest.mark.xdist_group(item.nodeid.split("::")[0]))
+    items[:] = early + middle + late
+
+
+@pytest.fixture(scope="session", autouse=True)
+def tiny_run_builder(request, tmp_path_factory):
+    """Starts the tiny run in a background thread at the session's first test where a selected test needs it. With
+    pytest-xdist the first process builds it in the folder that the processes share and the others wait for it."""
+    from tests.workflow_runs import TinyRunBuilder
+
+    worker = os.environ.get("PYTEST_XDIST_WORKER")
+    needed = any(_uses(item, "tiny_run") or _uses(item, "tiny_run_inputs") for item in request.session.items)
+    builder = TinyRunBuilder(shared_root(tmp_path_factory) / "tiny_run")
+    if needed and worker in (None, "gw0") and not os.environ.get("SMPLXLITE_TINY_RUN"):
+        builder.start()
+    yield builder
+    builder.join()  # the builder's process stays until the run is made, for the processes that wait for it

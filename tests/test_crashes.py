@@ -7,22 +7,24 @@ from __future__ import annotations
 
 import os
 import random
+import re
 import shutil
 import signal
 import subprocess
 import sys
 import time
+from datetime import datetime
+from pathlib import Path
 
-import pandas as pd
 import pytest
 
 from tests.workflow_runs import RUN_TO_RUN, snakemake, start_test_slurm, temporary_files
 
 pytestmark = pytest.mark.slow
 
-# scan, body fit, Lite-D, scan texture and avatar training: (rule, output, log and benchmark of s01/greeting's job)
+# scan, body fit, Lite-D, scan texture and avatar training: (rule, output and log of s01/greeting's job)
 LONG_JOBS = [
-    (rule, output, f"logs/{job}.log", f"results/benchmarks/{job}.tsv")
+    (rule, output, f"logs/{job}.log")
     for rule, output, job in (
         ("scan", "results/s01/greeting/scan/000000", "s01/greeting/scan/000000"),
         ("body_fit", "results/s01/greeting/body_fit", "s01/greeting/body_fit"),
@@ -33,28 +35,58 @@ LONG_JOBS = [
 ]
 
 
-# the kill falls at a seeded random fraction of the job's time in the unfaulted run
-KILL_FRACTIONS = (0.2, 0.8)
+# The kill falls at a seeded random point of the job's work: after its k-th log line and a seeded fraction, under
+# KILL_GAP, of the time that the unfaulted run took from that line to the next one written at least MIN_GAP s later
+# (k drawn from the lines that have one: after a job's last lines it only renames its outputs). Counting lines rather
+# than seconds keeps the point inside the job however busy the machine was when either run ran. Progress lines
+# ('k of n, ... s elapsed') are not counted: they are written at most every 10 s, so how many a run writes depends
+# on its speed.
+KILL_GAP = 0.5
+MIN_GAP = 0.5
+_STAMP = re.compile(r"^(\d{4}-\d\d-\d\d \d\d:\d\d:\d\d,\d{3}) ")
+_PROGRESS = re.compile(r": \d+ of \d+, [\d.]+ s elapsed, ")
 
 
-@pytest.mark.parametrize("rule, output, log, benchmark", LONG_JOBS, ids=[job[0] for job in LONG_JOBS])
-def test_a_killed_job_is_rerun_to_the_uninterrupted_result(rule, output, log, benchmark, tiny_run, tmp_path):
+def work_lines(path: Path) -> list[str]:
+    """The lines of a job's log that its work writes, whatever its speed: all but the progress lines."""
+    return [line for line in path.read_text().splitlines() if not _PROGRESS.search(line)] if path.exists() else []
+
+
+def kill_point(log: Path, seed: str) -> tuple[int, float]:
+    """(lines, seconds): kill `seconds` after the rerun's log holds `lines` lines, from the unfaulted run's `log`."""
+    times = []
+    for line in work_lines(log):
+        stamp = _STAMP.match(line)
+        times.append(datetime.strptime(stamp.group(1), "%Y-%m-%d %H:%M:%S,%f").timestamp() if stamp else None)
+    known = [(k, t) for k, t in enumerate(times) if t is not None]
+    gaps = {}
+    for k, t in known:
+        later = [u for _, u in known if u >= t + MIN_GAP]
+        if later:
+            gaps[k + 1] = min(later) - t  # after line k + 1 (1-based): the wait for the next later line
+    assert gaps, f"{log}: no two log lines {MIN_GAP} s apart to kill between"
+    rng = random.Random(seed)
+    after = rng.choice(sorted(gaps))
+    return after, rng.uniform(0, KILL_GAP) * gaps[after]
+
+
+@pytest.mark.parametrize("rule, output, log", LONG_JOBS, ids=[job[0] for job in LONG_JOBS])
+def test_a_killed_job_is_rerun_to_the_uninterrupted_result(rule, output, log, tiny_run, tmp_path):
     work = tmp_path / "run"
     shutil.copytree(tiny_run, work, symlinks=True)
     shutil.rmtree(work / output)
     (work / log).unlink()
-    seconds = float(pd.read_csv(tiny_run / benchmark, sep="\t").s.iloc[0])
-    delay = seconds * random.Random(rule).uniform(*KILL_FRACTIONS)
+    lines, delay = kill_point(tiny_run / log, rule)
 
     start_test_slurm()
     command = [sys.executable, "-m", "snakemake", "--cores", "1", "--configfile=config/tiny/config.yaml", output]
     quiet = {"stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL}
     job = subprocess.Popen(command, cwd=work, start_new_session=True, **quiet)  # its own group, killed whole
     deadline = time.monotonic() + 300
-    while not (work / log).exists() and job.poll() is None and time.monotonic() < deadline:
-        time.sleep(0.05)  # the job's log appears when its script starts
+    while job.poll() is None and time.monotonic() < deadline and len(work_lines(work / log)) < lines:
+        time.sleep(0.02)
     time.sleep(delay)
-    assert job.poll() is None, f"{rule}: the run ended before the kill at {delay:.1f} s"
+    assert job.poll() is None, f"{rule}: the run ended before the kill after log line {lines} and {delay:.1f} s"
     os.killpg(job.pid, signal.SIGKILL)
     job.wait()
 

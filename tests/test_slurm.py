@@ -6,6 +6,7 @@
 
 from __future__ import annotations
 
+import os
 import re
 import shutil
 import subprocess
@@ -43,12 +44,12 @@ def result_files(workdir: Path) -> set[str]:
 
 
 @pytest.mark.slow
-def test_tiny_config_through_slurm_gives_the_outputs_of_a_local_run(tiny_run, tmp_path):
+def test_tiny_config_through_slurm_gives_the_outputs_of_a_local_run(tiny_run_inputs, tiny_run_builder, tmp_path):
     cpus, memory_mb = start_slurm()
     workdir = copy_workflow(tmp_path / "slurm")
-    # the generated inputs (body models, the synthetic capture and its calibration session) as the local run made
-    # them, file times kept: the stages from the calibration on run through SLURM
-    shutil.copytree(tiny_run / "resources", workdir / "resources", symlinks=True)
+    # the generated inputs (body models, the synthetic capture without its truth and the calibration session) as the
+    # local run made them, file times kept: the stages from the calibration on run through SLURM, beside the local run
+    shutil.copytree(tiny_run_inputs / "resources", workdir / "resources", symlinks=True)
     # the node's size caps the group jobs; squeue answers without slurmdbd (sacct has no records here)
     command = [
         *("timeout", "-k", "10", "1500"),
@@ -77,6 +78,7 @@ def test_tiny_config_through_slurm_gives_the_outputs_of_a_local_run(tiny_run, tm
     training_log = (workdir / "logs" / "s01" / "avatar.log").read_text()
     assert "on cpu" in training_log, training_log[:2000]
 
+    tiny_run = tiny_run_inputs if os.environ.get("SMPLXLITE_TINY_RUN") else tiny_run_builder.result()
     assert result_files(workdir) == result_files(tiny_run)
     compare_tables(workdir, tiny_run)
     rerun = snakemake(workdir, "-n", "--configfile=config/tiny/config.yaml")
@@ -85,10 +87,10 @@ def test_tiny_config_through_slurm_gives_the_outputs_of_a_local_run(tiny_run, tm
 
 def compare_tables(workdir: Path, reference: Path) -> None:
     """Every results table of `workdir` has the rows, columns and text of its copy in `reference`, and its metrics
-    agree within what two runs of this pipeline on one machine differ by: Open3D's Poisson (multi-threaded) can
-    place a face differently, which moves everything after the scan a little (up to 0.6 mm on the body fit and
-    Lite-D, 0.4 dB on a view's PSNR, 0.9 mm on the avatar's chamfer between a local and a SLURM run, both on 2
-    cores). Optimisation traces (avatar training and latent logs, body-fit stages) and times are left out."""
+    agree within what two runs of this pipeline on one machine differ by: threaded sums (the body fit's L-BFGS,
+    torch's kernels) differ with the job's threads, 1 locally and 2 on the node, which moves everything after them a
+    little (up to 0.6 mm on the body fit and Lite-D, 0.4 dB on a view's PSNR, 0.9 mm on the avatar's chamfer,
+    measured while the scans' Poisson was threaded too). Optimisation traces (avatar training and latent logs, body-fit stages) and times are left out."""
     for path in sorted((reference / "results").rglob("*.tsv")):
         relative = path.relative_to(reference)
         if "benchmarks" in relative.parts or relative.name in NOT_COMPARED:

@@ -2,11 +2,16 @@
 
 from __future__ import annotations
 
+import fcntl
 import functools
 import re
 import shutil
 import subprocess
 import sys
+import tempfile
+import threading
+import time
+import traceback
 from pathlib import Path
 
 import numpy as np
@@ -28,13 +33,86 @@ def copy_workflow(destination: Path) -> Path:
     return destination
 
 
+TINY_CONFIG = "--configfile=config/tiny/config.yaml"
+
+
+def build_tiny_run(workdir: Path, inputs_made=lambda: None) -> None:
+    """Run the tiny configuration end to end in `workdir` with the truth out of reach: the generated inputs (the
+    body models, the synthetic captures and the calibration session) are made first, then every gt/ folder is moved
+    out of the working directory while the stages run, and put back after, so that a stage that reads the truth
+    fails the run. `inputs_made()` is called when resources/ is complete, before the stages run."""
+    copy_workflow(workdir)
+    until = ("synthetic_capture", "synthetic_calibration", "lite")
+    snakemake(workdir, TINY_CONFIG, "--until", *until, timeout=1800)
+    away = workdir.parent / f"{workdir.name}_truth"
+    truths = sorted((workdir / "resources" / "captures").rglob("gt"))
+    assert truths, "the tiny captures hold no gt/ folder"
+    for truth in truths:
+        (away / truth.relative_to(workdir)).parent.mkdir(parents=True, exist_ok=True)
+        truth.rename(away / truth.relative_to(workdir))
+    inputs_made()
+    try:
+        snakemake(workdir, TINY_CONFIG, timeout=1800)
+    finally:
+        for truth in truths:
+            (away / truth.relative_to(workdir)).rename(truth)
+        shutil.rmtree(away)
+
+
+class TinyRunBuilder:
+    """The tiny run (build_tiny_run) in `workdir`, made by a background thread of one test process and waited for
+    by any: `start()` in the process that builds it, `result()` in every one that needs it."""
+
+    def __init__(self, workdir: Path):
+        self.workdir = workdir
+        self.done, self.failed = workdir.with_name("tiny_run.done"), workdir.with_name("tiny_run.failed")
+        self.inputs_done = workdir.with_name("tiny_run.inputs")
+        self.thread: threading.Thread | None = None
+
+    def start(self) -> None:
+        self.thread = threading.Thread(target=self._build, name="tiny run", daemon=True)
+        self.thread.start()
+
+    def _build(self) -> None:
+        try:
+            build_tiny_run(self.workdir, self.inputs_done.touch)
+            self.done.touch()
+        except BaseException:
+            self.failed.write_text(traceback.format_exc())
+
+    def result(self, timeout: float = 3600) -> Path:
+        """The working directory of the finished run; raises with the builder's error where it failed."""
+        return self._wait(self.done, timeout)
+
+    def inputs(self, timeout: float = 3600) -> Path:
+        """The working directory once its generated inputs are complete (build_tiny_run's `inputs_made`)."""
+        return self._wait(self.inputs_done, timeout)
+
+    def _wait(self, marker: Path, timeout: float) -> Path:
+        deadline = time.monotonic() + timeout
+        while not (marker.exists() or self.failed.exists()):
+            if time.monotonic() > deadline:
+                raise TimeoutError(f"the tiny run in {self.workdir} was not made within {timeout:.0f} s")
+            time.sleep(1.0)
+        if self.failed.exists():
+            raise RuntimeError(f"the tiny run failed:\n{self.failed.read_text()}")
+        return self.workdir
+
+    def join(self) -> None:
+        if self.thread is not None:
+            self.thread.join()
+
+
 @functools.cache
 def start_test_slurm() -> None:
     """Snakemake's SLURM executor plugin runs `scontrol show config` each time Snakemake starts, and where a SLURM
     client is installed but no controller answers, that waits about 10 s. Where a client is installed, start the
     tests' single-node SLURM once (.ci/slurm.sh, the SLURM test's; it leaves a running one as it is), so that a start
     takes a second. Where it cannot start (not root), the runs only start slower."""
-    if shutil.which("sacct") is not None:
+    if shutil.which("sacct") is None:
+        return
+    with open(Path(tempfile.gettempdir()) / "smplxlite-test-slurm.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)  # parallel test processes start it one at a time
         subprocess.run(["bash", str(REPO / ".ci" / "slurm.sh")], capture_output=True, timeout=600)
 
 
