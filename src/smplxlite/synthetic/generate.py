@@ -107,6 +107,30 @@ def generate_capture(
         _Capture(settings, body, subject_name, action, frames, root).run()
 
 
+def capture_motion(
+    settings: SyntheticSettings,
+    body: BodyModel,
+    subject_name: str,
+    action: str,
+    clip: int,
+    rest_joints: np.ndarray | None = None,
+):
+    """The motion (smplxlite.synthetic.motion.Motion) that generate_capture poses `subject_name` with for `action`,
+    over a clip of `clip` frames; rest_joints (K, 3): the subject's shaped rest joints, computed when not given."""
+    if rest_joints is None:
+        betas = subject(subject_name).betas(body.num_shape)
+        rest = LBS(body, dtype=torch.float64)(betas=torch.as_tensor(betas[None]))
+        rest_joints = body.J_regressor @ rest.v_shaped[0].numpy()
+    return action_motion(
+        action,
+        body.joint_names,
+        rest_joints,
+        body.meta.get("expression_components", []),
+        clip,
+        np.random.default_rng([settings.seed, 6, *map(ord, subject_name)]),
+    )
+
+
 def generate_calibration(settings: SyntheticSettings, out_dir: str | os.PathLike) -> None:
     """Render a ChArUco calibration session of the rig into out_dir (replaced atomically): the hand-held board's
     poses as views 0 to calibration_views - 1, then one view of the floor board lying at the studio's origin,
@@ -206,14 +230,7 @@ class _Capture:
         self.rays = {name: camera_rays(camera) for name, camera in self.rig.cameras.items()}
         self.tolerance = _keypoint_tolerance(body, self.rest_vertices + self.garments.offsets)
         clip = max(settings.preset.frames_per_action, max(self.frames) + 1)
-        self.motion = action_motion(
-            action,
-            body.joint_names,
-            self.rest_joints,
-            body.meta.get("expression_components", []),
-            clip,
-            np.random.default_rng([settings.seed, 6, *map(ord, subject_name)]),
-        )
+        self.motion = capture_motion(settings, body, subject_name, action, clip, self.rest_joints)
 
     def run(self) -> None:
         self._write_static()
