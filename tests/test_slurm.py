@@ -90,7 +90,8 @@ def compare_tables(workdir: Path, reference: Path) -> None:
     agree within what two runs of this pipeline on one machine differ by: threaded sums (the body fit's L-BFGS,
     torch's kernels) differ with the job's threads, 1 locally and 2 on the node, which moves everything after them a
     little (up to 0.6 mm on the body fit and Lite-D, 0.4 dB on a view's PSNR, 0.9 mm on the avatar's chamfer,
-    measured while the scans' Poisson was threaded too). Optimisation traces (avatar training and latent logs, body-fit stages) and times are left out."""
+    measured while the scans' Poisson was threaded too). Optimisation traces (avatar training and latent logs,
+    body-fit stages) and times are left out."""
     for path in sorted((reference / "results").rglob("*.tsv")):
         relative = path.relative_to(reference)
         if "benchmarks" in relative.parts or relative.name in NOT_COMPARED:
