@@ -77,8 +77,10 @@ def main() -> None:
     workdir.mkdir(parents=True, exist_ok=True)
     config = _write_config(workdir, arguments.clip, arguments.frames)
     if not (workdir / MODEL).is_file():
+        # the windows come from the body model's motion: a first sheet lets the workflow make the model
+        _write_sheet(workdir, config, arguments.frames, body=None)
         _snakemake(workdir, arguments.cores, str(MODEL))
-    sheet = _write_sheet(workdir, config, arguments.frames)
+    sheet = _write_sheet(workdir, config, arguments.frames, body=load_body_model(workdir / MODEL))
     if not arguments.score_only:
         chosen = sheet[sheet.subject.isin(arguments.subjects) & sheet.action.isin(arguments.actions)]
         targets = [f"results/{row.subject}/{row.action}/lited/{row.first_frame:06d}" for row in chosen.itertuples()]
@@ -117,15 +119,16 @@ def extreme_window(settings: SyntheticSettings, body, subject: str, action: str,
     return int(np.clip(extreme - frames // 2, 0, clip - frames))
 
 
-def _write_sheet(workdir: Path, config: dict, frames: int) -> pd.DataFrame:
-    """The captures sheet of every subject and action, whichever of them a call runs: the sweep's definition."""
+def _write_sheet(workdir: Path, config: dict, frames: int, body) -> pd.DataFrame:
+    """The captures sheet of every subject and action, whichever of them a call runs: the sweep's definition (each
+    window around its action's most extreme pose; from frame 0 where `body`, the body model, is None)."""
     settings = SyntheticSettings.from_config(config["synthetic"], seed=0)
-    body = load_body_model(workdir / MODEL)
     root = config["synthetic"]["root"]
     rows = []
     for subject in SUBJECTS:
         for action in ACTIONS:
-            first = extreme_window(settings, body, subject, action, settings.preset.frames_per_action, frames)
+            clip = settings.preset.frames_per_action
+            first = 0 if body is None else extreme_window(settings, body, subject, action, clip, frames)
             split = "train" if ACTIONS.index(action) < TRAIN_ACTIONS else "test"
             capture = f"{root}/{subject}/{action}"
             rows.append((subject, action, capture, f"{root}/calibration", first, first + frames - 1, split))
