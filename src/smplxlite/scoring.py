@@ -173,20 +173,22 @@ def score_action(
     fit_path = folder / "body_fit" / "fit.npz"
     fit = read_body_fit(fit_path) if fit_path.is_file() else None
     lbs = LBS(body_model, dtype=torch.float64)
-    rows = []
+    rows, true_keypoints, triangulated = [], {}, {}
     for frame in frames:
         truth = read_mesh(capture_root / "gt" / "meshes" / f"{frame:06d}.ply")
+        true_keypoints[frame] = read_keypoints3d(capture_root / "gt" / "keypoints3d" / f"{frame:06d}.json")[:, :3]
+        triangulated[frame] = _triangulated(folder, alignment, frame)
         scene = RayScene()
         scene.add(truth.vertices, truth.faces)
         row = {"subject": subject, "action": action, "frame": frame}
         row.update(_mask_scores(folder, capture_root, capture, frame))
         row.update(_depth_scores(folder, scene, alignment, frame))
         row.update(_scan_scores(folder, truth, scene, truth_cameras, alignment, frame, samples))
-        row.update(_triangulation_scores(folder, capture_root, alignment, frame))
+        row.update(_triangulation_scores(triangulated[frame], true_keypoints[frame]))
         row.update(_lited_scores(folder, truth, alignment, frame, samples))
         rows.append(row)
     table = pd.DataFrame(rows)
-    fit_scores, jitter = _fit_scores(fit, lbs, capture_root, folder, alignment, frames)
+    fit_scores, jitter = _fit_scores(fit, lbs, capture_root, alignment, frames, triangulated, true_keypoints)
     table = table.merge(fit_scores, on="frame", how="left") if len(fit_scores) else table
     table = table.reindex(columns=FRAME_COLUMNS)
     action_row = {"subject": subject, "action": action, "frames": len(frames), **jitter}
@@ -267,14 +269,22 @@ def _scan_scores(folder, truth: Mesh, scene, truth_cameras, alignment, frame: in
 _PARTS = {"body": BODY, "hands": np.r_[LEFT_HAND, RIGHT_HAND], "face": FACE}
 
 
-def _triangulation_scores(folder: Path, capture_root: Path, alignment: Alignment, frame: int) -> dict:
-    """Mean distance (mm) of the triangulated keypoints to the true ones, per part, over the keypoints found."""
+def _triangulated(folder: Path, alignment: Alignment, frame: int) -> np.ndarray | None:
+    """The triangulation's keypoints (118, 4) of `frame` in the truth's world (confidence 0: not found), or None."""
     path = _chunk_file(folder, "triangulation", f"{frame:06d}.json")
     if path is None:
+        return None
+    keypoints = read_keypoints3d(path)
+    keypoints[:, :3] = alignment.points(keypoints[:, :3])
+    return keypoints
+
+
+def _triangulation_scores(ours: np.ndarray | None, truth: np.ndarray) -> dict:
+    """Mean distance (mm) of the triangulated keypoints `ours` (118, 4) to the true ones (118, 3), per part, over the
+    keypoints found."""
+    if ours is None:
         return {f"triangulated_{part}_mm": np.nan for part in _PARTS}
-    ours = read_keypoints3d(path)
-    truth = read_keypoints3d(capture_root / "gt" / "keypoints3d" / f"{frame:06d}.json")[:, :3]
-    error = np.linalg.norm(alignment.points(ours[:, :3]) - truth, axis=1) * 1000
+    error = np.linalg.norm(ours[:, :3] - truth, axis=1) * 1000
     found = ours[:, 3] > 0
     return {
         f"triangulated_{part}_mm": float(error[rows][found[rows]].mean()) if found[rows].any() else np.nan
@@ -298,11 +308,12 @@ def _lited_scores(folder: Path, truth: Mesh, alignment: Alignment, frame: int, s
     }
 
 
-def _fit_scores(fit, lbs: LBS, capture_root: Path, folder: Path, alignment: Alignment, frames: list[int]):
+def _fit_scores(fit, lbs: LBS, capture_root: Path, alignment: Alignment, frames, triangulated, true_keypoints):
     """Per frame: the fit's joint and vertex error and its keypoint error per part (mm); per action: the jitter of
     the fit's and the triangulated keypoints (mean |acceleration - the truth's|, mm per frame squared, over runs of
     three consecutive frames and the keypoints found in all of them) and the mean |acceleration| of the true
-    keypoints there, the scale of the motion that the jitter is measured on."""
+    keypoints there, the scale of the motion that the jitter is measured on. triangulated, true_keypoints: {frame:
+    (118, 4) or None} and {frame: (118, 3)}, in the truth's world."""
     jitter = dict.fromkeys(("jitter_fit", "jitter_triangulated", "truth_acceleration"), np.nan)
     if fit is None:
         return pd.DataFrame(), jitter
@@ -318,9 +329,7 @@ def _fit_scores(fit, lbs: LBS, capture_root: Path, folder: Path, alignment: Alig
         translation=tensor(fit.transl[at]),
     )
     truth = true_body(lbs, capture_root, fitted)
-    keypoints_truth = np.stack(
-        [read_keypoints3d(capture_root / "gt" / "keypoints3d" / f"{frame:06d}.json")[:, :3] for frame in fitted]
-    )
+    keypoints_truth = np.stack([true_keypoints[frame] for frame in fitted])
     joint = np.linalg.norm(alignment.points(ours.joints.numpy()) - truth.joints.numpy(), axis=-1).mean(1) * 1000
     vertex = np.linalg.norm(alignment.points(ours.vertices.numpy()) - truth.vertices.numpy(), axis=-1).mean(1) * 1000
     keypoints = alignment.points(np.asarray(fit.keypoints[at], dtype=np.float64))
@@ -333,13 +342,9 @@ def _fit_scores(fit, lbs: LBS, capture_root: Path, folder: Path, alignment: Alig
             **{f"fit_{part}_mm": error[:, rows].mean(1) for part, rows in _PARTS.items()},
         }
     )
-    triangulated = []
-    for frame in fitted:
-        path = _chunk_file(folder, "triangulation", f"{frame:06d}.json")
-        triangulated.append(read_keypoints3d(path) if path is not None else np.zeros((len(keypoints_truth[0]), 4)))
-    triangulated = np.stack(triangulated)
-    triangulated[..., :3] = alignment.points(triangulated[..., :3])
-    jitter = _jitter(np.asarray(fitted), keypoints, triangulated, keypoints_truth)
+    missing = np.zeros((len(keypoints_truth[0]), 4))
+    found = np.stack([missing if triangulated[frame] is None else triangulated[frame] for frame in fitted])
+    jitter = _jitter(np.asarray(fitted), keypoints, found, keypoints_truth)
     return table, jitter
 
 
