@@ -22,6 +22,7 @@ from smplxlite.mesh import holes
 from smplxlite.metrics import chamfer, sample_surface
 from smplxlite.render import RayScene
 from smplxlite.scan import ScanSettings, fuse, reconstruct
+from smplxlite.scoring import seen_from
 from smplxlite.stereo import StereoError, StereoSettings, disparity_search, pair_depth
 
 pytestmark = pytest.mark.slow
@@ -117,12 +118,8 @@ def test_scan_is_one_surface_near_the_ground_truth(depths):
     points = sample_surface(truth, 50_000, np.random.default_rng(0))
     seen = np.zeros(len(points), dtype=bool)
     for camera in cameras.values():
-        if camera.role != "ir":
-            continue
-        directions = points - camera.centre
-        distance = np.linalg.norm(directions, axis=1)
-        hits = scene.cast(np.broadcast_to(camera.centre, points.shape).copy(), directions / distance[:, None])
-        seen |= hits.distance > distance - 0.003
+        if camera.role == "ir":
+            seen |= seen_from(scene, camera.centre, points, tolerance=0.003)
     result = chamfer(mesh, truth, samples=50_000, truth_points=points[seen])
     assert result["chamfer_mm"] < 20
 
