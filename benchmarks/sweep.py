@@ -173,7 +173,7 @@ def _cells(frames: pd.DataFrame, actions: pd.DataFrame) -> pd.DataFrame:
     """One row per (subject, action): each metric summed over the cell's frames as METRICS says."""
     frames = frames.assign(
         fit_face_ratio=frames.fit_face_mm / frames.triangulated_face_mm,
-        flipped=frames[["face_flipped", "hands_flipped", "feet_flipped"]].sum(1, min_count=1),
+        flipped=frames[["face_flipped", "hands_flipped", "feet_flipped"]].sum(axis=1, min_count=1),
     )
     rules = {column: how for column, how, _, _ in METRICS if column in frames}
     cells = frames.groupby(["subject", "action"], sort=False).agg(rules).reset_index()
@@ -182,9 +182,14 @@ def _cells(frames: pd.DataFrame, actions: pd.DataFrame) -> pd.DataFrame:
     return cells.merge(actions[keep + ["seconds_per_frame"]], on=["subject", "action"], how="left")
 
 
-def _markdown(cells: pd.DataFrame, column: str, title: str, goal) -> str:
+def _grid(cells: pd.DataFrame, column: str) -> pd.DataFrame:
+    """`column` of the cells with subjects as rows and actions as columns, the actions in the paper's order."""
     table = cells.pivot(index="subject", columns="action", values=column)
-    table = table.reindex(columns=[action for action in ACTIONS if action in table.columns])
+    return table.reindex(columns=[action for action in ACTIONS if action in table.columns])
+
+
+def _markdown(cells: pd.DataFrame, column: str, title: str, goal) -> str:
+    table = _grid(cells, column)
     digits = 0 if column == "flipped" else 3 if table.abs().max().max() < 2 else 1
     lines = [f"**{title}**", "", "| subject | " + " | ".join(table.columns) + " |"]
     lines.append("|---" * (len(table.columns) + 1) + "|")
@@ -213,8 +218,7 @@ def _heat_map(cells: pd.DataFrame, path: Path) -> None:
     shown = [(column, goal, title) for column, _, goal, title in METRICS if goal is not None]
     figure, axes = plt.subplots(len(shown), 1, figsize=(12, 2.0 * len(shown)), constrained_layout=True)
     for axis, (column, goal, title) in zip(axes, shown):
-        table = cells.pivot(index="subject", columns="action", values=column)
-        table = table.reindex(columns=[action for action in ACTIONS if action in table.columns])
+        table = _grid(cells, column)
         values = table.to_numpy(dtype=float)
         shown_values = values if goal == 0 else values / goal
         image = axis.imshow(shown_values, cmap="RdYlGn_r", vmin=0, vmax=2 if goal else max(1, np.nanmax(values)))
