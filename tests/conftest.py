@@ -126,8 +126,6 @@ def tiny_run(tiny_run_builder):
     gt/ folder out of reach while the stages ran (tests.workflow_runs.build_tiny_run), once per test session: its
     working directory. Tests that change it work on a copy. SMPLXLITE_TINY_RUN names the working directory of a
     finished tiny run to take instead, for a developer rerunning the tests."""
-    if os.environ.get("SMPLXLITE_TINY_RUN"):
-        return Path(os.environ["SMPLXLITE_TINY_RUN"])
     return tiny_run_builder.result()
 
 
@@ -135,8 +133,6 @@ def tiny_run(tiny_run_builder):
 def tiny_run_inputs(tiny_run_builder):
     """The tiny run's working directory as soon as its generated inputs are complete (resources/: the body models,
     the captures without their gt/ and the calibration session), before its stages have run."""
-    if os.environ.get("SMPLXLITE_TINY_RUN"):
-        return Path(os.environ["SMPLXLITE_TINY_RUN"])
     return tiny_run_builder.inputs()
 
 
@@ -165,8 +161,9 @@ def tiny_run_builder(request, tmp_path_factory):
 
     worker = os.environ.get("PYTEST_XDIST_WORKER")
     needed = any(_uses(item, "tiny_run") or _uses(item, "tiny_run_inputs") for item in request.session.items)
-    builder = TinyRunBuilder(shared_root(tmp_path_factory) / "tiny_run")
-    if needed and worker in (None, "gw0") and not os.environ.get("SMPLXLITE_TINY_RUN"):
+    given = os.environ.get("SMPLXLITE_TINY_RUN")
+    builder = TinyRunBuilder(Path(given) if given else shared_root(tmp_path_factory) / "tiny_run", made=bool(given))
+    if needed and worker in (None, "gw0") and not given:
         builder.start()
     yield builder
     builder.join()  # the builder's process stays until the run is made, for the processes that wait for it

@@ -6,7 +6,6 @@
 
 from __future__ import annotations
 
-import os
 import re
 import shutil
 import subprocess
@@ -78,7 +77,7 @@ def test_tiny_config_through_slurm_gives_the_outputs_of_a_local_run(tiny_run_inp
     training_log = (workdir / "logs" / "s01" / "avatar.log").read_text()
     assert "on cpu" in training_log, training_log[:2000]
 
-    tiny_run = tiny_run_inputs if os.environ.get("SMPLXLITE_TINY_RUN") else tiny_run_builder.result()
+    tiny_run = tiny_run_builder.result()
     assert result_files(workdir) == result_files(tiny_run)
     compare_tables(workdir, tiny_run)
     rerun = snakemake(workdir, "-n", "--configfile=config/tiny/config.yaml")

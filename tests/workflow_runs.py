@@ -61,10 +61,11 @@ def build_tiny_run(workdir: Path, inputs_made=lambda: None) -> None:
 
 class TinyRunBuilder:
     """The tiny run (build_tiny_run) in `workdir`, made by a background thread of one test process and waited for
-    by any: `start()` in the process that builds it, `result()` in every one that needs it."""
+    by any: `start()` in the process that builds it, `result()` in every one that needs it. With `made`, `workdir`
+    is a finished run to take as it is."""
 
-    def __init__(self, workdir: Path):
-        self.workdir = workdir
+    def __init__(self, workdir: Path, made: bool = False):
+        self.workdir, self.made = workdir, made
         self.done, self.failed = workdir.with_name("tiny_run.done"), workdir.with_name("tiny_run.failed")
         self.inputs_done = workdir.with_name("tiny_run.inputs")
         self.thread: threading.Thread | None = None
@@ -89,6 +90,8 @@ class TinyRunBuilder:
         return self._wait(self.inputs_done, timeout)
 
     def _wait(self, marker: Path, timeout: float) -> Path:
+        if self.made:
+            return self.workdir
         deadline = time.monotonic() + timeout
         while not (marker.exists() or self.failed.exists()):
             if time.monotonic() > deadline:
