@@ -152,9 +152,12 @@ def embedded_graph(
     distance = dijkstra(graph, indices=nodes, limit=reach)  # (G, N) geodesic distances, inf beyond reach
     influence = np.maximum(0.0, 1.0 - distance**2 / (alpha * radius[:, None]) ** 2) ** 3
     influence[~np.isfinite(distance)] = 0.0
-    orphans = np.flatnonzero((influence.sum(0) == 0) & used)
-    if len(orphans):  # no node within reach along the surface: the geodesically nearest node takes the vertex
+    # no node within reach along the surface, or one at the very edge of its reach (an influence below 1e-12, which
+    # the normalisation below would not bring to one): the geodesically nearest node takes the vertex
+    orphans = np.flatnonzero((influence.sum(0) < 1e-12) & used)
+    if len(orphans):
         nearest = np.argmin(np.where(np.isfinite(distance[:, orphans]), distance[:, orphans], np.inf), axis=0)
+        influence[:, orphans] = 0.0
         influence[nearest, orphans] = 1.0
     influence /= np.maximum(influence.sum(0, keepdims=True), 1e-12)
     weights = sparse.csr_matrix(influence.T)

@@ -275,6 +275,7 @@ class UVLayout(torch.nn.Module):
         # such tap (an island too small to hold a texel centre) is dropped, and a vertex left without any pair takes
         # the harmonic interpolation of its mesh neighbours
         tap_index, tap_weight = _island_taps(grid, pairs[:, 1], np.asarray(model.ft, np.int64), raster)
+        tap_weight = _near_taps(tap_index, tap_weight, pairs, rest_texels, rest_vertices, model, size)
         reached = tap_weight.sum(1) > 0
         pairs, tap_index, tap_weight = pairs[reached], tap_index[reached], tap_weight[reached]
         unreached = np.ones(model.num_vertices, bool)
@@ -392,6 +393,31 @@ def _island_taps(grid: np.ndarray, uv_ids: np.ndarray, uv_faces: np.ndarray, ras
     index, weight = np.stack(index, 1), np.stack(weight, 1)
     total = weight.sum(1, keepdims=True)
     return index, np.where(total > 1e-6, weight / np.maximum(total, 1e-6), 0.0).astype(np.float32)
+
+
+def _near_taps(tap_index, tap_weight, pairs, rest_texels, rest_vertices, model: BodyModel, size: int) -> np.ndarray:
+    """tap_weight (P, 4) with the taps whose texel's rest surface point lies farther from the pair's vertex than the
+    UV layout's local scale allows left out, renormalised (0 where none is left). A texel one tap away in UV is at
+    most sqrt(2) texels away, which the triangles around the uv stretch by at most their largest ratio of 3D to UV
+    edge length; beyond 3 texels of that stretch it belongs to another part of the same island (a neighbouring
+    finger or toe across a slit in the layout), which bilinear sampling must not read.
+
+    pairs: (P, 2) vertex and uv ids; rest_texels: (S, S, 3) the rest surface point of each texel; rest_vertices:
+    (N, 3); size: S."""
+    faces, uv_faces = np.asarray(model.f, np.int64), np.asarray(model.ft, np.int64)
+    uvs, rest = np.asarray(model.vt, np.float64), np.asarray(rest_vertices, np.float64)
+    stretch = np.zeros(len(uvs))
+    for a, b in ((0, 1), (1, 2), (2, 0)):
+        ratio = np.linalg.norm(rest[faces[:, a]] - rest[faces[:, b]], axis=1) / np.maximum(
+            np.linalg.norm(uvs[uv_faces[:, a]] - uvs[uv_faces[:, b]], axis=1), 1e-9
+        )
+        for corner in (a, b):
+            np.maximum.at(stretch, uv_faces[:, corner], ratio)
+    reach = 3.0 * stretch[pairs[:, 1]] / size
+    distance = np.linalg.norm(rest_texels.reshape(-1, 3)[tap_index] - rest[pairs[:, 0], None], axis=-1)
+    weight = np.where(distance <= reach[:, None], tap_weight, 0.0)
+    total = weight.sum(1, keepdims=True)
+    return np.where(total > 1e-6, weight / np.maximum(total, 1e-6), 0.0).astype(np.float32)
 
 
 def _harmonic_fill(faces: np.ndarray, count: int, free: np.ndarray) -> tuple[np.ndarray, torch.Tensor]:
