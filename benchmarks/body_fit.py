@@ -25,7 +25,7 @@ from smplxlite.body.model import load_body_model
 from smplxlite.body_fit.fit import BodyFitSettings, fit_sequence
 from smplxlite.io.cameras import read_cameras_json
 from smplxlite.io.keypoints import read_keypoints3d
-from smplxlite.scoring import Alignment, true_body, world_alignment
+from smplxlite.scoring import Alignment, keypoint_jitter, true_body, world_alignment
 from smplxlite.testing import camera_ring as ring
 from smplxlite.testing import observe_points as observe
 from smplxlite.triangulation import TriangulationSettings, read_views, triangulate
@@ -147,12 +147,8 @@ def _row(scenario, name, cameras, lbs, fit, truth, keypoints_truth, triangulated
     joint = np.linalg.norm(move(ours.joints.numpy()) - truth.joints.numpy(), axis=-1).mean() * 1000
     vertex = np.linalg.norm(move(ours.vertices.numpy()) - truth.vertices.numpy(), axis=-1).mean() * 1000
     error = np.linalg.norm(move(fit.keypoints) - keypoints_truth, axis=-1) * 1000
-    accel = lambda x: x[2:] - 2 * x[1:-1] + x[:-2]  # noqa: E731
-    seen = (triangulated[..., 3] > 0).all(0)
-    jitter_fit = np.linalg.norm(accel(move(fit.keypoints)) - accel(keypoints_truth), axis=-1)[:, seen].mean() * 1000
-    jitter_tri = (
-        np.linalg.norm(accel(move(triangulated[..., :3])) - accel(keypoints_truth), axis=-1)[:, seen].mean() * 1000
-    )
+    triangulated = np.concatenate([move(triangulated[..., :3]), triangulated[..., 3:]], axis=-1)
+    jitter = keypoint_jitter(np.arange(frames), move(fit.keypoints), triangulated, keypoints_truth)
     values = [
         scenario,
         name,
@@ -164,8 +160,8 @@ def _row(scenario, name, cameras, lbs, fit, truth, keypoints_truth, triangulated
         f"{error[:, BODY].mean():.2f}",
         f"{error[:, np.r_[LEFT_HAND, RIGHT_HAND]].mean():.2f}",
         f"{error[:, FACE].mean():.2f}",
-        f"{jitter_fit:.2f}",
-        f"{jitter_tri:.2f}",
+        f"{jitter['jitter_fit']:.2f}",
+        f"{jitter['jitter_triangulated']:.2f}",
     ]
     print("\t".join(map(str, values)), flush=True)
 

@@ -8,10 +8,13 @@ whose joints turn farthest from the rest pose, summed over the joints below the 
 action and a window over which jitter is measured. Calibration runs once; the run is an ordinary Snakemake run in
 `--workdir` (its own config and captures sheet, written here), so a second call resumes where the first stopped and
 `--score-only` scores what is there. `--subjects` and `--actions` choose the cells that a call runs (the sheet
-always holds all 75); every cell run through Lite-D is scored.
+always holds all 75); every cell run through Lite-D is scored. `--detector easy` generates the captures with the
+detector of the first releases (config/detectors/easy.yaml) instead of the default one, for comparison; each
+detector needs its own working directory.
 
     python benchmarks/sweep.py [--workdir runs/sweep] [--subjects s01 s02] [--actions walking posing]
-        [--frames 3] [--clip 200] [--cores 2] [--score-only] [--picture docs/images/sweep.png]
+        [--frames 3] [--clip 200] [--cores 2] [--detector real|easy] [--score-only]
+        [--picture docs/images/sweep.png]
 
 Needs the anny body model in the working directory (the run converts it first). Run from the repository root.
 """
@@ -50,6 +53,7 @@ METRICS = (
     ("triangulated_body_mm", "mean", None, "triangulated body keypoints, mm"),
     ("triangulated_hands_mm", "mean", None, "triangulated hand keypoints, mm"),
     ("triangulated_face_mm", "mean", None, "triangulated face keypoints, mm"),
+    ("triangulated_body_to_detector_mm", "mean", None, "triangulated body keypoints to the detector's own, mm"),
     ("fit_joint_mm", "mean", 20.0, "fit joints, mm (goal 20)"),
     ("fit_vertex_mm", "mean", 25.0, "fit vertices (PVE), mm (goal 25)"),
     ("fit_hands_mm", "mean", None, "fit hand keypoints, mm"),
@@ -70,12 +74,19 @@ def main() -> None:
     parser.add_argument("--frames", type=int, default=3)
     parser.add_argument("--clip", type=int, default=200)
     parser.add_argument("--cores", type=int, default=2)
+    parser.add_argument(
+        "--detector",
+        choices=("real", "easy"),
+        default="real",
+        help="the simulated detector: the default (as hard as a real one) or config/detectors/easy.yaml; "
+        "give each its own --workdir",
+    )
     parser.add_argument("--score-only", action="store_true")
     parser.add_argument("--picture", type=Path, default=None, help="heat map PNG (default: <workdir>/sweep.png)")
     arguments = parser.parse_args()
     workdir = arguments.workdir.resolve()
     workdir.mkdir(parents=True, exist_ok=True)
-    config = _write_config(workdir, arguments.clip, arguments.frames)
+    config = _write_config(workdir, arguments.clip, arguments.frames, arguments.detector)
     if not (workdir / MODEL).is_file():
         # the windows come from the body model's motion: a first sheet lets the workflow make the model
         _write_sheet(workdir, config, arguments.frames, body=None)
@@ -99,13 +110,17 @@ def main() -> None:
     _heat_map(cells, arguments.picture or workdir / "sweep.png")
 
 
-def _write_config(workdir: Path, clip: int, frames: int) -> dict:
-    """The run's config: the demo rig and detector, clips of `clip` frames, one chunk per capture."""
+def _write_config(workdir: Path, clip: int, frames: int, detector: str) -> dict:
+    """The run's config: the demo rig, the `detector` ("real": the default, "easy": config/detectors/easy.yaml),
+    clips of `clip` frames, one chunk per capture."""
     config = {
         "captures": "captures.tsv",
         "frames_per_job": frames,
         "synthetic": {"preset": "demo", "root": "resources/captures/sweep", "overrides": {"frames_per_action": clip}},
     }
+    if detector == "easy":
+        easy = yaml.safe_load((REPO / "config" / "detectors" / "easy.yaml").read_text())
+        config["synthetic"]["detector"] = easy["synthetic"]["detector"]
     (workdir / "config.yaml").write_text(yaml.safe_dump(config, sort_keys=False))
     return config
 

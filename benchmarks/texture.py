@@ -36,8 +36,9 @@ from smplxlite.io.capture import read_capture
 from smplxlite.io.meshes import Mesh, read_mesh
 from smplxlite.io.scans import read_scan
 from smplxlite.io.tables import read_summary
-from smplxlite.metrics import chamfer, rigid_alignment
+from smplxlite.metrics import chamfer
 from smplxlite.render import UNLIT, TexturedMesh, cast_view, shade_pixels
+from smplxlite.scoring import world_alignment
 from smplxlite.synthetic import SyntheticSettings
 from smplxlite.synthetic.generate import rgb_lighting
 from smplxlite.texture import TextureSettings, load_views, texture_mesh
@@ -66,10 +67,7 @@ def main() -> None:
         truth_cameras = read_cameras_json(root / "gt" / "cameras.json")
         names = capture.rig.cameras_with_role("rgb")
         lens = {name: capture.rig.cameras[name].lens for name in names}
-        rotation, translation = rigid_alignment(
-            np.array([calibrated[n].centre for n in truth_cameras]),
-            np.array([truth_cameras[n].centre for n in truth_cameras]),
-        )
+        alignment = world_alignment(calibrated, truth_cameras)
         rest = read_mesh(root / "gt" / "clothed_rest.obj")
         evaluation = read_summary(base / "evaluation", "evaluation_views")
         evaluation = evaluation[evaluation.frame.isin(arguments.frames)]
@@ -78,7 +76,7 @@ def main() -> None:
             chunk = _chunk_of(base / "scan_textured", frame)
             segmentation = base / "segmentation" / chunk
             truth = read_mesh(root / "gt" / "meshes" / f"{frame:06d}.ply")
-            in_calibrated = (truth.vertices - translation) @ rotation  # x_est = R^T (x_truth - t)
+            in_calibrated = alignment.to_calibrated(truth.vertices)
             for label, cameras, vertices in (
                 ("true_cameras", truth_cameras, truth.vertices),
                 ("calibrated", calibrated, in_calibrated),

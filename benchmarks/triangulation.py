@@ -48,15 +48,14 @@ def main() -> None:
         return
     stacks = []
     for capture in captures:
-        frames = sorted(int(path.stem) for path in (capture / "gt" / "keypoints3d").glob("*.json"))
+        # the triangulation is judged against what the detector aims at (its own keypoint definition, biased from
+        # the body model's); captures of the first releases have only the body model's, which their detector aimed at
+        aimed = capture / "gt" / "detector_keypoints3d"
+        truth_folder = aimed if aimed.is_dir() else capture / "gt" / "keypoints3d"
+        frames = sorted(int(path.stem) for path in truth_folder.glob("*.json"))
         names, views = read_views([capture / "annots"], frames)
         gt_cameras = read_cameras_json(capture / "gt" / "cameras.json")
-        stacks.append(
-            (
-                views,
-                np.stack([read_keypoints3d(capture / "gt" / "keypoints3d" / f"{f:06d}.json")[:, :3] for f in frames]),
-            )
-        )
+        stacks.append((views, np.stack([read_keypoints3d(truth_folder / f"{f:06d}.json")[:, :3] for f in frames])))
     # the demo's 8 frames, repeated to 80 so that per-frame times are not dominated by fixed costs
     views = np.tile(np.concatenate([v for v, _ in stacks]), (10, 1, 1, 1))
     truth = np.tile(np.concatenate([t for _, t in stacks]), (10, 1, 1))

@@ -17,10 +17,17 @@ if os.environ.get("PYTEST_XDIST_WORKER"):
 
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
+import yaml  # noqa: E402
 
 from smplxlite.testing import chain_body_model, random_smplx_arrays
 
 TINY_FIT_FRAMES = [0, 1, 2]
+REPO = Path(__file__).resolve().parents[1]
+
+
+def tiny_config() -> dict:
+    """config/tiny/config.yaml, the tiny run's configuration."""
+    return yaml.safe_load((REPO / "config" / "tiny" / "config.yaml").read_text())
 
 
 def shared_root(tmp_path_factory) -> Path:
@@ -73,14 +80,15 @@ def anny_model_file(tmp_path_factory):
 def tiny_fit(anny_model_file, tmp_path_factory):
     """The tiny capture of one action: its simulated detections triangulated with the true cameras (handed to the
     stage as a calibration file, as an import would), then fitted. The tiny rig has 4 RGB cameras on a 120 degree
-    arc, so a keypoint is often seen by 2 views only: it triangulates with min_inliers 2, as config/tiny does."""
+    arc, so a keypoint is often seen by 2 views only: it triangulates with min_inliers 2, and the capture has the
+    detector of config/tiny (the easy one), as the tiny run does."""
     from smplxlite.body_fit.fit import BodyFitSettings, fit_action
     from smplxlite.synthetic import SyntheticSettings, generate_capture
     from smplxlite.triangulation import TriangulationSettings, triangulate_chunk
 
     root = tmp_path_factory.mktemp("fit") / "s01" / "greeting"
     generate_capture(
-        SyntheticSettings.from_config({"preset": "tiny"}, seed=4),
+        SyntheticSettings.from_config(tiny_config()["synthetic"], seed=4),
         anny_model_file,
         "s01",
         "greeting",

@@ -18,6 +18,7 @@ from smplxlite.geometry import Projection, intrinsics, look_at
 from smplxlite.io.body_fit import read_body_fit
 from smplxlite.io.cameras import read_cameras_json
 from smplxlite.io.keypoints import read_keypoints3d, read_smpl
+from smplxlite.scoring import keypoint_jitter
 from tests.conftest import TINY_FIT_FRAMES as FRAMES  # the frames of the tiny_fit fixture
 
 
@@ -98,12 +99,9 @@ def test_fit_is_smoother_than_the_triangulated_keypoints(tiny_fit):
     root, keypoints3d_dir, _, fit = tiny_fit
     truth = np.stack([read_keypoints3d(root / "gt" / "keypoints3d" / f"{frame:06d}.json")[:, :3] for frame in FRAMES])
     triangulated = np.stack([read_keypoints3d(keypoints3d_dir / f"{frame:06d}.json") for frame in FRAMES])
-    seen = (triangulated[..., 3] > 0).all(0)
-    accel = lambda x: x[2:] - 2 * x[1:-1] + x[:-2]  # noqa: E731
     # jitter: the acceleration that the truth does not have, over keypoints triangulated in every frame
-    jitter_fit = np.linalg.norm(accel(fit.keypoints) - accel(truth), axis=-1)[:, seen].mean()
-    jitter_triangulated = np.linalg.norm(accel(triangulated[..., :3]) - accel(truth), axis=-1)[:, seen].mean()
-    assert jitter_fit < jitter_triangulated
+    jitter = keypoint_jitter(np.asarray(FRAMES), fit.keypoints, triangulated, truth)
+    assert jitter["jitter_fit"] < jitter["jitter_triangulated"]
 
 
 def test_fit_files_follow_easymocaps_layout(tiny_fit, anny_model_file):

@@ -135,6 +135,7 @@ def test_the_synthetic_capture_reads_back(anny_model_file, tmp_path):
     cameras = read_cameras_json(root / "gt" / "cameras.json")
     points = read_keypoints3d(root / "gt" / "keypoints3d" / "000000.json")
     assert points.shape == (NUM_KEYPOINTS, 4) and np.all(points[:, 3] == 1)
+    points = read_keypoints3d(root / "gt" / "detector_keypoints3d" / "000000.json")  # what the detector aims at
     body = read_smpl(root / "gt" / "body" / "000000.json")
     assert body.Rh.shape == (3,) and body.Th.shape == (3,) and len(body.poses) % 3 == 0 and len(body.shapes) > 0
     errors = []

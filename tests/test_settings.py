@@ -144,6 +144,15 @@ def test_config_readme_lists_every_key_of_the_schema_with_its_default():
                 )
 
 
+def test_the_tiny_run_uses_the_easy_detector():
+    tiny = yaml.safe_load((REPO / "config" / "tiny" / "config.yaml").read_text())
+    easy = yaml.safe_load((REPO / "config" / "detectors" / "easy.yaml").read_text())
+    assert tiny["synthetic"]["detector"] == easy["synthetic"]["detector"]
+    assert set(easy) == {"synthetic"} and set(easy["synthetic"]) == {"detector"}
+    detector = SyntheticSettings.from_config(easy["synthetic"]).detector
+    assert detector.bias == 0 and detector.occluded_error == 0 and detector.limb_swap == 0
+
+
 def test_the_default_config_file_sets_only_keys_of_the_schema():
     config = yaml.safe_load((REPO / "config" / "config.yaml").read_text())
     properties = config_schema()["properties"]

@@ -19,7 +19,14 @@ from smplxlite.io.images import read_image
 from smplxlite.io.meshes import read_mesh
 from smplxlite.synthetic import ACTIONS, SyntheticSettings, generate_capture
 from smplxlite.synthetic.calibration import BoardPose, board_world_vertices, charuco_board
-from smplxlite.synthetic.detector import DetectorNoise, detect, read_annots
+from smplxlite.synthetic.detector import (
+    DetectorNoise,
+    detect,
+    detector_bias,
+    detector_keypoints,
+    keypoint_carriers,
+    read_annots,
+)
 from smplxlite.synthetic.motion import action_motion
 from smplxlite.synthetic.subjects import BOTTOM, SHOES, TOP, dress, subject
 
@@ -87,13 +94,16 @@ def test_masks_cover_the_projected_ground_truth_mesh(capture):
         assert mask[pixels[inside, 1], pixels[inside, 0]].mean() > 0.99, name
 
 
-def test_annots_are_the_ground_truth_keypoints_with_detector_noise(capture, settings):
+def test_annots_are_the_detectors_own_keypoints_with_noise(capture, settings):
     cameras = read_cameras_json(capture / "gt" / "cameras.json")
     errors = []
     for frame in FRAMES:
-        points = np.array(
-            json.loads((capture / "gt" / "keypoints3d" / f"{frame:06d}.json").read_text())[0]["keypoints3d"]
-        )[:, :3]
+        points = _keypoints3d(capture / "gt" / "detector_keypoints3d" / f"{frame:06d}.json")
+        model = _keypoints3d(capture / "gt" / "keypoints3d" / f"{frame:06d}.json")
+        offset = np.linalg.norm(points - model, axis=1)
+        # the detector's definition sits off the body model's by its fixed bias (RMS 2 cm body, 5 mm details)
+        assert np.sqrt(np.mean(offset[:25] ** 2)) == pytest.approx(settings.detector.bias, rel=0.5)
+        assert np.sqrt(np.mean(offset[25:] ** 2)) == pytest.approx(settings.detector.bias_detail, rel=0.5)
         for name, camera in cameras.items():
             if camera.role != "rgb":
                 continue
@@ -104,6 +114,10 @@ def test_annots_are_the_ground_truth_keypoints_with_detector_noise(capture, sett
     # a 2-D Gaussian of sigma s has median radius s sqrt(2 ln 2) = 1.18 s; outliers and swaps sit in the tail
     assert np.median(errors) < 1.5 * settings.detector.pixel_noise
     assert len(errors) > 0.5 * len(FRAMES) * 4 * NUM_KEYPOINTS
+
+
+def _keypoints3d(path) -> np.ndarray:
+    return np.array(json.loads(path.read_text())[0]["keypoints3d"])[:, :3]
 
 
 def test_body_parameters_reproduce_the_ground_truth_keypoints(capture, anny_model_file):
@@ -218,9 +232,20 @@ def test_ir_stereo_pair_gives_valid_disparity_on_the_person(capture):
     assert foreground.sum() > 300 and (disparity[foreground] > 0).mean() >= 0.8
 
 
+# the easy detector's settings other than its rates (config/detectors/easy.yaml)
+EASY = dict(
+    occluded_error=0.0,
+    confidence_visible=(8.0, 2.0),
+    confidence_occluded=(2.0, 6.0),
+    limb_swap=0.0,
+    bias=0.0,
+    bias_detail=0.0,
+)
+
+
 def test_detector_statistics_match_the_configured_rates():
     rng = np.random.default_rng(0)
-    noise = DetectorNoise(pixel_noise=2.0, dropout=0.1, occluded_detected=0.2, swap=0.05, outlier=0.05)
+    noise = DetectorNoise(pixel_noise=2.0, dropout=0.1, occluded_detected=0.2, swap=0.05, outlier=0.05, **EASY)
     camera = Camera(K=[[500, 0, 320], [0, 500, 240], [0, 0, 1]], t=[0, 0, 3.0], width=640, height=480)
     points = np.c_[rng.uniform(-0.5, 0.5, (NUM_KEYPOINTS, 2)), np.zeros(NUM_KEYPOINTS)]
     visible = rng.random(NUM_KEYPOINTS) < 0.8
@@ -241,6 +266,79 @@ def test_detector_statistics_match_the_configured_rates():
     assert close(reported[:, ~visible].mean(), 0.2, reported[:, ~visible].size)
     assert close(outlier[reported].mean(), 0.05, reported.sum())
     assert np.std(clean_error) == pytest.approx(2.0, rel=0.05)
+
+
+def _hidden_views(noise: DetectorNoise, views: int = 3000, hidden: float = 0.25):
+    """Detections of points on a plane, a fraction `hidden` of them hidden, in `views` views: (detections, visible,
+    truth pixels)."""
+    rng = np.random.default_rng(0)
+    camera = Camera(K=[[500, 0, 320], [0, 500, 240], [0, 0, 1]], t=[0, 0, 3.0], width=640, height=480)
+    points = np.c_[rng.uniform(-0.5, 0.5, (NUM_KEYPOINTS, 2)), np.zeros(NUM_KEYPOINTS)]
+    visible = rng.random(NUM_KEYPOINTS) >= hidden
+    return [detect(points, visible, camera, noise, rng) for _ in range(views)], visible, camera.project(points)
+
+
+def _confidence_separation(detections, visible) -> float:
+    """How well confidence tells seen from hidden reported keypoints: the probability that a seen one is more
+    confident than a hidden one (the area under the ROC curve; 0.5: not at all, 1: exactly)."""
+    confidence = np.array([d.keypoints[:, 2] for d in detections if not d.swapped and d.limb_swapped is None])
+    outlier = np.array([d.outlier for d in detections if not d.swapped and d.limb_swapped is None])
+    reported = (confidence > 0) & ~outlier
+    seen, hidden = confidence[reported & visible], confidence[reported & ~visible]
+    ranks = np.argsort(np.argsort(np.r_[seen, hidden]))
+    return float((ranks[: len(seen)].sum() - len(seen) * (len(seen) - 1) / 2) / (len(seen) * len(hidden)))
+
+
+def test_the_default_detector_guesses_hidden_keypoints_and_its_confidence_does_not_reveal_them():
+    real = DetectorNoise()
+    detections, visible, truth = _hidden_views(real)
+    plain = [d for d in detections if not d.swapped and d.limb_swapped is None]
+    reported = np.array([(d.keypoints[:, 2] > 0) & ~d.outlier for d in plain])
+    errors = np.concatenate([np.linalg.norm(d.keypoints[:, :2] - truth, axis=1)[r] for d, r in zip(plain, reported)])
+    hidden = np.concatenate([~visible[r] for r in reported])
+    assert reported[:, ~visible].mean() == pytest.approx(real.occluded_detected, abs=0.02)
+    # a guess is off by 5 % of the box height per axis (a 2-D Gaussian's median radius is 1.18 sigma): tens of
+    # pixels at the paper's resolution, where a seen keypoint is off by 1.5 px
+    box_height = 1.2 * np.ptp(truth[:, 1])
+    assert np.median(errors[hidden]) == pytest.approx(1.18 * real.occluded_error * box_height, rel=0.15)
+    assert np.median(errors[~hidden]) == pytest.approx(1.18 * real.pixel_noise, rel=0.15)
+    assert _confidence_separation(detections, visible) < 0.85
+    easy, easy_visible, _ = _hidden_views(DetectorNoise(occluded_detected=0.1, **EASY))
+    assert _confidence_separation(easy, easy_visible) > 0.98
+
+
+def test_the_default_detector_swaps_single_limbs_at_its_rate():
+    noise = DetectorNoise(swap=0.0, limb_swap=0.2, outlier=0.0, dropout=0.0)
+    detections, _, truth = _hidden_views(noise, views=1000, hidden=0.0)
+    limbs = [d.limb_swapped for d in detections]
+    assert np.mean([limb is not None for limb in limbs]) == pytest.approx(0.2, abs=0.05)
+    assert {"arms", "legs"} == {limb for limb in limbs if limb}
+    names = list(KEYPOINT_NAMES)
+    arms = next(d for d in detections if d.limb_swapped == "arms").keypoints[:, :2]
+    # the arms and their hands trade sides; the legs stay
+    for left, right in (("left_wrist", "right_wrist"), ("left_hand_index_4", "right_hand_index_4")):
+        assert np.linalg.norm(arms[names.index(left)] - truth[names.index(right)]) < 10
+    assert np.linalg.norm(arms[names.index("left_knee")] - truth[names.index("left_knee")]) < 10
+
+
+def test_detector_keypoints_carry_their_bias_with_the_pose(anny_model_file):
+    body = load_body_model(anny_model_file)
+    lbs = LBS(body, dtype=torch.float64)
+    carriers = keypoint_carriers(np.asarray(body.keypoint_regressor), np.asarray(body.weights))
+    names = list(KEYPOINT_NAMES)
+    joints = [str(name) for name in body.joint_names]
+    assert joints[carriers[names.index("left_knee")]].startswith("lowerleg01.L")
+    bias = detector_bias(DetectorNoise(), np.random.default_rng([0, 9]))
+    assert np.sqrt(np.mean(np.sum(bias[:25] ** 2, axis=1))) == pytest.approx(0.02, rel=0.3)
+    pose = torch.zeros(1, lbs.num_joints, 3, dtype=torch.float64)
+    pose[0, 0] = torch.tensor([0.0, np.pi / 2, 0.0])  # the whole body turned a quarter about the vertical
+    rest, turned = lbs(), lbs(pose=pose)
+    at_rest = detector_keypoints(lbs.keypoints(rest)[0].numpy(), rest.transforms[0].numpy(), carriers, bias)
+    posed = detector_keypoints(lbs.keypoints(turned)[0].numpy(), turned.transforms[0].numpy(), carriers, bias)
+    rotation = turned.transforms[0, 0, :3, :3].numpy()
+    # the detector's points turn with the body: its offsets are fixed in the body's frame, not the world's
+    origin = turned.transforms[0, 0, :3, 3].numpy()
+    assert np.allclose(posed, at_rest @ rotation.T + origin, atol=1e-6)
 
 
 @pytest.fixture(scope="module")

@@ -40,6 +40,7 @@ __all__ = [
     "ACTION_COLUMNS",
     "FRAME_COLUMNS",
     "Alignment",
+    "keypoint_jitter",
     "score_action",
     "seen_from",
     "true_body",
@@ -61,6 +62,9 @@ FRAME_COLUMNS = (
     "triangulated_body_mm",
     "triangulated_hands_mm",
     "triangulated_face_mm",
+    "triangulated_body_to_detector_mm",
+    "triangulated_hands_to_detector_mm",
+    "triangulated_face_to_detector_mm",
     "fit_joint_mm",
     "fit_vertex_mm",
     "fit_body_mm",
@@ -99,6 +103,10 @@ class Alignment:
     def points(self, points: np.ndarray) -> np.ndarray:
         """Points (..., 3) of the calibrated world in the truth's."""
         return points @ self.rotation.T + self.translation
+
+    def to_calibrated(self, points: np.ndarray) -> np.ndarray:
+        """Points (..., 3) of the truth's world in the calibrated one (the inverse of `points`)."""
+        return (points - self.translation) @ self.rotation
 
     def camera(self, camera: Camera) -> Camera:
         """`camera` of the calibrated world as a camera of the truth's (same image, same intrinsics)."""
@@ -185,6 +193,10 @@ def score_action(
         row.update(_depth_scores(folder, scene, alignment, frame))
         row.update(_scan_scores(folder, truth, scene, truth_cameras, alignment, frame, samples))
         row.update(_triangulation_scores(triangulated[frame], true_keypoints[frame]))
+        aimed = capture_root / "gt" / "detector_keypoints3d" / f"{frame:06d}.json"
+        if aimed.is_file():  # captures of the first releases have none: their detector aimed at the body's
+            aimed_at = read_keypoints3d(aimed)[:, :3]
+            row.update(_triangulation_scores(triangulated[frame], aimed_at, suffix="_to_detector"))
         row.update(_lited_scores(folder, truth, alignment, frame, samples))
         rows.append(row)
     table = pd.DataFrame(rows)
@@ -279,15 +291,16 @@ def _triangulated(folder: Path, alignment: Alignment, frame: int) -> np.ndarray 
     return keypoints
 
 
-def _triangulation_scores(ours: np.ndarray | None, truth: np.ndarray) -> dict:
+def _triangulation_scores(ours: np.ndarray | None, truth: np.ndarray, suffix: str = "") -> dict:
     """Mean distance (mm) of the triangulated keypoints `ours` (118, 4) to the true ones (118, 3), per part, over the
-    keypoints found."""
+    keypoints found: the body model's keypoints, or with suffix "_to_detector" those the simulated detector aims at
+    (its own definition, off the body model's by its bias), which measure the triangulation alone."""
     if ours is None:
-        return {f"triangulated_{part}_mm": np.nan for part in _PARTS}
+        return {f"triangulated_{part}{suffix}_mm": np.nan for part in _PARTS}
     error = np.linalg.norm(ours[:, :3] - truth, axis=1) * 1000
     found = ours[:, 3] > 0
     return {
-        f"triangulated_{part}_mm": float(error[rows][found[rows]].mean()) if found[rows].any() else np.nan
+        f"triangulated_{part}{suffix}_mm": float(error[rows][found[rows]].mean()) if found[rows].any() else np.nan
         for part, rows in _PARTS.items()
     }
 
@@ -344,13 +357,16 @@ def _fit_scores(fit, lbs: LBS, capture_root: Path, alignment: Alignment, frames,
     )
     missing = np.zeros((len(keypoints_truth[0]), 4))
     found = np.stack([missing if triangulated[frame] is None else triangulated[frame] for frame in fitted])
-    jitter = _jitter(np.asarray(fitted), keypoints, found, keypoints_truth)
+    jitter = keypoint_jitter(np.asarray(fitted), keypoints, found, keypoints_truth)
     return table, jitter
 
 
-def _jitter(frames, fitted, triangulated, truth) -> dict:
-    """Jitter of the fitted (F, M, 3) and triangulated (F, M, 4) keypoints against the truth (F, M, 3) over the runs
-    of three consecutive frames in `frames` (F,)."""
+def keypoint_jitter(frames, fitted, triangulated, truth) -> dict:
+    """Jitter (mm per frame squared) of the fitted (F, M, 3) and triangulated (F, M, 4: x, y, z, confidence)
+    keypoints, metres, against the truth (F, M, 3): mean |acceleration - the truth's| over the runs of three
+    consecutive frames in `frames` (F,) and the keypoints triangulated in all three, as `jitter_fit` and
+    `jitter_triangulated`; `truth_acceleration`, the true keypoints' mean |acceleration| there. NaN without such a
+    run."""
     middle = [k for k in range(1, len(frames) - 1) if frames[k - 1] == frames[k] - 1 and frames[k + 1] == frames[k] + 1]
     if not middle:
         return dict.fromkeys(("jitter_fit", "jitter_triangulated", "truth_acceleration"), np.nan)

@@ -46,9 +46,15 @@ properties:
         properties:
           pixel_noise: {type: number, minimum: 0, default: 1.5, description: "pixels, standard deviation of a good detection's error"}
           dropout: {type: number, minimum: 0, maximum: 1, default: 0.03, description: fraction of visible keypoints missed}
-          occluded_detected: {type: number, minimum: 0, maximum: 1, default: 0.1, description: fraction of occluded keypoints still reported (at low confidence)}
+          occluded_detected: {type: number, minimum: 0, maximum: 1, default: 0.5, description: fraction of occluded keypoints still reported (guessed)}
+          occluded_error: {type: number, minimum: 0, default: 0.05, description: "standard deviation of a reported occluded keypoint's guess per axis, as a fraction of the person's box height"}
+          confidence_visible: {type: array, items: {type: number, exclusiveMinimum: 0}, minItems: 2, maxItems: 2, default: [5.0, 2.0], description: "Beta (a, b) of the confidence of a seen keypoint"}
+          confidence_occluded: {type: array, items: {type: number, exclusiveMinimum: 0}, minItems: 2, maxItems: 2, default: [3.0, 3.0], description: "Beta (a, b) of the confidence of a guessed occluded keypoint"}
           swap: {type: number, minimum: 0, maximum: 1, default: 0.02, description: fraction of views with left and right exchanged}
+          limb_swap: {type: number, minimum: 0, maximum: 1, default: 0.03, description: fraction of views with the left and right of one limb (arms or legs) exchanged}
           outlier: {type: number, minimum: 0, maximum: 1, default: 0.02, description: fraction of keypoints replaced by a random point in the person's box}
+          bias: {type: number, minimum: 0, default: 0.02, description: "metres, RMS length of each body keypoint's fixed offset from the body model's keypoint"}
+          bias_detail: {type: number, minimum: 0, default: 0.005, description: "metres, the same for hand and face keypoints"}
       ir_sensor:
         type: object
         default: {}

@@ -3,7 +3,8 @@ session, in the layout of docs/architecture.md, with ground truth under gt/ that
 
 Capture folder: rig.yaml; rgb/<cam>/<frame>.png; ir/<cam>/<frame>.png; background/{rgb,ir}/<cam>.png;
 annots/<cam>/<frame>.json (simulated detector, RGB cameras); contact_sheet.png; gt/cameras.json,
-gt/meshes/<frame>.ply (posed clothed surface), gt/body/<frame>.json (body parameters), gt/keypoints3d/<frame>.json,
+gt/meshes/<frame>.ply (posed clothed surface), gt/body/<frame>.json (body parameters), gt/keypoints3d/<frame>.json
+(the body model's keypoints), gt/detector_keypoints3d/<frame>.json (the simulated detector's, biased from those),
 gt/masks/<cam>/<frame>.png, gt/texture.png, gt/clothed_rest.obj (the clothed rest mesh with its texture),
 gt/subject.json. Calibration folder: rig.yaml, floor.yaml, charuco/<cam>/<k>.png, gt/cameras.json, gt/board_poses.json,
 gt/floor_pose.json.
@@ -39,7 +40,15 @@ from smplxlite.synthetic.calibration import (
     board_world_vertices,
     floor_pose,
 )
-from smplxlite.synthetic.detector import DetectorNoise, detect, keypoint_visibility, write_annots
+from smplxlite.synthetic.detector import (
+    DetectorNoise,
+    detect,
+    detector_bias,
+    detector_keypoints,
+    keypoint_carriers,
+    keypoint_visibility,
+    write_annots,
+)
 from smplxlite.synthetic.environment import studio
 from smplxlite.synthetic.motion import action_motion
 from smplxlite.synthetic.presets import Preset, preset
@@ -229,6 +238,8 @@ class _Capture:
         ]
         self.rays = {name: camera_rays(camera) for name, camera in self.rig.cameras.items()}
         self.tolerance = _keypoint_tolerance(body, self.rest_vertices + self.garments.offsets)
+        self.carriers = keypoint_carriers(np.asarray(body.keypoint_regressor), np.asarray(body.weights))
+        self.detector_bias = detector_bias(settings.detector, np.random.default_rng([settings.seed, 9]))
         clip = max(settings.preset.frames_per_action, max(self.frames) + 1)
         self.motion = capture_motion(settings, body, subject_name, action, clip, self.rest_joints)
 
@@ -303,6 +314,7 @@ class _Capture:
             0
         ].numpy()
         keypoints = self.lbs.keypoints(output)[0].numpy()
+        aimed = detector_keypoints(keypoints, output.transforms[0].numpy(), self.carriers, self.detector_bias)
         person = TexturedMesh.from_arrays(clothed, self.body.f, self.body.vt, self.body.ft, self.texture)
         scene, albedo = self._scene(clothed)
         rng = np.random.default_rng([self.settings.seed, 8, frame, *map(ord, self.person.name + self.action)])
@@ -314,8 +326,8 @@ class _Capture:
                 image = self._noisy(view.image.numpy(), rng)
                 write_image(self.root / "rgb" / name / f"{stem}.png", image)
                 mask = view.geometry == 0
-                visible = keypoint_visibility(scene, camera, keypoints, self.tolerance)
-                detections = detect(keypoints, visible, camera, self.settings.detector, rng)
+                visible = keypoint_visibility(scene, camera, aimed, self.tolerance)
+                detections = detect(aimed, visible, camera, self.settings.detector, rng)
                 write_annots(self.root / "annots" / name / f"{stem}.json", detections, camera, f"rgb/{name}/{stem}.png")
             else:
                 image = self._ir_view(scene, albedo, name, rng)
@@ -326,10 +338,11 @@ class _Capture:
             if sum(role == camera.role for role, _, _ in views) < _SHEET_VIEWS[camera.role]:
                 views.append((camera.role, image, mask))
         write_mesh(self.root / "gt" / "meshes" / f"{stem}.ply", Mesh(clothed, self.body.f))
-        write_text_atomic(
-            self.root / "gt" / "keypoints3d" / f"{stem}.json",
-            json.dumps([{"id": 0, "keypoints3d": np.c_[keypoints, np.ones(len(keypoints))].round(6).tolist()}]) + "\n",
-        )
+        for folder, points in (("keypoints3d", keypoints), ("detector_keypoints3d", aimed)):
+            write_text_atomic(
+                self.root / "gt" / folder / f"{stem}.json",
+                json.dumps([{"id": 0, "keypoints3d": np.c_[points, np.ones(len(points))].round(6).tolist()}]) + "\n",
+            )
         write_text_atomic(
             self.root / "gt" / "body" / f"{stem}.json",
             json.dumps(self._body_parameters(frame, output, translation)) + "\n",
