@@ -59,7 +59,7 @@ METRICS = (
     ("fit_hands_mm", "mean", None, "fit hand keypoints, mm"),
     ("fit_face_ratio", "mean", 1.5, "fit face keypoints / triangulated (goal 1.5)"),
     ("jitter_ratio", "mean", 1.0, "fit jitter / triangulated jitter (goal below 1)"),
-    ("lited_scan_mm", "mean", None, "Lite-D chamfer to the scan, mm"),
+    ("lited_scan_mm", "mean", 3.5, "Lite-D chamfer to the scan, mm (goal 3.5: 1.5 x the demo's worst)"),
     ("lited_truth_mm", "mean", None, "Lite-D chamfer to the truth, mm"),
     ("flipped", "sum", 0, "flipped faces in face, hands and feet (goal 0)"),
     ("seconds_per_frame", "mean", None, "seconds per frame, stages 2 to 10"),
