@@ -7,13 +7,13 @@ a capture), and the run takes `--frames` consecutive frames of it around the act
 whose joints turn farthest from the rest pose, summed over the joints below the root): the hardest frames of the
 action and a window over which jitter is measured. Calibration runs once; the run is an ordinary Snakemake run in
 `--workdir` (its own config and captures sheet, written here), so a second call resumes where the first stopped and
-`--score-only` scores what is there. `--subjects` and `--actions` choose the cells that a call runs (the sheet
-always holds all 75); every cell run through Lite-D is scored. `--detector easy` generates the captures with the
-detector of the first releases (config/detectors/easy.yaml) instead of the default one, for comparison; each
-detector needs its own working directory.
+`--score-only` scores what is there (`--run-only` runs without scoring, for a sweep run in several calls). `--subjects`
+and `--actions` choose the cells that a call runs (the sheet always holds all 75); every cell run through Lite-D is
+scored. `--detector easy` generates the captures with the detector of the first releases (config/detectors/easy.yaml)
+instead of the default one, for comparison; each detector needs its own working directory.
 
     python benchmarks/sweep.py [--workdir runs/sweep] [--subjects s01 s02] [--actions walking posing]
-        [--frames 3] [--clip 200] [--cores 2] [--detector real|easy] [--score-only]
+        [--frames 3] [--clip 200] [--cores 2] [--detector real|easy] [--score-only | --run-only]
         [--picture docs/images/sweep.png]
 
 Needs the anny body model in the working directory (the run converts it first). Run from the repository root.
@@ -81,7 +81,8 @@ def main() -> None:
         help="the simulated detector: the default (as hard as a real one) or config/detectors/easy.yaml; "
         "give each its own --workdir",
     )
-    parser.add_argument("--score-only", action="store_true")
+    parser.add_argument("--score-only", action="store_true", help="score the cells run so far, run nothing")
+    parser.add_argument("--run-only", action="store_true", help="run the chosen cells, score nothing")
     parser.add_argument("--picture", type=Path, default=None, help="heat map PNG (default: <workdir>/sweep.png)")
     arguments = parser.parse_args()
     workdir = arguments.workdir.resolve()
@@ -98,6 +99,8 @@ def main() -> None:
         started = time.perf_counter()
         _snakemake(workdir, arguments.cores, "--keep-going", *targets)
         _add_seconds(workdir, time.perf_counter() - started)
+    if arguments.run_only:
+        return
     frames, actions = _score(workdir, sheet)
     frames.to_csv(workdir / "scores_frames.tsv", sep="\t", index=False)
     actions.to_csv(workdir / "scores_actions.tsv", sep="\t", index=False)
