@@ -234,12 +234,15 @@ def _heat_map(cells: pd.DataFrame, path: Path) -> None:
     import matplotlib.pyplot as plt
 
     shown = [(column, goal, title) for column, _, goal, title in METRICS if goal is not None]
-    figure, axes = plt.subplots(len(shown), 1, figsize=(12, 2.0 * len(shown)), constrained_layout=True)
+    rows = cells.subject.nunique()
+    figure, axes = plt.subplots(len(shown), 1, figsize=(12, (1.4 + 0.3 * rows) * len(shown)), constrained_layout=True)
     for axis, (column, goal, title) in zip(axes, shown):
         table = _grid(cells, column)
         values = table.to_numpy(dtype=float)
         shown_values = values if goal == 0 else values / goal
-        image = axis.imshow(shown_values, cmap="RdYlGn_r", vmin=0, vmax=2 if goal else max(1, np.nanmax(values)))
+        image = axis.imshow(
+            shown_values, cmap="RdYlGn_r", vmin=0, vmax=2 if goal else max(1, np.nanmax(values)), aspect="auto"
+        )
         axis.set_xticks(range(len(table.columns)), table.columns, rotation=30, ha="right", fontsize=8)
         axis.set_yticks(range(len(table.index)), table.index, fontsize=8)
         axis.set_title(title, fontsize=9)
