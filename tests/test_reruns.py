@@ -60,7 +60,7 @@ def test_a_changed_parameter_reruns_its_stage_and_what_depends_on_it(run_copy):
     config = yaml.safe_load((run_copy / "config" / "tiny" / "config.yaml").read_text())
     config["lited"] = {"weight_smooth": 20.0}
     changed = run_copy / "config" / "changed.yaml"
-    changed.write_text(yaml.safe_dump(config))
+    changed.write_text(yaml.safe_dump(config, sort_keys=False))
     jobs = planned_jobs(run_copy, f"--configfile={changed}")
     assert rules_of(jobs) == once(AVATAR_AND_TABLES | RUN | {"mean_texture"}) + Counter(
         {"lited": 2, "lited_texture": 2, "evaluation": 2}
