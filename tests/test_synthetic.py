@@ -11,11 +11,12 @@ import pytest
 import torch
 
 from smplxlite.body import LBS, load_body_model
-from smplxlite.body.keypoints import KEYPOINT_NAMES, NUM_KEYPOINTS
+from smplxlite.body.keypoints import BODY, KEYPOINT_NAMES, NUM_KEYPOINTS
 from smplxlite.geometry import Camera
 from smplxlite.io.cameras import read_cameras_json
 from smplxlite.io.capture import read_capture, validate_capture
 from smplxlite.io.images import read_image
+from smplxlite.io.keypoints import read_keypoints3d
 from smplxlite.io.meshes import read_mesh
 from smplxlite.synthetic import ACTIONS, SyntheticSettings, generate_capture
 from smplxlite.synthetic.calibration import BoardPose, board_world_vertices, charuco_board
@@ -98,12 +99,12 @@ def test_annots_are_the_detectors_own_keypoints_with_noise(capture, settings):
     cameras = read_cameras_json(capture / "gt" / "cameras.json")
     errors = []
     for frame in FRAMES:
-        points = _keypoints3d(capture / "gt" / "detector_keypoints3d" / f"{frame:06d}.json")
-        model = _keypoints3d(capture / "gt" / "keypoints3d" / f"{frame:06d}.json")
+        points = read_keypoints3d(capture / "gt" / "detector_keypoints3d" / f"{frame:06d}.json")[:, :3]
+        model = read_keypoints3d(capture / "gt" / "keypoints3d" / f"{frame:06d}.json")[:, :3]
         offset = np.linalg.norm(points - model, axis=1)
         # the detector's definition sits off the body model's by its fixed bias (RMS 2 cm body, 5 mm details)
-        assert np.sqrt(np.mean(offset[:25] ** 2)) == pytest.approx(settings.detector.bias, rel=0.5)
-        assert np.sqrt(np.mean(offset[25:] ** 2)) == pytest.approx(settings.detector.bias_detail, rel=0.5)
+        assert np.sqrt(np.mean(offset[BODY] ** 2)) == pytest.approx(settings.detector.bias, rel=0.5)
+        assert np.sqrt(np.mean(offset[BODY.stop :] ** 2)) == pytest.approx(settings.detector.bias_detail, rel=0.5)
         for name, camera in cameras.items():
             if camera.role != "rgb":
                 continue
@@ -114,10 +115,6 @@ def test_annots_are_the_detectors_own_keypoints_with_noise(capture, settings):
     # a 2-D Gaussian of sigma s has median radius s sqrt(2 ln 2) = 1.18 s; outliers and swaps sit in the tail
     assert np.median(errors) < 1.5 * settings.detector.pixel_noise
     assert len(errors) > 0.5 * len(FRAMES) * 4 * NUM_KEYPOINTS
-
-
-def _keypoints3d(path) -> np.ndarray:
-    return np.array(json.loads(path.read_text())[0]["keypoints3d"])[:, :3]
 
 
 def test_body_parameters_reproduce_the_ground_truth_keypoints(capture, anny_model_file):
