@@ -1,7 +1,9 @@
 """Multi-stage fit of a body model (SMPL-X, the open default, any model file) to the 3D and 2D keypoints of an
 action, batched over its frames (stage 8, docs/architecture.md), in the way EasyMocap fits SMPL-X, with the same stages:
 
-1. shape: shape coefficients from limb lengths (the median of each limb over the action's frames);
+1. shape: shape coefficients from limb lengths (the median of each limb over the action's frames); then, per frame,
+   3D keypoints whose limbs are far longer or shorter than the fitted shape's are dropped (a wrist triangulated
+   on the wrong side of the body, a toe on the floor half a metre away) before they steer the later stages;
 2. global: per frame rotation and translation, from a rigid alignment of the torso keypoints, then refined;
 3. body: body joints (torso, limbs, head, feet) to the body keypoints;
 4. hands and face: finger joints to the hand keypoints, expression and face joints to the face keypoints;
@@ -28,7 +30,7 @@ from smplxlite.body.keypoints import BODY, FACE, LEFT_HAND, RIGHT_HAND
 from smplxlite.body.lbs import LBS, axis_angle_to_matrix, matrix_to_axis_angle
 from smplxlite.body.model import BodyModel
 from smplxlite.body_fit.keypoint_model import JointGroups, joint_groups, keypoint_body_model
-from smplxlite.body_fit.losses import LIMBS, acceleration, geman_mcclure, limb_lengths
+from smplxlite.body_fit.losses import LIMBS, PLAUSIBILITY_LIMBS, acceleration, geman_mcclure, limb_lengths
 from smplxlite.errors import SmplxliteError
 from smplxlite.geometry import Camera, Projection
 from smplxlite.settings import schema_settings
@@ -51,7 +53,9 @@ class BodyFitSettings:
     min_confidence: keypoints below it are ignored; weight_*: weights of the terms (data terms per keypoint,
     priors per parameter, all as means); pose_limit_*: the largest rotation angle (rad) of a joint of each group;
     iterations: L-BFGS iterations per stage (shape, global, body, hands_face, refine); free_shape_in_refine: let
-    the shape move in the last stage; device: 'cpu', 'cuda' or 'auto'."""
+    the shape move in the last stage; limb_outlier_fraction, limb_outlier_min: a 3D keypoint is dropped from a
+    frame when its limbs' lengths differ from the fitted shape's by more than the larger of this fraction of the
+    shape's length and this many metres; device: 'cpu', 'cuda' or 'auto'."""
 
     sigma_3d: float
     sigma_3d_initial: float
@@ -73,6 +77,8 @@ class BodyFitSettings:
     pose_limit_face: float
     iterations: tuple[int, ...]
     free_shape_in_refine: bool
+    limb_outlier_fraction: float
+    limb_outlier_min: float
     device: str
 
     def __post_init__(self) -> None:
@@ -92,13 +98,15 @@ class BodyFitSettings:
 class BodyFit:
     """The fitted parameters of an action of F frames: betas (B,), pose (F, K, 3) axis-angle with joint 0 the
     global rotation about the root joint, translation (F, 3) metres, expression (F, E); keypoints (F, 118, 3) of
-    the fitted model; per-stage objective values and seconds in `stages`."""
+    the fitted model; dropped (F, 118) bool: the 3D keypoints left out for implausible limbs; per-stage objective
+    values and seconds in `stages`."""
 
     betas: np.ndarray
     pose: np.ndarray
     translation: np.ndarray
     expression: np.ndarray
     keypoints: np.ndarray
+    dropped: np.ndarray
     stages: list[dict] = field(default_factory=list)
 
 
@@ -157,6 +165,7 @@ class _Problem:
         self.limits[self.groups.face] = settings.pose_limit_face
         self.limits[0] = float("inf")
         self.stages: list[dict] = []
+        self.dropped = np.zeros(confidence.shape, dtype=bool)
         if not (confidence > 0).any():
             raise BodyFitError("no 3D keypoint in any frame: nothing to fit")
 
@@ -165,6 +174,7 @@ class _Problem:
     def run(self) -> None:
         iterations = dict(zip(STAGES, self.settings.iterations))
         self._stage("shape", [self.betas], iterations["shape"], self._shape_objective)
+        self._drop_implausible_limbs()
         self._initial_global()
         body = np.concatenate([[0], self.groups.body])
         self._aim_bones(self.groups.body)
@@ -247,6 +257,44 @@ class _Problem:
         log.info(
             "fit stage %s: objective %.5g -> %.5g in %d evaluations, %.1f s", name, first, last, evaluations, seconds
         )
+
+    def _drop_implausible_limbs(self) -> None:
+        """Leave out, per frame, the 3D keypoints that make limbs (PLAUSIBILITY_LIMBS) implausibly long or short for
+        the fitted shape. A bad limb's two ends are suspects; the one with the largest share of bad limbs among its
+        seen ones goes first (then the one with more bad limbs, then the less confident), and the limbs are judged
+        again without it, until no bad limb is left: a wrist far off spoils only its forearm and goes, an elbow far
+        off spoils both arm bones and goes, leaving shoulder and wrist."""
+        settings = self.settings
+        with torch.no_grad():
+            rest = self.lbs.keypoints(self.lbs(betas=self.betas[None]))[0].cpu().numpy()
+        first, second = np.array(PLAUSIBILITY_LIMBS).T
+        expected = limb_lengths(rest, PLAUSIBILITY_LIMBS)
+        allowed = np.maximum(settings.limb_outlier_fraction * expected, settings.limb_outlier_min)
+        target = self.target.cpu().numpy()
+        confidence = self.confidence.cpu().numpy().copy()
+        bad_limbs = np.abs(limb_lengths(target, PLAUSIBILITY_LIMBS) - expected) > allowed  # (F, L)
+        for frame in np.flatnonzero(bad_limbs.any(1)):
+            seen = confidence[frame] > 0
+            while True:
+                live = seen[first] & seen[second]
+                bad = live & bad_limbs[frame]
+                if not bad.any():
+                    break
+                count_bad = np.bincount(np.r_[first[bad], second[bad]], minlength=len(seen))
+                count_live = np.bincount(np.r_[first[live], second[live]], minlength=len(seen))
+                share = count_bad / np.maximum(count_live, 1)
+                suspects = np.flatnonzero(count_bad)
+                worst = max(suspects, key=lambda key: (share[key], count_bad[key], -confidence[frame, key]))
+                seen[worst] = False
+                confidence[frame, worst] = 0.0
+                self.dropped[frame, worst] = True
+        if self.dropped.any():
+            log.info(
+                "%d 3D keypoints in %d frames left out: their limbs are implausible for the fitted shape",
+                self.dropped.sum(),
+                self.dropped.any(1).sum(),
+            )
+            self.confidence = torch.as_tensor(confidence, dtype=self.confidence.dtype, device=self.confidence.device)
 
     def _initial_global(self) -> None:
         """Per frame rotation and translation that carry the rest pose's torso keypoints onto the observed ones
@@ -428,6 +476,7 @@ class _Problem:
             numpy(self.translation),
             numpy(self.expression),
             numpy(keypoints),
+            self.dropped,
             self.stages,
         )
 
@@ -491,8 +540,8 @@ def fit_action(
     cameras_path. Writes out_dir/smpl/<frame:06d>.json (EasyMocap smpl layout: Rh, Th, poses with the root's
     three zeros first, shapes, expression), out_dir/fit.npz (`smplxlite.io.body_fit`: frames, model,
     joint_names, pose, global_orient, transl, betas, expression, keypoints, and smplx's per-part pose arrays for
-    SMPL-X) and out_dir/summary.tsv (per frame: keypoints used and the mean distance of the fit to them, mm,
-    per part) and out_dir/stages.tsv (objective and seconds per stage)."""
+    SMPL-X) and out_dir/summary.tsv (per frame: keypoints used, the mean distance of the fit to them, mm, and
+    the keypoints dropped for implausible limbs, per part) and out_dir/stages.tsv (objective and seconds per stage)."""
     from smplxlite.body.model import load_body_model
     from smplxlite.io.body_fit import BodyFitFile, write_body_fit
     from smplxlite.io.cameras import read_cameras_json, select_cameras
@@ -523,13 +572,16 @@ def fit_action(
             model=model_name,
         )
         write_smpl(out_dir / "smpl" / f"{frame:06d}.json", parameters)
-        seen = keypoints3d[index, :, 3] > 0
+        seen = (keypoints3d[index, :, 3] > 0) & ~fit.dropped[index]
         distance = np.linalg.norm(fit.keypoints[index] - keypoints3d[index, :, :3], axis=-1) * 1000
         row = {"frame": frame}
         for part, keys in (("body", BODY), ("hands", np.r_[LEFT_HAND, RIGHT_HAND]), ("face", FACE)):
             use = seen[keys]
             row[f"{part}_keypoints"] = int(use.sum())
             row[f"{part}_distance_mm"] = float(distance[keys][use].mean()) if use.any() else float("nan")
+            row[f"{part}_dropped"] = int(fit.dropped[index, keys].sum())
+        if fit.dropped[index].any():
+            log.info("frame %d: 3D keypoints %s left out, implausible limbs", frame, np.flatnonzero(fit.dropped[index]))
         if not seen.any():
             log.warning("frame %d: no 3D keypoint; its fit rests on its neighbours and the priors", frame)
         rows.append(row)

@@ -29,6 +29,9 @@ BODY_LIMBS = (
 )
 _HAND_BONES = tuple((0 if k % 4 == 0 else k, k + 1) for k in range(20))  # wrist or previous point to each point
 LIMBS = BODY_LIMBS + tuple((25 + a, 25 + b) for a, b in _HAND_BONES) + tuple((46 + a, 46 + b) for a, b in _HAND_BONES)
+# The pairs whose lengths judge a 3D keypoint plausible: the limbs, and ankle to small toe, which the shape stage
+# leaves out (a small toe says little of the shape) but which catch a toe triangulated far off.
+PLAUSIBILITY_LIMBS = LIMBS + ((11, 23), (14, 20))
 
 
 def geman_mcclure(squared_residual: torch.Tensor, sigma: float) -> torch.Tensor:

@@ -266,6 +266,8 @@ properties:
         default: [50, 30, 80, 60, 60]
         description: "L-BFGS iterations of the stages shape, global, body, hands_face, refine (0 skips a stage)"
       free_shape_in_refine: {type: boolean, default: true, description: "let the shape coefficients move in the refine stage"}
+      limb_outlier_fraction: {type: number, minimum: 0, default: 0.5, description: "a 3D keypoint is left out of a frame when a limb length differs from the fitted shape's by more than this fraction of it"}
+      limb_outlier_min: {type: number, minimum: 0, default: 0.05, description: "metres, or by more than this, whichever is larger"}
   lite:
     type: object
     default: {}
