@@ -157,8 +157,9 @@ def test_a_frame_without_keypoints_is_fitted_from_its_neighbours(anny_model_file
 
 
 def test_keypoints_far_off_their_limbs_are_left_out(anny_model_file):
-    """A wrist and a small toe triangulated half a metre off (two views agreeing on a guess) are dropped, and the
-    arm and the foot are fitted from the rest; without the check the fit follows them."""
+    """A wrist, an ankle and a small toe triangulated 0.3 to 0.7 m off (two views agreeing on a guess) are dropped,
+    and the arm and the foot are fitted from the rest: the ankle, not the toes and the heel that it spoils the limbs
+    of; without the check the fit follows them."""
     model = load_body_model(anny_model_file)
     lbs = LBS(model, torch.float64)
     pose = torch.zeros(3, model.num_joints, 3, dtype=torch.float64)
@@ -167,12 +168,14 @@ def test_keypoints_far_off_their_limbs_are_left_out(anny_model_file):
     keypoints = np.concatenate([truth, np.ones((3, 118, 1))], axis=-1)
     keypoints[1, 7, :3] += [0.7, 0.0, 0.2]  # left wrist (body25)
     keypoints[2, 20, :3] += [0.0, 0.0, 0.5]  # left small toe
+    keypoints[0, 11, :3] += [0.0, 0.0, -0.3]  # right ankle
     settings = BodyFitSettings(iterations=(20, 20, 30, 10, 10))
     fit = fit_sequence(model, keypoints, settings)
-    assert sorted(zip(*np.nonzero(fit.dropped))) == [(1, 7), (2, 20)]
+    assert sorted(zip(*np.nonzero(fit.dropped))) == [(0, 11), (1, 7), (2, 20)]
     elbow_wrist = [6, 7]
     assert np.linalg.norm(fit.keypoints[1, elbow_wrist] - truth[1, elbow_wrist], axis=-1).max() < 0.03
     assert np.linalg.norm(fit.keypoints[2, 20] - truth[2, 20]) < 0.03
+    assert np.linalg.norm(fit.keypoints[0, 11] - truth[0, 11]) < 0.03
     trusting = fit_sequence(model, keypoints, dataclasses.replace(settings, limb_outlier_fraction=100.0))
     assert not trusting.dropped.any()
     assert np.linalg.norm(trusting.keypoints[1, 7] - truth[1, 7]) > 0.1

@@ -260,10 +260,11 @@ class _Problem:
 
     def _drop_implausible_limbs(self) -> None:
         """Leave out, per frame, the 3D keypoints that make limbs (PLAUSIBILITY_LIMBS) implausibly long or short for
-        the fitted shape. A bad limb's two ends are suspects; the one with the largest share of bad limbs among its
-        seen ones goes first (then the one with more bad limbs, then the less confident), and the limbs are judged
-        again without it, until no bad limb is left: a wrist far off spoils only its forearm and goes, an elbow far
-        off spoils both arm bones and goes, leaving shoulder and wrist."""
+        the fitted shape. A bad limb's two ends are suspects; the one in most bad limbs goes first (then the one
+        with the larger share of bad limbs among its seen ones, then the less confident), and the limbs are judged
+        again without it, until no bad limb is left: an elbow far off spoils both arm bones and goes, leaving
+        shoulder and wrist; an ankle far off spoils the limbs to both toes and goes, not the two toes; a wrist far
+        off spoils its forearm, a bad limb of the elbow's two, and goes."""
         settings = self.settings
         with torch.no_grad():
             rest = self.lbs.keypoints(self.lbs(betas=self.betas[None]))[0].cpu().numpy()
@@ -284,7 +285,7 @@ class _Problem:
                 count_live = np.bincount(np.r_[first[live], second[live]], minlength=len(seen))
                 share = count_bad / np.maximum(count_live, 1)
                 suspects = np.flatnonzero(count_bad)
-                worst = max(suspects, key=lambda key: (share[key], count_bad[key], -confidence[frame, key]))
+                worst = max(suspects, key=lambda key: (count_bad[key], share[key], -confidence[frame, key]))
                 seen[worst] = False
                 confidence[frame, worst] = 0.0
                 self.dropped[frame, worst] = True
