@@ -157,6 +157,48 @@ def test_a_partial_scan_fits_what_it_covers_and_leaves_the_rest_near_the_start(s
     assert result.matched < full.matched
 
 
+def _skirt(truth: Mesh, legs: np.ndarray, rings: int = 12, segments: int = 64) -> tuple[Mesh, np.ndarray]:
+    """`truth` with its thighs under a skirt: the leg faces from the top of the thighs down to the middle of the
+    legs removed, and an elliptic tube (outward normals) around both legs there, 1 cm out at the top and flaring 15 cm
+    per metre below it, like the sweep's s03. Returns the scan and the tube's vertices (P, 3)."""
+    vertices, height = truth.vertices, truth.vertices[:, 1]
+    top, hem = np.percentile(height[legs], 95), np.percentile(height[legs], 55)
+    covered = legs & (height > hem) & (height < top)
+    centre = vertices[legs & (height > hem - 0.02) & (height < top)][:, [0, 2]].mean(0)
+    angles = np.linspace(0, 2 * np.pi, segments, endpoint=False)
+    tube = []
+    for level in np.linspace(top, hem, rings):
+        near = vertices[legs & (np.abs(height - level) < 0.02)][:, [0, 2]]
+        radii = np.abs(near - centre).max(0) + 0.01 + 0.15 * (top - level)
+        ring = centre + radii * np.stack([np.cos(angles), np.sin(angles)], 1)
+        tube.append(np.stack([ring[:, 0], np.full(segments, level), ring[:, 1]], 1))
+    a = np.arange(rings - 1)[:, None] * segments + np.arange(segments)[None]
+    b = np.arange(rings - 1)[:, None] * segments + (np.arange(segments)[None] + 1) % segments
+    tube_faces = np.concatenate([np.stack([a, b, a + segments], -1), np.stack([b, b + segments, a + segments], -1)])
+    faces = np.concatenate([truth.faces[~covered[truth.faces].all(1)], tube_faces.reshape(-1, 3) + len(vertices)])
+    return Mesh(np.concatenate([vertices, *tube]), faces), np.concatenate(tube)
+
+
+def test_a_skirt_is_fitted_by_the_scan_points_that_pull_the_mesh(start, graph, anny_model_file):
+    """Under a skirt, the thighs' closest scan points are the legs below the hem, not the skirt a few cm out: the
+    model-to-scan terms alone leave the skirt where it is (measured: its points 34.9 mm from the fit on average,
+    chamfer 7.2 mm); the scan-to-model term pulls the mesh out to it (12.1 mm, 3.9 mm)."""
+    from smplxlite.metrics import point_to_surface
+
+    lite, posed, _, truth = start
+    source = load_body_model(anny_model_file)
+    names = [str(name) for name in source.joint_names]
+    leg_joints = [index for index, name in enumerate(names) if name.startswith(("upperleg", "lowerleg"))]
+    legs = np.isin(source.weights.argmax(1), leg_joints)
+    scan, skirt = _skirt(truth, legs)
+    faces = lite.f.astype(np.int64)
+    result = fit_lited(posed, faces, graph, scan.vertices, scan.faces, LitedSettings())
+    assert point_to_surface(skirt, Mesh(result.vertices, faces)).mean() < 0.02
+    assert chamfer(Mesh(result.vertices, faces), scan)["chamfer_mm"] < 5.0
+    changes = surface_changes(posed, result.vertices, faces, part_masks(lite))
+    assert changes["face_flipped"] == changes["hands_flipped"] == changes["feet_flipped"] == 0
+
+
 def test_settings_are_checked():
     with pytest.raises(LitedError, match="stages"):
         LitedSettings(stages="all")

@@ -21,6 +21,7 @@ The displacements D of Eq. 4 are the rest-pose offsets that LBS carries onto the
 
 from __future__ import annotations
 
+import functools
 import logging
 import time
 from dataclasses import dataclass, field
@@ -50,6 +51,9 @@ if TYPE_CHECKING:
     import pandas
 
 log = logging.getLogger(__name__)
+# scan points that the scan-to-model term draws (a fixed draw; a demo scan has about 30 000 vertices; 8 000 and
+# 20 000 fitted a sweep frame within 0.04 mm of each other, 20 000 at 5 s more per frame)
+SCAN_SAMPLES = 10000
 
 
 class LitedError(SmplxliteError):
@@ -60,7 +64,8 @@ class LitedError(SmplxliteError):
 class LitedSettings:
     """node_rings: k of the node selection; alpha: reach of a node's weights in base radii; correspondence_updates
     and gauss_newton_steps: of stage 1; weight_*: terms of stage 1 (rigid and smooth at their start values, halved
-    per update down to `relax_floor` of them); max_distance: metres beyond which a closest scan point is no match;
+    per update down to `relax_floor` of them; weight_scan_to_model: scan points pulling the mesh, 0 off);
+    max_distance: metres beyond which a closest scan point is no match;
     max_normal_angle: degrees between the vertex and scan normals beyond which it is no match; shift_updates,
     shift_laplacian, shift_max_distance: stage 2; shift_damping: weight of |delta|^2, which keeps vertices without a
     match near stage 1 (|L delta|^2 alone extrapolates a slope along an unmatched finger); min_matched: fewest
@@ -77,6 +82,7 @@ class LitedSettings:
     weight_plane: float
     weight_rigid: float
     weight_smooth: float
+    weight_scan_to_model: float
     relax_floor: float
     max_distance: float
     max_normal_angle: float
@@ -255,23 +261,26 @@ def _embedded_deformation(vertices, faces, graph: EmbeddedGraph, scan: "_Scan", 
         )
         fit_matrix = select @ warp
         fit_rhs = targets[index].reshape(-1) - select @ base
-        plane = sparse.csr_matrix(
-            (normals[index].reshape(-1), (np.repeat(np.arange(len(index)), 3), np.arange(3 * len(index)))),
-            shape=(len(index), 3 * len(index)),
-        )
-        plane_matrix = plane @ fit_matrix
-        plane_rhs = plane @ fit_rhs
         w_rigid, w_smooth = settings.weight_rigid * factor, settings.weight_smooth * factor
-        linear = (
-            settings.weight_fit * (fit_matrix.T @ fit_matrix)
-            + settings.weight_plane * (plane_matrix.T @ plane_matrix)
-            + w_smooth * (smooth.T @ smooth)
-        ).tocsc()
-        linear_rhs = (
-            settings.weight_fit * (fit_matrix.T @ fit_rhs)
-            + settings.weight_plane * (plane_matrix.T @ plane_rhs)
-            + w_smooth * (smooth.T @ smooth_rhs)
-        )
+        linear = w_smooth * (smooth.T @ smooth)
+        linear_rhs = w_smooth * (smooth.T @ smooth_rhs)
+        for matrix, rhs, target_normals, weight in [
+            (fit_matrix, fit_rhs, normals[index], 1.0),
+            *_scan_to_model(warped, faces, scan, warp, base, settings),
+        ]:
+            rows = np.repeat(np.arange(len(target_normals)), 3)
+            plane = sparse.csr_matrix(
+                (target_normals.reshape(-1), (rows, np.arange(matrix.shape[0]))),
+                shape=(len(target_normals), matrix.shape[0]),
+            )
+            plane_matrix, plane_rhs = plane @ matrix, plane @ rhs
+            linear = linear + weight * (
+                settings.weight_fit * (matrix.T @ matrix) + settings.weight_plane * (plane_matrix.T @ plane_matrix)
+            )
+            linear_rhs = linear_rhs + weight * (
+                settings.weight_fit * (matrix.T @ rhs) + settings.weight_plane * (plane_matrix.T @ plane_rhs)
+            )
+        linear = linear.tocsc()
 
         def energy(values: np.ndarray) -> float:  # up to a constant
             return float(
@@ -297,6 +306,43 @@ def _embedded_deformation(vertices, faces, graph: EmbeddedGraph, scan: "_Scan", 
         )
         factor = max(factor * 0.5, settings.relax_floor)
     return (warp @ x + base).reshape(-1, 3)
+
+
+def _scan_to_model(warped, faces, scan: "_Scan", warp, base, settings: LitedSettings) -> list:
+    """The scan-to-model terms of stage 1: each (sampled, off-border) scan point pulls the closest point of the
+    warped mesh, a barycentric mix of three vertices, onto itself. The model-to-scan terms alone leave a vertex
+    whose closest scan point is the wrong surface where it is: a thigh under a skirt, whose closest scan point is
+    the knee below the hem, not the skirt 10 cm out. Returns [] when the weight is 0, else one (matrix (3P, 12G),
+    rhs (3P,), scan normals (P, 3), weight) entry, the weight scaled by vertices / matched points so that the term
+    weighs as the model-to-scan one."""
+    import open3d as o3d
+
+    if settings.weight_scan_to_model <= 0:
+        return []
+    scene = o3d.t.geometry.RaycastingScene()
+    scene.add_triangles(
+        o3d.core.Tensor(np.asarray(warped, dtype=np.float32)), o3d.core.Tensor(np.asarray(faces, dtype=np.uint32))
+    )
+    points, scan_normals = scan.samples
+    answer = scene.compute_closest_points(o3d.core.Tensor(points.astype(np.float32)))
+    closest = answer["points"].numpy().astype(np.float64)
+    triangle = answer["primitive_ids"].numpy().astype(np.int64)
+    model_normals = answer["primitive_normals"].numpy().astype(np.float64)
+    good = (np.linalg.norm(closest - points, axis=1) < settings.max_distance) & (
+        (model_normals * scan_normals).sum(1) > np.cos(np.radians(settings.max_normal_angle))
+    )
+    if not good.any():
+        return []
+    uv = answer["primitive_uvs"].numpy().astype(np.float64)[good]
+    barycentrics = np.stack([1.0 - uv[:, 0] - uv[:, 1], uv[:, 0], uv[:, 1]], axis=1)  # (P, 3)
+    corners = faces[triangle[good]]  # (P, 3)
+    count = len(corners)
+    rows = (3 * np.arange(count)[:, None, None] + np.arange(3)[None, None, :]).repeat(3, axis=1)  # (P, corner, axis)
+    columns = 3 * corners[:, :, None] + np.arange(3)[None, None, :]
+    values = np.broadcast_to(barycentrics[:, :, None], rows.shape)
+    mix = sparse.csr_matrix((values.ravel(), (rows.ravel(), columns.ravel())), shape=(3 * count, 3 * len(warped)))
+    weight = settings.weight_scan_to_model * len(warped) / count
+    return [(mix @ warp, points[good].reshape(-1) - mix @ base, scan_normals[good], weight)]
 
 
 def _smoothness(graph: EmbeddedGraph, g: np.ndarray) -> tuple[sparse.csr_matrix, np.ndarray]:
@@ -404,10 +450,19 @@ class _Scan:
         band[boundary_edges(faces).ravel()] = True
         band = grow(band, adjacency(faces, len(vertices)), border_rings)  # its faces too are where the scan ends
         self.border_face = band[faces].any(1)
+        self._vertices, self._faces, self._band = np.asarray(vertices, dtype=np.float64), faces, band
         self.scene = o3d.t.geometry.RaycastingScene()
         self.scene.add_triangles(
             o3d.core.Tensor(np.asarray(vertices, dtype=np.float32)), o3d.core.Tensor(np.asarray(faces, dtype=np.uint32))
         )
+
+    @functools.cached_property
+    def samples(self) -> tuple[np.ndarray, np.ndarray]:
+        """Up to SCAN_SAMPLES scan vertices off the border band (a fixed draw) and their normals: (P, 3), (P, 3)."""
+        inner = np.flatnonzero(~self._band)
+        if len(inner) > SCAN_SAMPLES:
+            inner = np.sort(np.random.default_rng(0).choice(inner, SCAN_SAMPLES, replace=False))
+        return self._vertices[inner], vertex_normals(self._vertices, self._faces)[inner]
 
     def match(self, points: np.ndarray, normals: np.ndarray, max_distance: float, max_angle: float):
         """Closest scan points (N, 3), their face normals (N, 3), and which are matches (N,) bool: within

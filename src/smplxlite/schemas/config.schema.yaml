@@ -299,6 +299,7 @@ properties:
       weight_plane: {type: number, minimum: 0, default: 1.0, description: "point-to-plane term"}
       weight_rigid: {type: number, minimum: 0, default: 100.0, description: "orthonormality of the node maps, at the start"}
       weight_smooth: {type: number, minimum: 0, default: 10.0, description: "agreement of neighbouring nodes, at the start"}
+      weight_scan_to_model: {type: number, minimum: 0, default: 4.0, description: "scan points pulling the closest point of the mesh (stage 1), against the model-to-scan terms' weight 1"}
       relax_floor: {type: number, minimum: 0, maximum: 1, default: 0.25, description: "rigid and smooth weights halve per update down to this fraction"}
       max_distance: {type: number, exclusiveMinimum: 0, default: 0.1, description: "metres beyond which a closest scan point is no match (stage 1)"}
       max_normal_angle: {type: number, minimum: 0, maximum: 180, default: 60.0, description: "degrees between vertex and scan normals beyond which it is no match"}
