@@ -1,9 +1,9 @@
 """Lite-D fits: accuracy, surface quality and seconds per stage, with the paper's two comparisons and trimesh's
 nricp_sumner on the same scans. Prints TSV rows; writes close-up pictures with --pictures DIR.
 
-Inputs per demo action (frame 0; needs `make demo`): the pipeline's scan and body fit (the calibration's world),
-and an ideal scan, the outside of the clothed truth (its mouth cavity and eyeballs left out), with a body fit from
-the true cameras. Methods, each from the body fit's pose:
+Inputs per action under `--demo` (frame 0, or `--frame`; needs `make demo`): the pipeline's scan and body fit (the
+calibration's world), and an ideal scan, the outside of the clothed truth (its mouth cavity and eyeballs left out),
+with a body fit from the true cameras. Methods, each from the body fit's pose:
 - `lite_d`: the Lite model, both stages and the repair of flipped faces (ours, as the rule runs it);
 - `lite_d_no_repair`: the same without the repair; the comparisons below run without it too, which would hide
   what they compare;
@@ -14,12 +14,13 @@ the true cameras. Methods, each from the body fit's pose:
 Columns: chamfer to the scan (mm) and F-score at 5 mm, seconds, flipped faces and mean edge-length distortion
 (|l / l0 - 1| against the posed start) in neighbourhoods of the eyes, lips, nostrils, toes, fingers and ears.
 
-    python benchmarks/lited.py [--pictures docs/images]
+    python benchmarks/lited.py [--pictures docs/images] [--no-nricp] [--scan-to-model 0]
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import time
 from pathlib import Path
 
@@ -54,7 +55,14 @@ def main() -> None:
     parser.add_argument("--model", default="resources/body_models/anny/model.npz")
     parser.add_argument("--lite", default="resources/body_models/anny_lite/model.npz")
     parser.add_argument("--pictures", default=None, help="folder for close-up PNGs (face and hand per method)")
+    parser.add_argument("--frame", type=int, default=0, help="the frame of each action that is fitted")
     parser.add_argument("--nricp", action=argparse.BooleanOptionalAction, default=True)
+    parser.add_argument(
+        "--scan-to-model",
+        type=float,
+        default=None,
+        help="weight_scan_to_model of the Lite-D rows (default: the config's); 0 gives the fits without that term",
+    )
     arguments = parser.parse_args()
     torch.set_num_threads(2)
     source, lite = load_body_model(arguments.model), load_body_model(arguments.lite)
@@ -67,21 +75,23 @@ def main() -> None:
         inner = np.zeros(source.num_vertices, dtype=bool)
         for name in LiteSettings().regions:
             inner |= source.region_mask(name)
-        truth = read_mesh(capture / "gt" / "meshes" / "000000.ply")
+        frame = arguments.frame
+        truth = read_mesh(capture / "gt" / "meshes" / f"{frame:06d}.ply")
         cameras = read_cameras_json(capture / "gt" / "cameras.json")
-        names, views = read_views(
-            [capture / "annots"], sorted(int(p.stem) for p in (capture / "annots" / "rgb00").glob("*.json"))
-        )
+        frames = sorted(int(p.stem) for p in (capture / "annots" / "rgb00").glob("*.json"))
+        names, views = read_views([capture / "annots"], frames)
         chosen = [cameras[name] for name in names]
         ideal_fit = fit_sequence(source, triangulate(views, chosen).points, BodyFitSettings(), views, chosen)
-        scans = {"ideal": (Mesh(truth.vertices, truth.faces[~inner[truth.faces].any(1)]), _parameters(ideal_fit, 0))}
-        pipeline_scans = Path(arguments.results) / subject / action / "scan" / "000000"
+        ideal = Mesh(truth.vertices, truth.faces[~inner[truth.faces].any(1)])
+        scans = {"ideal": (ideal, _parameters(ideal_fit, frames.index(frame)))}
+        chunks = sorted((Path(arguments.results) / subject / action / "scan").glob("*"))
+        pipeline_scans = next((chunk for chunk in chunks if has_scan(chunk, frame)), None)
         pipeline_fit = Path(arguments.results) / subject / action / "body_fit" / "fit.npz"
-        if has_scan(pipeline_scans, 0) and pipeline_fit.is_file():
+        if pipeline_scans is not None and pipeline_fit.is_file():
             fitted = read_body_fit(pipeline_fit)
-            at = fitted.index(0, str(pipeline_fit))
+            at = fitted.index(frame, str(pipeline_fit))
             scans["pipeline"] = (
-                read_scan(pipeline_scans, 0),
+                read_scan(pipeline_scans, frame),
                 {
                     "betas": fitted.betas,
                     "pose": fitted.pose[at],
@@ -116,9 +126,10 @@ def _compare(label, scan, parameters, source, lite, areas, arguments) -> None:
         )
         for method, stages, repair in plans:
             started = time.perf_counter()
-            result = fit_lited(
-                start, faces, graph, scan.vertices, scan.faces, LitedSettings(stages=stages, untangle_rounds=repair)
-            )
+            settings = LitedSettings(stages=stages, untangle_rounds=repair)
+            if arguments.scan_to_model is not None:
+                settings = dataclasses.replace(settings, weight_scan_to_model=arguments.scan_to_model)
+            result = fit_lited(start, faces, graph, scan.vertices, scan.faces, settings)
             runs[method] = (model, start, result.vertices, time.perf_counter() - started, result.seconds, masks)
         if model_name == "lite" and arguments.nricp:
             import trimesh
