@@ -68,6 +68,16 @@ def test_a_changed_parameter_reruns_its_stage_and_what_depends_on_it(run_copy):
 
 
 @pytest.mark.slow
+def test_the_same_settings_in_another_key_order_rerun_nothing(run_copy):
+    config = yaml.safe_load((run_copy / "config" / "tiny" / "config.yaml").read_text())
+    # a default that the schema fills in at the end of its section, written out first, and every key sorted
+    config["lited"] = {"weight_smooth": 10.0}
+    reordered = run_copy / "config" / "reordered.yaml"
+    reordered.write_text(yaml.safe_dump(config, sort_keys=True))
+    assert planned_jobs(run_copy, f"--configfile={reordered}") == []
+
+
+@pytest.mark.slow
 def test_a_new_capture_row_runs_only_its_jobs(run_copy):
     sheet = run_copy / "config" / "tiny" / "captures.tsv"
     with sheet.open("a") as rows:

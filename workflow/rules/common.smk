@@ -24,6 +24,23 @@ export_library_path()
 # the config schema lives in the library: it is also where every stage's settings take their defaults
 validate(config, schema=str(CONFIG_SCHEMA))
 
+
+def _in_key_order(value):
+    """`value` with the keys of every mapping in it sorted."""
+    if isinstance(value, dict):
+        return {key: _in_key_order(value[key]) for key in sorted(value)}
+    if isinstance(value, list):
+        return [_in_key_order(item) for item in value]
+    return value
+
+
+# Snakemake compares a job's parameters by their repr, in which a mapping's keys keep their order: the same settings
+# in another order (a config written back sorted, a default that the schema filled in written out) would rerun
+# every job that takes them. One order for every run makes a parameter change only when a value does.
+_ordered = _in_key_order(dict(config))
+config.clear()
+config.update(_ordered)
+
 captures = read_captures(config["captures"])
 
 
