@@ -13,14 +13,7 @@ import torch
 from smplxlite.body.keypoints import BODY, FACE, LEFT_HAND, RIGHT_HAND
 from smplxlite.body.lbs import LBS
 from smplxlite.body.model import load_body_model
-from smplxlite.body_fit.fit import (
-    BodyFitError,
-    BodyFitSettings,
-    fit_action,
-    fit_sequence,
-    fit_shape,
-    fit_subject_shape,
-)
+from smplxlite.body_fit import BodyFitError, BodyFitSettings, fit_action, fit_sequence, fit_shape, fit_subject_shape
 from smplxlite.body_fit.keypoint_model import joint_groups, keypoint_body_model
 from smplxlite.body_fit.losses import LIMBS, limb_lengths
 from smplxlite.geometry import Projection, intrinsics, look_at

@@ -55,13 +55,18 @@ def actions_of(jobs) -> set[str]:
     return {wildcards["action"] for _, wildcards in jobs if "action" in wildcards}
 
 
+def planned_with_lited(run_copy: Path, lited: dict, sort_keys: bool) -> list[tuple[str, dict]]:
+    """The jobs that a dry run plans with the tiny config's `lited` section set to `lited`, its keys sorted or not."""
+    config = yaml.safe_load((run_copy / "config" / "tiny" / "config.yaml").read_text())
+    config["lited"] = lited
+    changed = run_copy / "config" / "changed.yaml"
+    changed.write_text(yaml.safe_dump(config, sort_keys=sort_keys))
+    return planned_jobs(run_copy, f"--configfile={changed}")
+
+
 @pytest.mark.slow
 def test_a_changed_parameter_reruns_its_stage_and_what_depends_on_it(run_copy):
-    config = yaml.safe_load((run_copy / "config" / "tiny" / "config.yaml").read_text())
-    config["lited"] = {"weight_smooth": 20.0}
-    changed = run_copy / "config" / "changed.yaml"
-    changed.write_text(yaml.safe_dump(config, sort_keys=False))
-    jobs = planned_jobs(run_copy, f"--configfile={changed}")
+    jobs = planned_with_lited(run_copy, {"weight_smooth": 20.0}, sort_keys=False)
     assert rules_of(jobs) == once(AVATAR_AND_TABLES | RUN | {"mean_texture"}) + Counter(
         {"lited": 2, "lited_texture": 2, "evaluation": 2}
     )
@@ -69,12 +74,8 @@ def test_a_changed_parameter_reruns_its_stage_and_what_depends_on_it(run_copy):
 
 @pytest.mark.slow
 def test_the_same_settings_in_another_key_order_rerun_nothing(run_copy):
-    config = yaml.safe_load((run_copy / "config" / "tiny" / "config.yaml").read_text())
-    # a default that the schema fills in at the end of its section, written out first, and every key sorted
-    config["lited"] = {"weight_smooth": 10.0}
-    reordered = run_copy / "config" / "reordered.yaml"
-    reordered.write_text(yaml.safe_dump(config, sort_keys=True))
-    assert planned_jobs(run_copy, f"--configfile={reordered}") == []
+    # a default that the schema fills in at the end of its section written out first, and every key sorted
+    assert planned_with_lited(run_copy, {"weight_smooth": 10.0}, sort_keys=True) == []
 
 
 @pytest.mark.slow
