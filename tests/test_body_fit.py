@@ -13,11 +13,10 @@ import torch
 from smplxlite.body.keypoints import BODY, FACE, LEFT_HAND, RIGHT_HAND
 from smplxlite.body.lbs import LBS
 from smplxlite.body.model import load_body_model
-from smplxlite.body_fit import BodyFitError, BodyFitSettings, fit_action, fit_sequence, fit_shape, fit_subject_shape
+from smplxlite.body_fit.fit import BodyFitError, BodyFitSettings, fit_action, fit_sequence
 from smplxlite.body_fit.keypoint_model import joint_groups, keypoint_body_model
-from smplxlite.body_fit.losses import LIMBS, limb_lengths
 from smplxlite.geometry import Projection, intrinsics, look_at
-from smplxlite.io.body_fit import BodyFitFileError, BodyShapeFile, read_body_fit, read_body_shape, write_body_shape
+from smplxlite.io.body_fit import read_body_fit
 from smplxlite.io.cameras import read_cameras_json
 from smplxlite.io.keypoints import read_keypoints3d, read_smpl
 from smplxlite.scoring import keypoint_jitter
@@ -180,57 +179,6 @@ def test_keypoints_far_off_their_limbs_are_left_out(anny_model_file):
     trusting = fit_sequence(model, keypoints, dataclasses.replace(settings, limb_outlier_fraction=100.0))
     assert not trusting.dropped.any()
     assert np.linalg.norm(trusting.keypoints[1, 7] - truth[1, 7]) > 0.1
-
-
-def test_the_subject_shape_is_where_each_action_starts(anny_model_file):
-    """The shape stage alone recovers a body's limbs; a fit given that shape has no shape stage of its own and,
-    with the shape held in the refine stage, keeps it."""
-    model = load_body_model(anny_model_file)
-    lbs = LBS(model, torch.float64)
-    betas = np.zeros(model.num_shape)
-    betas[:6] = [0.6, -0.4, 0.3, 0.5, -0.5, 0.2]
-    pose = torch.zeros(3, model.num_joints, 3, dtype=torch.float64)
-    pose[:, 0, 1] = torch.tensor([0.0, 0.1, 0.2])
-    truth = lbs.keypoints(lbs(betas=torch.tensor(betas)[None].repeat(3, 1), pose=pose)).numpy()
-    keypoints = np.concatenate([truth, np.ones((3, 118, 1))], axis=-1)
-    settings = BodyFitSettings(iterations=(20, 20, 30, 10, 10))
-    fitted = fit_shape(model, keypoints, settings)
-    rest = lambda shape: lbs.keypoints(lbs(betas=torch.tensor(shape)[None]))[0].numpy()  # noqa: E731
-    limbs = limb_lengths(rest(betas), LIMBS)
-    assert np.abs(limb_lengths(rest(fitted), LIMBS) - limbs).max() < 0.002  # the mean shape's are 28 mm off
-    fit = fit_sequence(model, keypoints, dataclasses.replace(settings, free_shape_in_refine=False), betas=fitted)
-    assert "shape" not in [stage["stage"] for stage in fit.stages]
-    np.testing.assert_allclose(fit.betas, fitted, atol=1e-6)
-    with pytest.raises(BodyFitError, match="shape components"):
-        fit_sequence(model, keypoints, settings, betas=np.zeros(3))
-
-
-def test_the_subject_shape_file_is_written_and_checked(tiny_fit, anny_model_file, tmp_path):
-    root, keypoints3d_dir, _, _ = tiny_fit
-    shape_path = tmp_path / "s01" / "body_shape.json"
-    betas = fit_subject_shape([keypoints3d_dir], anny_model_file, BodyFitSettings(), shape_path)
-    shape = read_body_shape(shape_path)
-    assert shape.frames == len(FRAMES) and len(shape.actions) == 1
-    np.testing.assert_allclose(shape.betas, betas)
-    wrong = tmp_path / "wrong.json"
-    write_body_shape(wrong, BodyShapeFile(shape.model, np.zeros(3), 3, ["greeting"]))
-    with pytest.raises(BodyFitError, match="wrong.json: 3 shape components"):
-        fit_action(
-            [keypoints3d_dir],
-            [root / "annots"],
-            root / "gt" / "cameras.json",
-            anny_model_file,
-            FRAMES,
-            BodyFitSettings(),
-            tmp_path / "out",
-            subject_shape=wrong,
-        )
-    assert not (tmp_path / "out").exists()
-    wrong.write_text('{"model": "anny", "betas": [1.0]}')
-    with pytest.raises(BodyFitFileError, match="wrong.json: missing keys frames, actions"):
-        read_body_shape(wrong)
-    with pytest.raises(BodyFitError, match="no 3D keypoint file"):
-        fit_subject_shape([tmp_path / "empty"], anny_model_file, BodyFitSettings(), tmp_path / "none.json")
 
 
 def test_bad_inputs_are_named(anny_model_file):

@@ -108,7 +108,5 @@ def test_a_rewritten_input_image_reruns_its_chunks_chain(run_copy):
     jobs = planned_jobs(run_copy, TINY)
     chain = {"capture_check", "segmentation", "stereo", "scan", "scan_texture", "keypoints2d", "triangulation"}
     chain |= {"body_fit", "lited", "lited_texture", "evaluation", "mean_texture"}
-    # greeting is the subject's training action: its keypoints move the subject's shape, which walking's fit starts from
-    refit = {"body_fit", "lited", "lited_texture", "evaluation"}
-    assert rules_of(jobs) == once(chain | {"body_shape"} | AVATAR_AND_TABLES | RUN) + once(refit)
-    assert actions_of(jobs) == {"greeting", "walking"}
+    assert rules_of(jobs) == once(chain | AVATAR_AND_TABLES | RUN)
+    assert actions_of(jobs) == {"greeting"}

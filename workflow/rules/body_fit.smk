@@ -1,28 +1,4 @@
-# Stage 8 (docs/body_fit.md): the subject's shape from the 3D keypoints of its training actions, then the body model
-# fitted to the 3D and 2D keypoints of each whole action, starting from that shape.
-
-
-rule body_shape:
-    input:
-        triangulation=shape_chunks("results/{subject}/{action}/triangulation/{chunk}"),
-        body_model=body_model_file(),
-    output:
-        shape="results/{subject}/body_shape.json",
-    log:
-        "logs/{subject}/body_shape.log",
-    benchmark:
-        "results/benchmarks/{subject}/body_shape.tsv"
-    conda:
-        "../../envs/smplxlite.yaml"
-    threads: 1
-    resources:
-        mem_mb=measured_mem_mb("body_shape"),
-        runtime=measured_runtime("body_shape"),
-    params:
-        settings=lookup(within=config, dpath="body_fit"),
-        device=lookup(within=config, dpath="device"),
-    script:
-        "../scripts/body_shape.py"
+# Stage 8 (docs/body_fit.md): the body model fitted to the 3D and 2D keypoints of a whole action.
 
 
 rule body_fit:
@@ -31,7 +7,6 @@ rule body_fit:
         keypoints2d=action_chunks("results/{subject}/{action}/keypoints2d/{chunk}"),
         cameras=calibration_file,
         body_model=body_model_file(),
-        subject_shape="results/{subject}/body_shape.json",
     output:
         body_fit=report(
             directory("results/{subject}/{action}/body_fit"),

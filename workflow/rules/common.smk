@@ -325,23 +325,6 @@ def training_chunks(pattern):
     return chunks
 
 
-def shape_chunks(pattern):
-    """An input function: `pattern` expanded over every {action} and {chunk} of the {subject}'s training actions
-    (captures.tsv's `split`), or of all its actions when none is for training: the frames that its shape is fitted
-    on, so that a test capture added later moves neither the shape nor the fits of the other actions.
-    """
-
-    def chunks(wildcards):
-        rows = subject_rows(wildcards.subject)
-        training = rows[rows.split == "train"]
-        return per_chunk(
-            pattern.replace("{subject}", wildcards.subject),
-            training if len(training) else rows,
-        )
-
-    return chunks
-
-
 def subjects_with_training():
     """Subjects that have a training action on disk (their mean texture can be made)."""
     rows = captures_with_calibration()

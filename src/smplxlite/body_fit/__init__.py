@@ -1,14 +1,6 @@
 """The body fit (stage 8): the multi-stage fit of a body model to an action's 3D and 2D keypoints."""
 
-from smplxlite.body_fit.fit import (
-    BodyFit,
-    BodyFitError,
-    BodyFitSettings,
-    fit_action,
-    fit_sequence,
-    fit_shape,
-    fit_subject_shape,
-)
+from smplxlite.body_fit.fit import BodyFit, BodyFitError, BodyFitSettings, fit_action, fit_sequence
 from smplxlite.body_fit.keypoint_model import JointGroups, joint_groups, keypoint_body_model
 
 __all__ = [
@@ -18,8 +10,6 @@ __all__ = [
     "JointGroups",
     "fit_action",
     "fit_sequence",
-    "fit_shape",
-    "fit_subject_shape",
     "joint_groups",
     "keypoint_body_model",
 ]

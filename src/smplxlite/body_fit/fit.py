@@ -1,8 +1,7 @@
 """Multi-stage fit of a body model (SMPL-X, the open default, any model file) to the 3D and 2D keypoints of an
 action, batched over its frames (stage 8, docs/architecture.md), in the way EasyMocap fits SMPL-X, with the same stages:
 
-1. shape: shape coefficients from limb lengths (the median of each limb over the frames; in the workflow, those of
-   all the subject's training actions, `fit_subject_shape`, from which each action starts); then, per frame,
+1. shape: shape coefficients from limb lengths (the median of each limb over the action's frames); then, per frame,
    3D keypoints whose limbs are far longer or shorter than the fitted shape's are dropped (a wrist triangulated
    on the wrong side of the body, a toe on the floor half a metre away) before they steer the later stages;
 2. global: per frame rotation and translation, from a rigid alignment of the torso keypoints, then refined;
@@ -117,11 +116,9 @@ def fit_sequence(
     settings: BodyFitSettings = BodyFitSettings(),
     keypoints2d: np.ndarray | None = None,
     cameras: list[Camera] | None = None,
-    betas: np.ndarray | None = None,
 ) -> BodyFit:
     """Fit `model` to keypoints3d: (F, 118, 4) x, y, z metres and confidence per frame (consecutive frames of one
-    action), and, in the last stage, to keypoints2d: (F, C, 118, 3) pixels and confidence seen by `cameras` (C).
-    betas (B,): a shape to start from (the subject's, `fit_shape`) instead of the shape stage's on these frames."""
+    action), and, in the last stage, to keypoints2d: (F, C, 118, 3) pixels and confidence seen by `cameras` (C)."""
     keypoints3d = np.asarray(keypoints3d, dtype=np.float64)
     if keypoints3d.ndim != 3 or keypoints3d.shape[1:] != (len(model.keypoint_names), 4):
         raise BodyFitError(f"keypoints3d must be (frames, {len(model.keypoint_names)}, 4), got {keypoints3d.shape}")
@@ -133,26 +130,8 @@ def fit_sequence(
             f"got {np.shape(keypoints2d)}"
         )
     problem = _Problem(model, keypoints3d, settings, keypoints2d, cameras)
-    if betas is not None:
-        betas = np.asarray(betas, dtype=np.float64).reshape(-1)
-        if len(betas) != model.num_shape:
-            raise BodyFitError(f"betas must have the model's {model.num_shape} shape components, got {len(betas)}")
-        with torch.no_grad():
-            problem.betas.copy_(torch.as_tensor(betas, dtype=problem.betas.dtype))
-    problem.run(shape=betas is None)
+    problem.run()
     return problem.result()
-
-
-def fit_shape(model: BodyModel, keypoints3d: np.ndarray, settings: BodyFitSettings = BodyFitSettings()) -> np.ndarray:
-    """The shape stage alone: shape coefficients (B,) whose rest-pose limbs match the median limb lengths of
-    keypoints3d (F, 118, 4), frames of any actions of one subject. A limb's median over a few frames of one action
-    is as noisy as the detector's guesses in them; over all of a subject's captures it is the person's."""
-    keypoints3d = np.asarray(keypoints3d, dtype=np.float64)
-    if keypoints3d.ndim != 3 or keypoints3d.shape[1:] != (len(model.keypoint_names), 4):
-        raise BodyFitError(f"keypoints3d must be (frames, {len(model.keypoint_names)}, 4), got {keypoints3d.shape}")
-    problem = _Problem(model, keypoints3d, settings, None, None)
-    problem.fit_shape()
-    return problem.betas.detach().cpu().numpy().astype(np.float64)
 
 
 class _Problem:
@@ -192,14 +171,9 @@ class _Problem:
 
     # -- stages ------------------------------------------------------------------------------------------------
 
-    def fit_shape(self) -> None:
-        self._stage("shape", [self.betas], dict(zip(STAGES, self.settings.iterations))["shape"], self._shape_objective)
-
-    def run(self, shape: bool = True) -> None:
-        """Every stage; `shape` False: the betas are given (the subject's), the shape stage is left out."""
+    def run(self) -> None:
         iterations = dict(zip(STAGES, self.settings.iterations))
-        if shape:
-            self.fit_shape()
+        self._stage("shape", [self.betas], iterations["shape"], self._shape_objective)
         self._drop_implausible_limbs()
         self._initial_global()
         body = np.concatenate([[0], self.groups.body])
@@ -560,7 +534,6 @@ def fit_action(
     frames: list[int],
     settings: BodyFitSettings,
     out_dir,
-    subject_shape=None,
 ) -> BodyFit:
     """Fit the body model file `body_model_path` to the action's frames: 3D keypoints from
     keypoints3d_dirs (chunk folders of <frame:06d>.json, EasyMocap keypoints3d), 2D keypoints from
@@ -569,11 +542,9 @@ def fit_action(
     three zeros first, shapes, expression), out_dir/fit.npz (`smplxlite.io.body_fit`: frames, model,
     joint_names, pose, global_orient, transl, betas, expression, keypoints, and smplx's per-part pose arrays for
     SMPL-X) and out_dir/summary.tsv (per frame: keypoints used, the mean distance of the fit to them, mm, and
-    the keypoints dropped for implausible limbs, per part) and out_dir/stages.tsv (objective and seconds per stage).
-    subject_shape: the subject's shape file (`fit_subject_shape`): the fit starts from its betas, with no shape
-    stage of its own (the refine stage still frees the shape when free_shape_in_refine)."""
+    the keypoints dropped for implausible limbs, per part) and out_dir/stages.tsv (objective and seconds per stage)."""
     from smplxlite.body.model import load_body_model
-    from smplxlite.io.body_fit import BodyFitFile, read_body_shape, write_body_fit
+    from smplxlite.io.body_fit import BodyFitFile, write_body_fit
     from smplxlite.io.cameras import read_cameras_json, select_cameras
     from smplxlite.io.keypoints import SmplParameters, read_keypoints3d, read_views, write_smpl
     from smplxlite.io.tables import write_summary
@@ -584,17 +555,7 @@ def fit_action(
     names, keypoints2d = read_views(keypoints2d_dirs, frames)
     cameras = select_cameras(read_cameras_json(cameras_path), names, f"{cameras_path} for the body fit")
     log.info("fitting %s to %d frames (%d views)", Path(body_model_path).name, len(frames), len(names))
-    betas = None
-    if subject_shape is not None:
-        shape = read_body_shape(subject_shape)
-        if len(shape.betas) != model.num_shape:
-            raise BodyFitError(
-                f"{subject_shape}: {len(shape.betas)} shape components, the body model {body_model_path} has "
-                f"{model.num_shape}; rerun its body_shape"
-            )
-        betas = shape.betas
-        log.info("starting from the subject's shape (%d frames of %s)", shape.frames, ", ".join(shape.actions))
-    fit = fit_sequence(model, keypoints3d, settings, keypoints2d, cameras, betas=betas)
+    fit = fit_sequence(model, keypoints3d, settings, keypoints2d, cameras)
     out_dir = Path(out_dir)
     rows = []
     model_name = str(model.meta.get("source", Path(body_model_path).name))
@@ -643,29 +604,6 @@ def fit_action(
     elapsed = time.perf_counter() - started
     log.info("fitted %d frames in %.1f s (%.2f s per frame)", len(frames), elapsed, elapsed / len(frames))
     return fit
-
-
-def fit_subject_shape(keypoints3d_dirs: list, body_model_path, settings: BodyFitSettings, out_path) -> np.ndarray:
-    """The subject's shape (`fit_shape`) from every frame of the 3D keypoint chunk folders `keypoints3d_dirs`
-    (results/<subject>/<action>/triangulation/<chunk>, of any of the subject's actions), written to `out_path`
-    (`smplxlite.io.body_fit.write_body_shape`). Returns the betas (B,)."""
-    from smplxlite.body.model import load_body_model
-    from smplxlite.io.body_fit import BodyShapeFile, write_body_shape
-    from smplxlite.io.keypoints import read_keypoints3d
-
-    started = time.perf_counter()
-    files = sorted(path for folder in keypoints3d_dirs for path in Path(folder).glob("[0-9]*.json"))
-    if not files:
-        raise BodyFitError(f"no 3D keypoint file in {', '.join(map(str, keypoints3d_dirs))}: no shape to fit")
-    actions = sorted({Path(folder).parent.parent.name for folder in keypoints3d_dirs})
-    model = load_body_model(body_model_path)
-    betas = fit_shape(model, np.stack([read_keypoints3d(path) for path in files]), settings)
-    model_name = str(model.meta.get("source", Path(body_model_path).name))
-    write_body_shape(out_path, BodyShapeFile(model_name, betas, len(files), actions))
-    log.info(
-        "subject shape from %d frames of %s in %.1f s", len(files), ", ".join(actions), time.perf_counter() - started
-    )
-    return betas
 
 
 def _frame_file(folders: list, frame: int, subfolder: str) -> Path:
