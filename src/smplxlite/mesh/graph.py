@@ -32,10 +32,20 @@ def grow(mask: np.ndarray, neighbours: sparse.csr_matrix, rings: int) -> np.ndar
 
 def face_neighbours(faces: np.ndarray) -> np.ndarray:
     """(F, 3) the face across each edge of each face, in half_edges' edge order (-1 on a boundary)."""
-    edges = half_edges(faces)
+    if not len(faces):
+        return np.zeros((0, 3), dtype=np.int64)
+    edges = np.asarray(half_edges(faces), dtype=np.int64)
     owner = np.tile(np.arange(len(faces)), 3)
-    index = {edge: face for edge, face in zip(map(tuple, edges.tolist()), owner.tolist())}
-    across = np.array([index.get((b, a), -1) for a, b in edges.tolist()], dtype=np.int64)
+    count = int(edges.max()) + 1
+    keys = edges[:, 0] * count + edges[:, 1]
+    # a directed edge that several faces share (a non-manifold or doubly wound mesh) belongs to the last of them
+    order = np.argsort(keys, kind="stable")
+    sorted_keys = keys[order]
+    last = np.append(sorted_keys[1:] != sorted_keys[:-1], True)
+    unique_keys, unique_owner = sorted_keys[last], owner[order][last]
+    reverse = edges[:, 1] * count + edges[:, 0]
+    position = np.minimum(np.searchsorted(unique_keys, reverse), len(unique_keys) - 1)
+    across = np.where(unique_keys[position] == reverse, unique_owner[position], -1)
     return across.reshape(3, len(faces)).T
 
 
