@@ -24,6 +24,7 @@ dependencies:
       - pymeshlab==2025.7.post1
       - onnxruntime==1.31.1
       - tqdm==4.70.1
+      - cholespy==2.2.0
       - xatlas==0.0.11
       - pytorch-msssim==1.0.0
       - pillow==13.0.0

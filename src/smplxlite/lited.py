@@ -296,7 +296,7 @@ def _embedded_deformation(vertices, faces, graph: EmbeddedGraph, scan: "_Scan", 
             # Levenberg-Marquardt damping on the diagonal, and a step halved until the energy falls: the rotation
             # term is not quadratic, and a node with few matches can otherwise overshoot
             damped = hessian + sparse.diags(1e-4 * hessian.diagonal() + 1e-9)
-            step = splu(damped.tocsc()).solve(-gradient)
+            step = _solve_positive_definite(damped, -gradient)
             before, scale = energy(x), 1.0
             while scale > 1e-3 and energy(x + scale * step) > before:
                 scale *= 0.5
@@ -306,6 +306,26 @@ def _embedded_deformation(vertices, faces, graph: EmbeddedGraph, scan: "_Scan", 
         )
         factor = max(factor * 0.5, settings.relax_floor)
     return (warp @ x + base).reshape(-1, 3)
+
+
+def _solve_positive_definite(matrix: sparse.spmatrix, rhs: np.ndarray) -> np.ndarray:
+    """x (n,) with matrix @ x = rhs, for a sparse symmetric positive definite matrix (n, n): a sparse Cholesky
+    factorisation (cholespy's CHOLMOD), twice as fast as SuperLU's LU on stage 1's normal equations (12 unknowns per
+    node, about 70 entries per row)."""
+    from cholespy import CholeskySolverD, MatrixType
+
+    matrix = sparse.csr_matrix(matrix)
+    matrix.sum_duplicates()
+    solver = CholeskySolverD(
+        matrix.shape[0],
+        matrix.indptr.astype(np.int32),
+        matrix.indices.astype(np.int32),
+        matrix.data.astype(np.float64),
+        MatrixType.CSR,
+    )
+    solution = np.zeros(len(rhs))
+    solver.solve(np.ascontiguousarray(rhs, dtype=np.float64), solution)
+    return solution
 
 
 def _scan_to_model(warped, faces, scan: "_Scan", warp, base, settings: LitedSettings) -> list:
