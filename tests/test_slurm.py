@@ -114,11 +114,12 @@ def compare_tables(workdir: Path, reference: Path) -> None:
         ours, theirs = (pd.read_csv(root / relative, sep="\t") for root in (workdir, reference))
         assert list(ours.columns) == list(theirs.columns), relative
         assert len(ours) == len(theirs), relative
+        metrics_compared = not SHORTENED & set(relative.parts)
         for column in theirs.columns:
             if not pd.api.types.is_numeric_dtype(theirs[column]):
                 assert ours[column].tolist() == theirs[column].tolist(), (relative, column)
                 continue
-            if SHORTENED & set(relative.parts):
+            if not metrics_compared:
                 continue
             tolerance = next((value for pattern, value in METRIC_TOLERANCES if re.search(pattern, column)), None)
             if tolerance is not None:

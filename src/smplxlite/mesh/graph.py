@@ -53,10 +53,7 @@ def boundary_edges(faces: np.ndarray) -> np.ndarray:
     """(B, 2) the directed half-edges (a, b) of faces (F, 3) whose reverse (b, a) is no face's edge: the mesh's
     boundary, each edge oriented as its one face runs (in half_edges' order)."""
     edges = np.asarray(half_edges(faces), dtype=np.int64)
-    if not len(edges):
-        return edges.reshape(0, 2)
-    count = int(edges.max()) + 1
-    return edges[~np.isin(edges[:, 1] * count + edges[:, 0], edges[:, 0] * count + edges[:, 1])]
+    return edges[face_neighbours(faces).T.reshape(-1) < 0].reshape(-1, 2)
 
 
 def holes(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
