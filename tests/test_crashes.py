@@ -36,13 +36,16 @@ LONG_JOBS = [
 
 
 # The kill falls at a seeded random point of the job's work: after its k-th log line and a seeded fraction, under
-# KILL_GAP, of the time that the unfaulted run took from that line to the next one written at least MIN_GAP s later
-# (k drawn from the lines that have one: after a job's last lines it only renames its outputs). Counting lines rather
+# KILL_GAP, of the time that the unfaulted run took from that line to the next one written at least MIN_GAP s later,
+# or as soon as that next line is written, whichever comes first (the rerun may run several times faster than the
+# unfaulted run did, beside other jobs). k is drawn from the lines whose next line was followed by at least
+# MIN_WORK_AFTER s more of logged work, so that the job is still working when the kill lands. Counting lines rather
 # than seconds keeps the point inside the job however busy the machine was when either run ran. Progress lines
 # ('k of n, ... s elapsed') are not counted: they are written at most every 10 s, so how many a run writes depends
 # on its speed.
 KILL_GAP = 0.5
 MIN_GAP = 0.5
+MIN_WORK_AFTER = 2.0
 _STAMP = re.compile(r"^(\d{4}-\d\d-\d\d \d\d:\d\d:\d\d,\d{3}) ")
 _PROGRESS = re.compile(r": \d+ of \d+, [\d.]+ s elapsed, ")
 
@@ -52,22 +55,26 @@ def work_lines(path: Path) -> list[str]:
     return [line for line in path.read_text().splitlines() if not _PROGRESS.search(line)] if path.exists() else []
 
 
-def kill_point(log: Path, seed: str) -> tuple[int, float]:
-    """(lines, seconds): kill `seconds` after the rerun's log holds `lines` lines, from the unfaulted run's `log`."""
+def kill_point(log: Path, seed: str) -> tuple[int, float, int]:
+    """(lines, seconds, latest): kill `seconds` after the rerun's log holds `lines` lines, or once it holds `latest`,
+    from the unfaulted run's `log`."""
     times = []
     for line in work_lines(log):
         stamp = _STAMP.match(line)
         times.append(datetime.strptime(stamp.group(1), "%Y-%m-%d %H:%M:%S,%f").timestamp() if stamp else None)
     known = [(k, t) for k, t in enumerate(times) if t is not None]
-    gaps = {}
+    end = max(t for _, t in known)
+    points = {}
     for k, t in known:
-        later = [u for _, u in known if u >= t + MIN_GAP]
-        if later:
-            gaps[k + 1] = min(later) - t  # after line k + 1 (1-based): the wait for the next later line
-    assert gaps, f"{log}: no two log lines {MIN_GAP} s apart to kill between"
+        later = [(j, u) for j, u in known if u >= t + MIN_GAP]
+        if later and end - later[0][1] >= MIN_WORK_AFTER:
+            # after line k + 1 (1-based): the wait for the next later line, and that line's count
+            points[k + 1] = (later[0][1] - t, later[0][0] + 1)
+    assert points, f"{log}: no two log lines {MIN_GAP} s apart, {MIN_WORK_AFTER} s before its end, to kill between"
     rng = random.Random(seed)
-    after = rng.choice(sorted(gaps))
-    return after, rng.uniform(0, KILL_GAP) * gaps[after]
+    after = rng.choice(sorted(points))
+    gap, latest = points[after]
+    return after, rng.uniform(0, KILL_GAP) * gap, latest
 
 
 @pytest.mark.parametrize("rule, output, log", LONG_JOBS, ids=[job[0] for job in LONG_JOBS])
@@ -76,7 +83,7 @@ def test_a_killed_job_is_rerun_to_the_uninterrupted_result(rule, output, log, ti
     shutil.copytree(tiny_run, work, symlinks=True)
     shutil.rmtree(work / output)
     (work / log).unlink()
-    lines, delay = kill_point(tiny_run / log, rule)
+    lines, delay, latest = kill_point(tiny_run / log, rule)
 
     start_test_slurm()
     command = [sys.executable, "-m", "snakemake", "--cores", "1", "--configfile=config/tiny/config.yaml", output]
@@ -85,7 +92,9 @@ def test_a_killed_job_is_rerun_to_the_uninterrupted_result(rule, output, log, ti
     deadline = time.monotonic() + 300
     while job.poll() is None and time.monotonic() < deadline and len(work_lines(work / log)) < lines:
         time.sleep(0.02)
-    time.sleep(delay)
+    kill_at = time.monotonic() + delay
+    while job.poll() is None and time.monotonic() < kill_at and len(work_lines(work / log)) < latest:
+        time.sleep(0.02)
     assert job.poll() is None, f"{rule}: the run ended before the kill after log line {lines} and {delay:.1f} s"
     os.killpg(job.pid, signal.SIGKILL)
     job.wait()
