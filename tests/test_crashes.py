@@ -66,10 +66,10 @@ def kill_point(log: Path, seed: str) -> tuple[int, float, int]:
     end = max(t for _, t in known)
     points = {}
     for k, t in known:
-        later = [(j, u) for j, u in known if u >= t + MIN_GAP]
-        if later and end - later[0][1] >= MIN_WORK_AFTER:
+        following = next(((j, u) for j, u in known if u >= t + MIN_GAP), None)
+        if following is not None and end - following[1] >= MIN_WORK_AFTER:
             # after line k + 1 (1-based): the wait for the next later line, and that line's count
-            points[k + 1] = (later[0][1] - t, later[0][0] + 1)
+            points[k + 1] = (following[1] - t, following[0] + 1)
     assert points, f"{log}: no two log lines {MIN_GAP} s apart, {MIN_WORK_AFTER} s before its end, to kill between"
     rng = random.Random(seed)
     after = rng.choice(sorted(points))
