@@ -434,10 +434,12 @@ def _harmonic_fill(faces: np.ndarray, count: int, free: np.ndarray) -> tuple[np.
         return ids, torch.sparse_coo_tensor(torch.zeros((2, 0), dtype=torch.long), torch.zeros(0), (0, count))
     neighbours = adjacency(faces, count)
     laplacian = (sparse.diags(np.asarray(neighbours.sum(1)).ravel()) - neighbours).tocsr()
-    fixed = np.flatnonzero(~free)
-    system = (laplacian[ids][:, ids] + 1e-9 * sparse.eye(len(ids))).tocsc()
-    weights = sparse.csr_matrix(spsolve(system, -laplacian[ids][:, fixed].tocsc()))
-    weights = weights.tocoo()
+    # only the fixed vertices next to a free one enter the right-hand side: solving for those columns alone, not
+    # for every fixed vertex, took the layout of the tiny Lite model from 1.9 s to milliseconds (35 free of 12 149)
+    coupling = laplacian[ids]
+    fixed = np.setdiff1d(np.unique(coupling.indices), ids)
+    system = (coupling[:, ids] + 1e-9 * sparse.eye(len(ids))).tocsc()
+    weights = sparse.coo_matrix(spsolve(system, -coupling[:, fixed].toarray()).reshape(len(ids), len(fixed)))
     indices = np.vstack([weights.row, fixed[weights.col]])
     matrix = torch.sparse_coo_tensor(
         indices, weights.data.astype(np.float32), (len(ids), count), check_invariants=False
