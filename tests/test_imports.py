@@ -1,0 +1,53 @@
+"""What a job imports: the stages that need no torch must not import it (about 2 s per job, docs/architecture.md,
+Imports), and the names that the packages import on first use resolve to the same objects."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import torch
+
+# the library modules of the rule scripts whose stages compute without torch (workflow/scripts/)
+TORCH_FREE = (
+    "smplxlite.io.capture",
+    "smplxlite.calibration",
+    "smplxlite.segmentation",
+    "smplxlite.stereo",
+    "smplxlite.scan",
+    "smplxlite.keypoints2d",
+    "smplxlite.triangulation",
+)
+
+
+def test_the_stages_without_torch_do_not_import_it():
+    imports = "; ".join(f"import {module}" for module in TORCH_FREE)
+    probe = f"{imports}; import sys; print(sorted(m for m in ('torch', 'torchvision') if m in sys.modules))"
+    result = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True)
+    assert result.stdout.strip() == "[]", result.stdout
+
+
+def test_the_names_imported_on_first_use_are_the_modules_own():
+    from smplxlite import body, geometry
+    from smplxlite.body.lbs import LBS
+    from smplxlite.geometry.projection import Projection
+
+    assert geometry.Projection is Projection and body.LBS is LBS
+    assert set(geometry.__all__) <= set(dir(geometry)) | {"Projection"}
+    with pytest.raises(AttributeError, match="has no attribute 'Projector'"):
+        geometry.Projector  # noqa: B018
+
+
+def test_vertex_normals_of_numpy_arrays_are_those_of_tensors():
+    from smplxlite.mesh import vertex_normals
+
+    rng = np.random.default_rng(0)
+    vertices, faces = rng.normal(size=(200, 3)), rng.integers(0, 200, (400, 3))
+    faces[:10] = [0, 0, 1]  # degenerate faces add nothing
+    from_numpy = vertex_normals(vertices, faces)
+    from_torch = vertex_normals(torch.as_tensor(vertices), torch.as_tensor(faces)).numpy()
+    assert from_numpy.dtype == np.float64 and vertex_normals(vertices.astype(np.float32), faces).dtype == np.float32
+    np.testing.assert_allclose(from_numpy, from_torch, atol=1e-12)
+    assert np.allclose(np.linalg.norm(from_numpy[np.unique(faces[10:])], axis=1), 1.0)
