@@ -1,12 +1,14 @@
 """Shared fixtures: small synthetic body models, an SMPL-X-shaped file of random arrays, the tiny calibration
-session and the tiny end-to-end run; and the order and grouping of the tests for pytest-xdist (`make test` runs one
-test process per core): the files that several modules use are made once per session and shared by the processes,
+session, the tiny end-to-end run and the body models it converts; and the order and grouping of the tests for
+pytest-xdist (`make test` runs one test process per core): the files that several modules use are made once per
+session and shared by the processes (the converted body models by the tiny run itself),
 a module's tests stay in one process (its module fixtures are made once), and the tiny run is made in the background
 from the start while the tests that need it wait at the end."""
 
 from __future__ import annotations
 
 import fcntl
+import inspect
 import os
 from pathlib import Path
 
@@ -64,16 +66,11 @@ def chain_model():
 
 
 @pytest.fixture(scope="session")
-def anny_model_file(tmp_path_factory):
-    """The open default body model, converted once per test session with the default settings."""
-    from smplxlite.body.anny import AnnyConversionSettings, convert_anny
-    from smplxlite.body.model import save_body_model
-
-    return shared_output(
-        tmp_path_factory,
-        "anny/model.npz",
-        lambda path: save_body_model(path, convert_anny(AnnyConversionSettings())[0]),
-    )
+def anny_model_file(tiny_run_inputs):
+    """The open default body model with the default conversion settings and seed (config/tiny sets none), as the
+    tiny run's body_model_anny job converted it; its report is conversion.json beside it. One conversion serves every
+    test (it takes 0.5 to 2.2 min on 2 cores; each test module converted its own before)."""
+    return tiny_run_inputs / "resources" / "body_models" / "anny" / "model.npz"
 
 
 @pytest.fixture(scope="session")
@@ -108,15 +105,10 @@ def tiny_fit(anny_model_file, tmp_path_factory):
 
 
 @pytest.fixture(scope="session")
-def anny_lite_file(anny_model_file, tmp_path_factory):
-    """The Lite transfer of the open default model (default settings) and its report, made once per session."""
-    from smplxlite.body.lite import LiteSettings, lite_model_to_file
-
-    return shared_output(
-        tmp_path_factory,
-        "lite/model.npz",
-        lambda path: lite_model_to_file(anny_model_file, LiteSettings(), path, path.with_name("lite.json")),
-    )
+def anny_lite_file(tiny_run_inputs):
+    """The Lite transfer of the open default model with the default settings (config/tiny sets none), as the tiny
+    run's lite job made it; its report is lite.json beside it."""
+    return tiny_run_inputs / "resources" / "body_models" / "anny_lite" / "model.npz"
 
 
 @pytest.fixture(scope="session")
@@ -148,16 +140,24 @@ def _uses(item, fixture: str) -> bool:
     return fixture in getattr(item, "fixturenames", ())
 
 
+def _asks_for(item, fixture: str) -> bool:
+    """Whether the test function itself takes `fixture` (not only through another fixture)."""
+    function = getattr(item, "function", None)
+    return function is not None and fixture in inspect.signature(function).parameters
+
+
 @pytest.hookimpl(tryfirst=True)
 def pytest_collection_modifyitems(config, items):
-    """Order: the tests that need only the tiny run's inputs first (the SLURM run, the longest), then the others,
-    then the tests on the tiny run, so that these wait for it as little as possible. A module's tests that do not use
-    the tiny run stay in one test process (xdist_group), so that its module fixtures are made once."""
-    early = [item for item in items if _uses(item, "tiny_run_inputs")]
+    """Order: the tests that start from the tiny run's inputs themselves first (the SLURM run, the longest), then
+    the tests that need none of the tiny run, then those that need its generated inputs (the body models), then the
+    tests on the finished tiny run, so that each waits for the run as little as possible. A module's tests that do
+    not use the finished run stay in one test process (xdist_group), so that its module fixtures are made once."""
+    early = [item for item in items if _asks_for(item, "tiny_run_inputs")]
     late = [item for item in items if _uses(item, "tiny_run") and item not in early]
     middle = [item for item in items if item not in early and item not in late]
     for item in middle:
         item.add_marker(pytest.mark.xdist_group(item.nodeid.split("::")[0]))
+    middle.sort(key=lambda item: _uses(item, "tiny_run_inputs"))  # stable: the collection order within each part
     items[:] = early + middle + late
 
 
@@ -168,10 +168,12 @@ def tiny_run_builder(request, tmp_path_factory):
     from tests.workflow_runs import TinyRunBuilder
 
     worker = os.environ.get("PYTEST_XDIST_WORKER")
-    needed = any(_uses(item, "tiny_run") or _uses(item, "tiny_run_inputs") for item in request.session.items)
+    items = request.session.items
+    needed = any(_uses(item, "tiny_run") or _uses(item, "tiny_run_inputs") for item in items)
     given = os.environ.get("SMPLXLITE_TINY_RUN")
     builder = TinyRunBuilder(Path(given) if given else shared_root(tmp_path_factory) / "tiny_run", made=bool(given))
     if needed and worker in (None, "gw0") and not given:
-        builder.start()
+        # the SLURM test waits for the finished run too (tiny_run_builder.result())
+        builder.start(stages=any(_uses(item, "tiny_run") or _asks_for(item, "tiny_run_inputs") for item in items))
     yield builder
     builder.join()  # the builder's process stays until the run is made, for the processes that wait for it

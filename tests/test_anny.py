@@ -8,12 +8,14 @@ against the measured layout of a human face and hand.
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 import torch
 
 from smplxlite.body import LBS, load_body_model, save_body_model
-from smplxlite.body.anny import PHENOTYPES, AnnyConversionSettings, AnnyRest, convert_anny, load_anny, sample_phenotypes
+from smplxlite.body.anny import PHENOTYPES, AnnyConversionSettings, AnnyRest, load_anny, sample_phenotypes
 from smplxlite.body.keypoints import KEYPOINT_NAMES
 
 pytestmark = pytest.mark.slow
@@ -25,8 +27,9 @@ def anny_model():
 
 
 @pytest.fixture(scope="module")
-def converted(anny_model):
-    return convert_anny(AnnyConversionSettings(seed=3), anny_model)
+def converted(anny_model_file):
+    """The conversion that the pipeline uses (the tiny run's, default settings): the body model and its report."""
+    return load_body_model(anny_model_file), json.loads(anny_model_file.with_name("conversion.json").read_text())
 
 
 @pytest.fixture(scope="module")
@@ -53,7 +56,7 @@ def test_joint_regressor_reproduces_bone_heads_on_fresh_phenotypes(anny_model, c
 def test_template_is_anny_neutral_and_shape_space_reproduces_adults(anny_model, converted):
     body, report = converted
     vertices, _ = AnnyRest(anny_model)(np.full((1, len(PHENOTYPES)), 0.5))
-    assert np.abs(body.v_template - vertices[0]).max() < 1e-9
+    assert np.abs(body.v_template - vertices[0]).max() < 1e-7  # the model file keeps float32 (0.1 um)
     # 6 phenotype components and the residual components together: mean under 1 mm on held-out adult phenotypes
     assert body.num_shape == 6 + AnnyConversionSettings().residual_shape_components
     assert report["shape_space"]["full"]["mean_mm"] < 1.0 and report["shape_space"]["full"]["p95_mm"] < 5.0

@@ -36,14 +36,18 @@ def copy_workflow(destination: Path) -> Path:
 TINY_CONFIG = "--configfile=config/tiny/config.yaml"
 
 
-def build_tiny_run(workdir: Path, inputs_made=lambda: None) -> None:
+def build_tiny_run(workdir: Path, inputs_made=lambda: None, stages: bool = True) -> None:
     """Run the tiny configuration end to end in `workdir` with the truth out of reach: the generated inputs (the
     body models, the synthetic captures and the calibration session) are made first, then every gt/ folder is moved
     out of the working directory while the stages run, and put back after, so that a stage that reads the truth
-    fails the run. `inputs_made()` is called when resources/ is complete, before the stages run."""
+    fails the run. `inputs_made()` is called when resources/ is complete, before the stages run;
+    without `stages`, the run stops there."""
     copy_workflow(workdir)
     until = ("synthetic_capture", "synthetic_calibration", "lite")
     snakemake(workdir, TINY_CONFIG, "--until", *until, timeout=1800)
+    if not stages:
+        inputs_made()
+        return
     away = workdir.parent / f"{workdir.name}_truth"
     truths = sorted((workdir / "resources" / "captures").rglob("gt"))
     assert truths, "the tiny captures hold no gt/ folder"
@@ -70,14 +74,16 @@ class TinyRunBuilder:
         self.inputs_done = workdir.with_name("tiny_run.inputs")
         self.thread: threading.Thread | None = None
 
-    def start(self) -> None:
-        self.thread = threading.Thread(target=self._build, name="tiny run", daemon=True)
+    def start(self, stages: bool = True) -> None:
+        """Build it in a background thread; without `stages`, only its generated inputs (build_tiny_run)."""
+        self.thread = threading.Thread(target=self._build, args=(stages,), name="tiny run", daemon=True)
         self.thread.start()
 
-    def _build(self) -> None:
+    def _build(self, stages: bool) -> None:
         try:
-            build_tiny_run(self.workdir, self.inputs_done.touch)
-            self.done.touch()
+            build_tiny_run(self.workdir, self.inputs_done.touch, stages)
+            if stages:
+                self.done.touch()
         except BaseException:
             self.failed.write_text(traceback.format_exc())
 
