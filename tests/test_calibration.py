@@ -3,15 +3,21 @@
 Thresholds on the tiny rig (400 x 300 pixels, 48 views of a 5 x 4 board of 14 cm squares, each camera seeing 14 to
 22): RMS reprojection at most 0.3 px (the demo goal, reached here too: corners are found to about 0.1 px); after a
 rigid alignment of the world frames, camera centres within 5 mm, rotations within 0.3 degrees and focal lengths
-within 0.5 % (measured with the default radial lens model: 1.5 mm, 0.13 degrees, 0.15 %; with the tangential terms
-as well, 1.9 mm and 0.53 degrees, a principal point 3 px off turning the camera). The demo preset's figures are in
+within 0.5 % (measured with the default radial lens model on seed 0's session: 1.5 mm, 0.13 degrees, 0.15 %, and
+over the sessions of seeds 0 to 7 at most 4.95 mm and 0.29 degrees; with the tangential terms as well, 1.9 mm and
+0.53 degrees, a principal point 3 px off turning the camera). The demo preset's figures are in
 docs/benchmarks.md.
 
 The default world (anchor floor) is the floor board's, which the synthetic session lays at the studio's origin, so
-it is compared with the truth directly: up axis within 1 degree and floor height within 1 cm (measured 0.03 degrees
-and 2.2 mm), camera rotations within the aligned bound of 0.3 degrees (0.20) and centres within 6 mm (2.2 to 5.5 mm:
-the floor board, 7 to 13 corners per camera at a grazing angle with an RMS of 0.38 px, places the origin to about 3 mm
-and the heading to 0.04 degrees, on top of the 0.5 to 2.6 mm of the aligned centres).
+it is compared with the truth directly: up axis within 1 degree and floor height within 1 cm, camera rotations within
+the aligned bound of 0.3 degrees, the floor world's own offset from the truth (the rigid transform that best maps the
+estimated camera centres onto the true ones) within 0.3 degrees and 10 mm, and so every camera centre within the
+sum of the bounds, 15 mm. Measured over the sessions of seeds 0 to 7 (the fixture's is 5): aligned centres at most
+1.5 to 4.95 mm and rotations 0.13 to 0.29 degrees per session; up axis 0.03 to 0.11 degrees, floor height 0 to 2.2
+mm; the floor world's offset 0.03 to 0.16 degrees and 1.5 to 6.8 mm, camera rotations in it at most 0.18 to 0.29
+degrees and centres 5.4 to 12.2 mm. The floor board, 7 to 13 corners per camera at a grazing angle with an RMS of
+0.31 to 0.44 px, places the origin along the floor to a few millimetres and the heading to 0.15 degrees (7 mm at
+the cameras' 2.65 m), on top of the aligned centres' error.
 """
 
 from __future__ import annotations
@@ -96,11 +102,17 @@ def test_the_default_world_is_the_floor_board_turned_y_up(calibrated, tiny_calib
     assert report["floor"]["rms_px"] <= 0.5 and sum(report["floor"]["corners"].values()) >= 12
     up_deg, floor_mm = floor_frame_errors(cameras, truth)
     assert up_deg < 1.0 and floor_mm < 10.0, (up_deg, floor_mm)
+    names = list(truth)
+    rotation, translation = rigid_alignment(
+        np.array([cameras[n].centre for n in names]), np.array([truth[n].centre for n in names])
+    )
+    offset_deg = np.degrees(np.arccos(np.clip((np.trace(rotation) - 1) / 2, -1, 1)))
+    assert offset_deg < 0.3 and np.linalg.norm(translation) * 1000 < 10.0, (offset_deg, translation)
     for name in truth:
         centre_mm = np.linalg.norm(cameras[name].centre - truth[name].centre) * 1000
         relative = cameras[name].R.T @ truth[name].R
         angle = np.degrees(np.arccos(np.clip((np.trace(relative) - 1) / 2, -1, 1)))
-        assert centre_mm < 6 and angle < 0.3, (name, centre_mm, angle)
+        assert centre_mm < 15 and angle < 0.3, (name, centre_mm, angle)
 
 
 def test_a_session_without_a_floor_view_stops_named_for_the_floor_anchor(tiny_calibration, tmp_path):
