@@ -19,6 +19,9 @@ TORCH_FREE = (
     "smplxlite.scan",
     "smplxlite.keypoints2d",
     "smplxlite.triangulation",
+    "smplxlite.texture",  # the mean texture
+    "smplxlite.evaluation",  # the dataset tables
+    "smplxlite.avatar.tables",
 )
 
 
@@ -30,11 +33,16 @@ def test_the_stages_without_torch_do_not_import_it():
 
 
 def test_the_names_imported_on_first_use_are_the_modules_own():
-    from smplxlite import body, geometry
+    from smplxlite import avatar, body, geometry, texture
+    from smplxlite.avatar.data import load_dataset
     from smplxlite.body.lbs import LBS
     from smplxlite.geometry.projection import Projection
+    from smplxlite.texture.refine import RefineOptions
 
     assert geometry.Projection is Projection and body.LBS is LBS
+    assert texture.RefineOptions is RefineOptions and avatar.load_dataset is load_dataset
+    assert set(avatar.__all__) <= set(dir(avatar)) | {"ActionInputs", "AvatarDataset", "build_dataset", "load_dataset"}
+    assert set(texture.__all__) <= set(dir(texture)) | {"RefineOptions", "Refinement"}
     assert set(geometry.__all__) <= set(dir(geometry)) | {"Projection"}
     with pytest.raises(AttributeError, match="has no attribute 'Projector'"):
         geometry.Projector  # noqa: B018

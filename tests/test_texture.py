@@ -306,7 +306,7 @@ def test_a_camera_missing_from_the_calibration_is_named_and_nothing_is_written(s
 
 @pytest.mark.skipif(not torch.cuda.is_available(), reason="no CUDA device on this machine")
 def test_refinement_on_cuda_matches_cpu(sphere_views):
-    from smplxlite.texture import refine
+    from smplxlite.texture.refine import refine
 
     views, vertices, faces = sphere_views
     atlas = build_atlas(vertices, faces, 128, 4)

@@ -13,10 +13,11 @@ import numpy as np
 
 from smplxlite.errors import SmplxliteError
 from smplxlite.metrics import masked_psnr, masked_ssim
-from smplxlite.render import UNLIT, Lighting, TexturedMesh, render
 
 if TYPE_CHECKING:
     import pandas
+
+    from smplxlite.render import Lighting, TexturedMesh
 
 log = logging.getLogger(__name__)
 
@@ -34,15 +35,22 @@ class ViewScore:
 
 
 def score_views(
-    meshes: list[TexturedMesh], views, lighting: Lighting = UNLIT, keep_images: bool = False, rays: dict | None = None
+    meshes: list[TexturedMesh],
+    views,
+    lighting: Lighting | None = None,
+    keep_images: bool = False,
+    rays: dict | None = None,
 ) -> list[ViewScore]:
     """Render `meshes` into each view (`smplxlite.texture.View`: camera, captured image, captured mask, background
     plate) and score the render against the captured image: PSNR over the union of the rendered and the captured
     masks with the render composited over the background plate, SSIM on the union's bounding box with the
-    background zeroed in both (docs/texture.md). Textures that carry the captured shading render unlit (the
-    default); the oracle renders the true albedo under the true light. rays: {camera name: (origins, directions)}
-    of `smplxlite.geometry.camera_rays`, to compute a camera's rays once for many frames."""
-    from smplxlite.render import RayScene
+    background zeroed in both (docs/texture.md). Textures that carry the captured shading render unlit (None, the
+    default: `smplxlite.render.UNLIT`); the oracle renders the true albedo under the true light. rays: {camera
+    name: (origins, directions)} of `smplxlite.geometry.camera_rays`, to compute a camera's rays once for many
+    frames."""
+    from smplxlite.render import UNLIT, RayScene, render
+
+    lighting = UNLIT if lighting is None else lighting
 
     scene = RayScene()  # one BVH for every view
     for mesh in meshes:
@@ -131,6 +139,7 @@ def evaluate_action(
     from smplxlite.io.tables import write_summary
     from smplxlite.logs import Progress
     from smplxlite.metrics import chamfer
+    from smplxlite.render import TexturedMesh
     from smplxlite.texture import load_views, split_views
 
     capture = read_capture(capture_root)

@@ -1,6 +1,6 @@
 from pathlib import Path
 
-from smplxlite.avatar.evaluate import avatar_tables
+from smplxlite.avatar.tables import avatar_tables
 from smplxlite.logs import log_to
 
 with log_to(snakemake.log[0]):

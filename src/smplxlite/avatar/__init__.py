@@ -3,15 +3,25 @@ Sec. 3), evaluated in reconstruction (z from the encoder) and driving (z ~ N(0, 
 own textured Lite-D) and the naive avatar (mean offsets and mean texture posed by LBS), and driven by one sequence.
 
 Modules: `data` (the dataset file and the UV layout's feature maps), `model` (the network), `rig` (a subject's frames
-as tensors: posing and feature maps), `train` (training with checkpoints), `evaluate` (tables, pictures, driving).
+as tensors: posing and feature maps), `train` (training with checkpoints), `evaluate` (scores, pictures, driving),
+`tables` (the run's tables from the evaluations' TSVs). The package loads the torch modules on first use, so that
+the tables job does not import torch (docs/architecture.md, Imports).
 """
 
 from __future__ import annotations
 
 import dataclasses
+from typing import TYPE_CHECKING
 
-from smplxlite.avatar.data import ActionInputs, AvatarDataset, AvatarError, build_dataset, load_dataset
+from smplxlite.errors import SmplxliteError
+from smplxlite.lazy import lazy_attributes
 from smplxlite.settings import schema_settings
+
+if TYPE_CHECKING:
+    from smplxlite.avatar.data import ActionInputs, AvatarDataset, build_dataset, load_dataset
+
+_DATA_NAMES = ("ActionInputs", "AvatarDataset", "build_dataset", "load_dataset")
+__getattr__ = lazy_attributes(__name__, dict.fromkeys(_DATA_NAMES, "smplxlite.avatar.data"))
 
 __all__ = [
     "ActionInputs",
@@ -19,10 +29,19 @@ __all__ = [
     "AvatarError",
     "AvatarSettings",
     "DRIVING_KEYS",
+    "MODES",
     "SUPERVISIONS",
     "build_dataset",
     "load_dataset",
 ]
+
+
+class AvatarError(SmplxliteError):
+    """An avatar input, checkpoint or setting is wrong: the message names the subject, file or step and the fix."""
+
+
+# the evaluation's modes, in the order of its tables and pictures (smplxlite.avatar.evaluate)
+MODES = ("reconstruction", "driving", "naive", "oracle")
 
 # avatar settings that choose what the run drives and whether the ablation runs: they change no training or evaluation
 DRIVING_KEYS = ("drive_subject", "drive_action", "drive_camera", "drive_frames", "ablation")

@@ -26,10 +26,10 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from smplxlite.avatar import AvatarError
 from smplxlite.body.keypoints import FACE
 from smplxlite.body.lbs import LBS, axis_angle_to_matrix
 from smplxlite.body.model import BodyModel
-from smplxlite.errors import SmplxliteError
 from smplxlite.mesh import rasterize_uv
 
 log = logging.getLogger(__name__)
@@ -37,10 +37,6 @@ log = logging.getLogger(__name__)
 # face keypoints spread into UV within this distance of their anchor on the rest body (metres), Gaussian falloff
 FACE_RADIUS = 0.03
 HEAD_JOINT = "head"
-
-
-class AvatarError(SmplxliteError):
-    """An avatar input, checkpoint or setting is wrong: the message names the subject, file or step and the fix."""
 
 
 @dataclass

@@ -31,8 +31,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from smplxlite.avatar import AvatarSettings
-from smplxlite.avatar.data import AvatarError, check_uv_size, load_dataset, segmentation_folder
+from smplxlite.avatar import AvatarError, AvatarSettings
+from smplxlite.avatar.data import check_uv_size, load_dataset, segmentation_folder
 from smplxlite.avatar.model import AvatarCVAE, kl_per_dimension
 from smplxlite.avatar.rig import AvatarRig
 from smplxlite.body.model import load_body_model

@@ -1,7 +1,8 @@
 """Textures (stages 5 and 11, docs/texture.md): a scan's own UV atlas or the Lite model's fixed UV layout, a first
 texture by visibility-aware blending of the RGB views, then refinement of the texture (and of a scan's vertices) by
 differentiable rendering against the training views. Held-out views (`texture.holdout_views`) are never used to
-make a texture, only to score it."""
+make a texture, only to score it. The refinement (torch) is imported on first use, so that the mean texture's job
+does not import torch."""
 
 from __future__ import annotations
 
@@ -17,14 +18,19 @@ import numpy as np
 from smplxlite.errors import SmplxliteError
 from smplxlite.geometry import Camera
 from smplxlite.io.meshes import Mesh
+from smplxlite.lazy import lazy_attributes
 from smplxlite.mesh import pad_islands, rasterize_uv
 from smplxlite.settings import schema_settings
 from smplxlite.texture.atlas import Atlas, AtlasError, build_atlas
 from smplxlite.texture.blend import Blend, View, blend_views
-from smplxlite.texture.refine import Refinement, RefineOptions, refine
 
 if TYPE_CHECKING:
     import pandas
+
+    from smplxlite.texture.refine import Refinement, RefineOptions
+
+# the refinement function itself is `smplxlite.texture.refine.refine`: the package's name `refine` is its module
+__getattr__ = lazy_attributes(__name__, dict.fromkeys(("Refinement", "RefineOptions"), "smplxlite.texture.refine"))
 
 __all__ = [
     "Atlas",
@@ -41,7 +47,6 @@ __all__ = [
     "lited_texture_chunk",
     "load_views",
     "mean_texture",
-    "refine",
     "scan_texture_chunk",
     "split_views",
     "texture_mesh",
@@ -88,6 +93,8 @@ class TextureSettings:
     device: str
 
     def refine_options(self, iterations: int) -> RefineOptions:
+        from smplxlite.texture.refine import RefineOptions
+
         return RefineOptions(
             iterations=iterations,
             texture_lr=self.texture_lr,
@@ -203,6 +210,8 @@ def texture_mesh(
     )
     blended = pad_islands(blend.texture, raster.covered, settings.padding)
     blend_seconds = time.perf_counter() - start
+    from smplxlite.texture.refine import refine
+
     refinement = refine(
         mesh.vertices,
         mesh.faces,
