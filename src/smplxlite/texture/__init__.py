@@ -196,6 +196,8 @@ def texture_mesh(
 ) -> TexturedFrame:
     """Blend `views` into the mesh's UV layout (mesh.uvs, mesh.uv_faces) at size x size texels, refine, pad the
     islands. Returns the textured mesh (refined vertices when optimise_vertices) with its measures."""
+    from smplxlite.texture.refine import refine  # torch, which the mean texture does not need
+
     start = time.perf_counter()
     raster = rasterize_uv(mesh.uvs, mesh.uv_faces, size)
     blend = blend_views(
@@ -210,8 +212,6 @@ def texture_mesh(
     )
     blended = pad_islands(blend.texture, raster.covered, settings.padding)
     blend_seconds = time.perf_counter() - start
-    from smplxlite.texture.refine import refine
-
     refinement = refine(
         mesh.vertices,
         mesh.faces,
