@@ -9,8 +9,11 @@ Rows:
 - `drive`: seconds to drive one frame at the CPU setting: decode (z = 0) + LBS + render one view, and its parts.
 - `scores`: from results/<subject>/avatar_evaluation (the pipeline's own): PSNR, SSIM and CD (mm) per mode, on the
   test actions (every camera), the novel views (training actions, held-out cameras) and the training views.
+- `relit_naive` (with `--relit-naive`): the naive avatar with its mean texture re-lit for each pose by the subject's
+  light and no network (an untrained CVAE of a shaded rig, whose heads start at zero), evaluated like the modes
+  above: what the re-lighting alone gives, apart from what the network learns.
 
-    python benchmarks/avatar.py [--subject s01] [--sizes 64 128 256] [--channels 16 32]
+    python benchmarks/avatar.py [--subject s01] [--sizes 64 128 256] [--channels 16 32] [--relit-naive]
 """
 
 from __future__ import annotations
@@ -43,6 +46,7 @@ def main() -> None:
     parser.add_argument("--sizes", nargs="+", type=int, default=[64, 128, 256])
     parser.add_argument("--channels", nargs="+", type=int, default=[16, 32])
     parser.add_argument("--steps", type=int, default=20)
+    parser.add_argument("--relit-naive", action="store_true", help="also evaluate the re-lit naive avatar")
     arguments = parser.parse_args()
     torch.set_num_threads(2)
     results = Path(arguments.results)
@@ -66,20 +70,68 @@ def main() -> None:
     folder = results / arguments.subject / "avatar_evaluation"
     views = read_summary(folder, "avatar_views")
     geometry = read_summary(folder, "avatar_geometry")
-    subsets = {
-        "test": (views.actions == "test", geometry.actions == "test"),
-        "novel_view": ((views.actions == "train") & (views.split == "holdout"), geometry.actions == "train"),
-        "train_views": ((views.actions == "train") & (views.split == "train"), geometry.actions == "train"),
-    }
-    for name, (view_rows, geometry_rows) in subsets.items():
+    for name, (view_rows, geometry_rows) in _subsets(views, geometry).items():
         for mode in ("reconstruction", "driving", "naive", "oracle"):
             v = views[view_rows & (views["mode"] == mode)]
             g = geometry[geometry_rows & (geometry["mode"] == mode)]
             print(f"scores\t{name}\t{mode}\t{v.psnr.mean():.2f}\t{v.ssim.mean():.4f}\t{g.chamfer_mm.mean():.3f}")
+    if arguments.relit_naive:
+        views, geometry = _relit_naive(results, arguments.subject, arguments.lite, actions, model)
+        for name, (view_rows, geometry_rows) in _subsets(views, geometry).items():
+            v = views[view_rows & (views["mode"] == "reconstruction")]
+            g = geometry[geometry_rows & (geometry["mode"] == "reconstruction")]
+            scores = f"{v.psnr.mean():.2f}\t{v.ssim.mean():.4f}\t{g.chamfer_mm.mean():.3f}"
+            print(f"relit_naive\t{name}\tnaive, re-lit\t{scores}")
+
+
+def _subsets(views, geometry) -> dict:
+    """{subset: (view rows, geometry rows)}: the test actions, the novel views, the training views."""
+    return {
+        "test": (views.actions == "test", geometry.actions == "test"),
+        "novel_view": ((views.actions == "train") & (views.split == "holdout"), geometry.actions == "train"),
+        "train_views": ((views.actions == "train") & (views.split == "train"), geometry.actions == "train"),
+    }
+
+
+def _relit_naive(results: Path, subject: str, lite_path: str, actions: list[dict], model):
+    """The avatar evaluation's tables for an untrained CVAE on a shaded rig: its reconstruction is the naive
+    geometry with the re-lit mean texture."""
+    import tempfile
+
+    from smplxlite.avatar.evaluate import EvaluationAction, evaluate_avatar
+
+    settings = AvatarSettings(shading=True)
+    network = AvatarCVAE(settings.uv_size, settings.channels, settings.latent_size, settings.condition)
+    data = results / subject / "avatar_data"
+    evaluation_actions = [
+        EvaluationAction(
+            a["action"],
+            a["split"],
+            a["capture"],
+            a["cameras"],
+            a["segmentation"],
+            sorted(str(p) for p in (results / subject / a["action"] / "lited_textured").iterdir()),
+        )
+        for a in actions
+    ]
+    with tempfile.TemporaryDirectory() as temporary:
+        (Path(temporary) / "avatar").mkdir()
+        saved = {"network": network.state_dict(), "sizes": network.sizes(), "num_vertices": model.num_vertices}
+        torch.save(saved, Path(temporary) / "avatar" / "model.pt")
+        return evaluate_avatar(
+            data / "dataset.npz",
+            Path(temporary) / "avatar",
+            lite_path,
+            evaluation_actions,
+            tuple(TextureSettings().holdout_views),
+            data / "mean_texture.png",
+            settings,
+            Path(temporary) / "evaluation",
+        )
 
 
 def _step_time(model, dataset: AvatarDataset, settings: AvatarSettings, steps: int, views=None) -> tuple[float, int]:
-    rig = AvatarRig(model, dataset)
+    rig = AvatarRig(model, dataset, shaded=settings.shading)
     network = AvatarCVAE(settings.uv_size, settings.channels, settings.latent_size, settings.condition)
     optimiser = torch.optim.AdamW(network.parameters(), lr=settings.learning_rate)
     image_terms = ImageTerms(rig, views, sorted(views.cameras)) if views is not None else None
@@ -102,7 +154,7 @@ def _drive_time(model, dataset: AvatarDataset, actions) -> None:
     from smplxlite.io.cameras import read_cameras_json
 
     settings = AvatarSettings()
-    rig = AvatarRig(model, dataset)
+    rig = AvatarRig(model, dataset, shaded=settings.shading)
     network = AvatarCVAE(settings.uv_size, settings.channels, settings.latent_size, settings.condition).eval()
     cameras = read_cameras_json(actions[0]["cameras"]) if actions else None
     name = next(iter(cameras)) if cameras else None
@@ -120,7 +172,7 @@ def _drive_time(model, dataset: AvatarDataset, actions) -> None:
             rest = rig.template([row]) + rig.layout.to_vertices(geometry) / 100.0
             posed = rig.posed(rest, [row])
             posed_at = time.perf_counter()
-            texture = (rig.mean_texture + residual)[0].permute(1, 2, 0)
+            texture = (rig.mean_texture * rig.relight([row]) + residual)[0].permute(1, 2, 0)
             mesh = TexturedMesh(posed[0], rig.faces, rig.uvs, rig.uv_faces, texture)
             render([mesh], camera, UNLIT)
             done = time.perf_counter()

@@ -19,11 +19,13 @@ from smplxlite.avatar import AvatarError, AvatarSettings
 from smplxlite.avatar.data import AvatarDataset, UVLayout, save_dataset
 from smplxlite.avatar.model import AvatarCVAE
 from smplxlite.avatar.rig import AvatarRig
+from smplxlite.avatar.shading import fit_irradiance, relight_ratio
 from smplxlite.avatar.train import TrainingViews, load_network, train_avatar
 from smplxlite.body.lbs import LBS
 from smplxlite.body.model import load_body_model
 from smplxlite.geometry import Camera
 from smplxlite.io.tables import read_summary
+from smplxlite.mesh import vertex_normals
 
 SIZE = 32
 SMALL = AvatarSettings(uv_size=SIZE, channels=8, latent_size=4, condition=4, epochs=3, checkpoint_every=4)
@@ -123,6 +125,95 @@ def test_an_untrained_cvae_is_the_naive_avatar(lite):
     assert torch.allclose(prediction.posed, rig.posed(rig.template([1]), [1]))
 
 
+def test_the_subject_light_relights_a_texel_for_a_normal_its_frames_did_not_have():
+    # colours of albedo times a directional light plus ambient (what a diffuse surface under one distant light
+    # gives), 1 % noise, each texel seen in some frames only: the fitted degree-2 irradiance re-lights the mean
+    # colour for new normals to within a few per cent, where the mean colour alone is off by its shading
+    rng = np.random.default_rng(0)
+    frames, texels = 6, 4000
+    light = np.array([0.3, 1.0, 0.6]) / np.linalg.norm([0.3, 1.0, 0.6])
+    shade = lambda n: 0.35 + 0.65 * np.clip(n @ light, 0, None)  # noqa: E731
+    unit = lambda v: v / np.linalg.norm(v, axis=-1, keepdims=True)  # noqa: E731
+    albedo = rng.uniform(0.2, 0.9, (texels, 3))
+    normals = unit(unit(rng.normal(size=(texels, 3)))[None] + 0.6 * rng.normal(size=(frames, texels, 3)))
+    colours = albedo[None] * shade(normals)[..., None] + rng.normal(0, 0.01, (frames, texels, 3))
+    weights = (rng.uniform(size=(frames, texels)) > 0.3).astype(float)
+    fitted = fit_irradiance(colours, normals, weights)
+    assert fitted.fit_error < 0.02 and fitted.spread > 0.2
+    seen = weights.sum(0) > 0
+    mean_colour = (weights[..., None] * colours).sum(0) / np.maximum(weights.sum(0), 1)[:, None]
+    mean_irradiance = (weights * fitted(normals)).sum(0) / np.maximum(weights.sum(0), 1)
+    new = unit(rng.normal(size=(texels, 3)))
+    truth = albedo * shade(new)[:, None]
+    relit = mean_colour * relight_ratio(fitted, new, mean_irradiance)[:, None]
+    rms = lambda error: float(np.sqrt((error[seen] ** 2).mean()))  # noqa: E731
+    assert rms(relit - truth) < 0.03 < 0.1 < rms(mean_colour - truth)
+
+
+def test_a_shaded_rig_relights_the_mean_texture_for_a_turned_body(lite):
+    # frames of the body turned about the vertical by 0 to 60 degrees, each texture its albedo times the light at
+    # the posed surface's normals: the shaded rig fits the light from the training frames and re-lights the mean
+    # texture for the test frame (turned farthest) closer to its texture than the mean texture is
+    dataset = toy_dataset(lite)
+    count = len(dataset.frames)
+    dataset.pose[:] = 0.0
+    dataset.pose[:, 0, 1] = np.radians(np.linspace(0, 60, count))
+    dataset.offsets[:] = 0.0
+    lbs = LBS(lite, torch.float32)
+    layout = UVLayout(lite, SIZE, dataset.v_shaped[0])
+    posed = lbs(pose=torch.as_tensor(dataset.pose)).vertices
+    normals = layout.normal_map(torch.stack([vertex_normals(v, torch.as_tensor(np.asarray(lite.f))) for v in posed]))
+    light = torch.tensor([0.3, 1.0, 0.6]) / np.linalg.norm([0.3, 1.0, 0.6])
+    shade = 0.35 + 0.65 * torch.einsum("bchw,c->bhw", normals, light).clamp(min=0)
+    albedo = np.random.default_rng(1).uniform(0.3, 0.8, (SIZE, SIZE, 3))
+    textures = albedo[None] * shade.numpy()[..., None]
+    dataset.texture[:] = np.rint(np.clip(textures, 0, 1) * 255).astype(np.uint8)
+    dataset.mean_texture[:] = dataset.texture[:-1].mean(0) / 255.0
+    covered = layout.covered.numpy()
+    rig = AvatarRig(lite, dataset, shaded=True)
+    relit = (rig.mean_texture * rig.relight([count - 1]))[0].permute(1, 2, 0).numpy()
+    target = dataset.texture[-1] / 255.0
+    rms = lambda image: float(np.sqrt(((image - target)[covered] ** 2).mean()))  # noqa: E731
+    assert rms(relit) < 0.5 * rms(dataset.mean_texture)
+    unshaded = AvatarRig(lite, dataset).relight([count - 1])
+    assert torch.equal(unshaded, torch.ones_like(unshaded))
+
+
+def test_the_rig_puts_actions_fitted_with_other_shapes_on_the_subjects_one_body(lite):
+    # one clothed body (the model with offsets, posed), fitted by each action with other betas, as per-action body
+    # fits find: each frame's offsets D_i make the fit's LBS(v_shaped_i + D_i) that same surface. The rig poses the
+    # subject's one body (mean training betas, placed on each fit's body) and re-expresses every frame's offsets on
+    # it: the naive avatar of a test frame fitted with a third shape then lands on the surface far closer than the
+    # test fit's v_shaped plus the training actions' mean D does
+    dataset = toy_dataset(lite)
+    count = len(dataset.frames)
+    lbs = LBS(lite, torch.float64)
+    tensor = lambda array: torch.as_tensor(np.asarray(array, np.float64))  # noqa: E731
+    truth = lbs(pose=tensor(dataset.pose))
+    surface = lbs.repose(truth.v_shaped + tensor(dataset.offsets), truth)
+    shapes = np.zeros((count, lite.num_shape))
+    # a few centimetres of shape each way (0.5 of the first beta moves the tiny model's vertices by 19 mm on
+    # average, 0.1 of the second by 25 mm)
+    shapes[: count // 2, 0], shapes[count // 2 : -1, 0], shapes[-1, 1] = 0.5, -0.5, 0.1
+    dataset.betas[:] = shapes
+    # each fit puts its root joint where the body's is, as a fit to the body's keypoints does
+    dataset.transl[:] = (truth.joints[:, 0] - lbs(tensor(shapes), pose=tensor(dataset.pose)).joints[:, 0]).numpy()
+    fits = lbs(tensor(shapes), pose=tensor(dataset.pose), translation=tensor(dataset.transl))
+    dataset.v_shaped[:] = fits.v_shaped.numpy()
+    dataset.offsets[:] = (lbs.inverse(surface, fits) - fits.v_shaped).numpy()
+    rig = AvatarRig(lite, dataset)
+    assert torch.allclose(rig.target, surface.float(), atol=1e-5)
+    every = np.arange(count)
+    assert torch.allclose(rig.posed(rig.v_shaped + rig.offsets, every), rig.target, atol=1e-4)
+    test = [count - 1]
+    naive = rig.posed(rig.template(test), test)[0].double()
+    test_fit = lbs(tensor(shapes[-1:]), None, tensor(dataset.pose[-1:]), tensor(dataset.transl[-1:]))
+    per_action = lbs.repose(tensor(dataset.v_shaped[-1] + dataset.offsets[:-1].mean(0))[None], test_fit)[0]
+    error = lambda vertices: float((vertices - surface[-1]).norm(dim=-1).mean())  # noqa: E731
+    # measured: 3.1 mm against 16.2 mm
+    assert error(naive) < 0.005 and error(naive) < 0.5 * error(per_action)
+
+
 def test_training_lowers_the_loss_logs_the_latent_and_writes_the_model(lite, tmp_path):
     save_dataset(tmp_path / "dataset.npz", toy_dataset(lite))
     settings = dataclasses.replace(SMALL, epochs=30)
@@ -164,12 +255,19 @@ def test_a_model_of_another_size_is_refused_with_the_sizes_named(lite, tmp_path)
         load_network(tmp_path / "out" / "model.pt", dataclasses.replace(SMALL, channels=16), lite.num_vertices)
 
 
-def test_a_nan_loss_stops_training_with_the_step_and_the_last_checkpoint_named(lite, tmp_path):
+def test_a_nan_loss_stops_training_with_the_step_and_the_last_checkpoint_named(lite, tmp_path, monkeypatch):
     import re
 
-    dataset = toy_dataset(lite)
-    dataset.pose[2] = np.nan  # the third training frame: its posed target, view and pose maps
-    save_dataset(tmp_path / "dataset.npz", dataset)
+    # the third training frame's pose and face maps turn NaN (the dataset stage refuses NaN in its inputs, and the
+    # rig's template and light average over every training frame, so the NaN enters where only that frame reads it)
+    condition = AvatarRig.condition
+
+    def poisoned(rig, index):
+        maps = condition(rig, index)
+        return torch.where(torch.as_tensor(np.isin(np.atleast_1d(index), [2]))[:, None, None, None], np.nan, maps)
+
+    monkeypatch.setattr(AvatarRig, "condition", poisoned)
+    save_dataset(tmp_path / "dataset.npz", toy_dataset(lite))
     settings = dataclasses.replace(SMALL, checkpoint_every=1)
     with pytest.raises(
         AvatarError, match=r"step \d+ \(epoch 0, move frame 2 camera [ab]\): the loss is not finite"

@@ -14,7 +14,9 @@ vertices, K joints, S = `avatar.uv_size`:
                                      `filled_mean_texture`) and M_T at S
     skipped (A,) text                frames without a Lite-D texture, '<action>/<frame>', counted and left out
 
-The rest-pose offsets average over the `train` rows is the naive avatar's geometry and the CVAE's template.
+Each action's body fit has its own betas; the avatar's rig (`smplxlite.avatar.rig`) puts every frame on the
+subject's one body, the mean of its training frames' betas, and averages the training frames' offsets on that body
+into the naive avatar's geometry and the CVAE's template.
 """
 
 from __future__ import annotations
@@ -81,11 +83,6 @@ class AvatarDataset:
     def rows(self, split: str) -> np.ndarray:
         """Indices of the frames of `split` ('train' or 'test')."""
         return np.flatnonzero(self.split == split)
-
-    def mean_offsets(self) -> np.ndarray:
-        """(N, 3) the rest-pose offsets D averaged over the training frames: the template of the CVAE and the naive
-        avatar's geometry."""
-        return self.offsets[self.rows("train")].mean(0)
 
     def face_mean(self) -> np.ndarray:
         """(51, 3) each face keypoint's mean position (head frame) over the training frames that have it."""
@@ -297,6 +294,12 @@ class UVLayout(torch.nn.Module):
         """vertices (B, N, 3) -> (B, 3, S, S) their surface points at the texels (zeros outside the islands)."""
         points = vertices[:, self.corners]  # (B, S, S, 3 corners, 3)
         return (points * self.barycentrics[None, ..., None]).sum(3).permute(0, 3, 1, 2)
+
+    def normal_map(self, vertex_normals: torch.Tensor) -> torch.Tensor:
+        """vertex_normals (B, N, 3) unit -> (B, 3, S, S) the texels' interpolated unit normals (zeros outside the
+        islands)."""
+        normals = self.position_map(vertex_normals)
+        return normals / normals.norm(dim=1, keepdim=True).clamp(min=1e-9) * self.covered
 
     def pose_map(self, pose: torch.Tensor, transforms: torch.Tensor) -> torch.Tensor:
         """pose (B, K, 3) axis-angle and transforms (B, K, 4, 4) the frame's rest-to-posed joint transforms ->

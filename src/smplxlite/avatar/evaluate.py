@@ -86,7 +86,7 @@ def evaluate_avatar(
     device = settings.torch_device()
     dataset = load_dataset(dataset_path)
     model = load_body_model(lite_model_path)
-    rig = AvatarRig(model, dataset, device)
+    rig = AvatarRig(model, dataset, device, shaded=settings.shading)
     check_uv_size(dataset, dataset_path, settings.uv_size)
     network = load_network(Path(model_dir) / "model.pt", settings, model.num_vertices, device)
     mean_full = torch.as_tensor(filled_mean_texture(model, Path(mean_texture_path).parent), device=device)
@@ -163,20 +163,22 @@ def _mode_meshes(rig: AvatarRig, network, row: int, centres, mean_full, oracle, 
         latent = torch.randn((1, network.latent_size), generator=generator, device=centres.device)
         for mode, z in (("reconstruction", None), ("driving", latent)):
             prediction = rig.predict(network, [row], centres[:1], z=z)
-            textures = [
-                _full_texture(rig, mean_full, rig.residual_for(network, prediction, [row], centres[k : k + 1]))
-                for k in range(count)
-            ]
+            residuals = [rig.residual_for(network, prediction, [row], centres[k : k + 1]) for k in range(count)]
+            textures = [_full_texture(rig, mean_full, residual, prediction.relight) for residual in residuals]
             result[mode] = (prediction.posed[0].cpu().numpy(), textures)
     result["oracle"] = (oracle.vertices, [torch.as_tensor(oracle.texture, dtype=torch.float32)] * count)
     return result
 
 
-def _full_texture(rig: AvatarRig, mean_full: torch.Tensor, residual: torch.Tensor) -> torch.Tensor:
-    """mean_full (H, W, 3) plus a residual (1, 3, S, S) upsampled from the islands (`UVLayout.upsample`), clamped
-    to [0, 1]."""
-    upsampled = rig.layout.upsample(residual, mean_full.shape[0])[0]
-    return (mean_full + upsampled.permute(1, 2, 0)).clamp(0.0, 1.0)
+def _full_texture(
+    rig: AvatarRig, mean_full: torch.Tensor, residual: torch.Tensor, relight: torch.Tensor
+) -> torch.Tensor:
+    """mean_full (H, W, 3) times the re-lighting factor (1, 1, S, S) plus a residual (1, 3, S, S), both upsampled
+    from the islands (`UVLayout.upsample`), clamped to [0, 1]."""
+    size = mean_full.shape[0]
+    factor = rig.layout.upsample(relight, size)[0].permute(1, 2, 0)
+    upsampled = rig.layout.upsample(residual, size)[0].permute(1, 2, 0)
+    return (mean_full * factor + upsampled).clamp(0.0, 1.0)
 
 
 def _score(vertices, faces, model, texture, view, rays):
@@ -221,14 +223,14 @@ def drive_avatars(
     for subject, (dataset_path, model_dir, mean_path) in sorted(avatars.items()):
         dataset = load_dataset(dataset_path)
         check_uv_size(dataset, dataset_path, settings.uv_size)
-        rig = AvatarRig(model, dataset, device, driver=driver, rows=rows)
+        rig = AvatarRig(model, dataset, device, driver=driver, rows=rows, shaded=settings.shading)
         network = load_network(Path(model_dir) / "model.pt", settings, model.num_vertices, device)
         mean_full = torch.as_tensor(filled_mean_texture(model, Path(mean_path).parent), device=device)
         images = []
         with torch.no_grad():
             for k in range(rig.count):
                 prediction = rig.predict(network, [k], centre, z=torch.zeros(1, network.latent_size, device=device))
-                texture = _full_texture(rig, mean_full, prediction.residual)
+                texture = _full_texture(rig, mean_full, prediction.residual, prediction.relight)
                 mesh = TexturedMesh(prediction.posed[0], rig.faces, rig.uvs, rig.uv_faces, texture)
                 images.append(render([mesh], camera, UNLIT).image.cpu().numpy())
         renders[subject] = images

@@ -4,11 +4,13 @@ Per frame i (a row of the dataset): the rest body v_shaped, the Lite-D offsets D
 fit's joint transforms and pose correctives, the face keypoints' displacement from the subject's mean, the Lite-D
 texture and its mask M_T. The CVAE's template is G_T = v_shaped + mean_train(D); its output offsets are added to it
 and posed by the Lite model's LBS (Eq. 5). A driven rig takes another sequence's poses and face keypoints and keeps
-the subject's own body shape, template and textures.
+the subject's own body shape, template and textures. A shaded rig re-lights the mean texture for each frame's pose
+by the subject's light, estimated from its training frames (`smplxlite.avatar.shading`).
 """
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass
 
 import numpy as np
@@ -16,30 +18,54 @@ import torch
 
 from smplxlite.avatar.data import AvatarDataset, UVLayout
 from smplxlite.avatar.model import AvatarCVAE
+from smplxlite.avatar.shading import Irradiance, fit_irradiance, relight_ratio
 from smplxlite.body.lbs import LBS, LBSOutput
 from smplxlite.body.model import BodyModel
-from smplxlite.mesh import adjacency, uniform_laplacian
+from smplxlite.mesh import adjacency, uniform_laplacian, vertex_normals
+
+log = logging.getLogger(__name__)
+
+# the subject's light is fitted on up to this many training frames, spread over them
+LIGHT_FRAMES = 64
 
 
 @dataclass
 class Prediction:
     """A decoded batch: offsets (B, N, 3) metres added to the template; rest (B, N, 3) and posed (B, N, 3) vertices,
-    world metres; texture (B, 3, S, S) the mean texture plus the residual (not clamped); residual (B, 3, S, S); mu,
-    log_variance (B, L) when the encoder ran, else None; hidden: the decoder's last map, for other views' textures."""
+    world metres; texture (B, 3, S, S) the mean texture (re-lit by `relight` when the rig is shaded) plus the
+    residual (not clamped); residual (B, 3, S, S); relight (B, 1, S, S) the factor on the mean texture (ones when the
+    rig is not shaded); mu, log_variance (B, L) when the encoder ran, else None; hidden: the decoder's last map, for
+    other views' textures."""
 
     offsets: torch.Tensor
     rest: torch.Tensor
     posed: torch.Tensor
     texture: torch.Tensor
     residual: torch.Tensor
+    relight: torch.Tensor
     mu: torch.Tensor | None
     log_variance: torch.Tensor | None
     hidden: torch.Tensor
 
 
+@dataclass
+class SubjectFrames:
+    """Frames on the subject's body (`AvatarRig._subject_frames`): transforms (F, K, 4, 4) rest to posed,
+    correctives (F, N, 3) pose correctives, v_shaped (F, N, 3) the subject's rest body with each frame's expression;
+    target (F, N, 3) the posed Lite-D fits and offsets (F, N, 3) their rest-pose offsets on the subject's body, or
+    None without targets."""
+
+    transforms: torch.Tensor
+    correctives: torch.Tensor
+    v_shaped: torch.Tensor
+    target: torch.Tensor | None
+    offsets: torch.Tensor | None
+
+
 class AvatarRig:
     """The frames of `dataset` (or, with `driver`, the poses and face keypoints of the driver dataset's `rows`, on this
-    subject's body) on `device`, with the Lite model's UV layout at the dataset's UV size."""
+    subject's body) on `device`, with the Lite model's UV layout at the dataset's UV size. shaded: re-light the mean
+    texture per frame by the subject's light (`light`, `mean_irradiance`; None when not shaded)."""
 
     def __init__(
         self,
@@ -48,14 +74,11 @@ class AvatarRig:
         device: str = "cpu",
         driver: AvatarDataset | None = None,
         rows: np.ndarray | None = None,
+        shaded: bool = False,
     ):
         self.device = torch.device(device)
         self.dataset = dataset
         tensor = lambda array: torch.as_tensor(np.asarray(array, np.float32), device=self.device)  # noqa: E731
-        train = dataset.rows("train")
-        self.template_offsets = tensor(dataset.mean_offsets())
-        body = dataset.v_shaped[train[0]]
-        self.layout = UVLayout(model, dataset.uv_size, body + dataset.mean_offsets()).to(self.device)
         self.lbs = LBS(model, torch.float32, self.device)
         self.faces = torch.as_tensor(np.asarray(model.f, np.int64), device=self.device)
         self.uvs = tensor(model.vt)
@@ -68,50 +91,114 @@ class AvatarRig:
             check_invariants=False,
         ).to(self.device)
         self.mean_texture = tensor(dataset.mean_texture).permute(2, 0, 1)
+        train = dataset.rows("train")
+        self.subject_betas = tensor(dataset.betas[train].mean(0))
+        self.template_offsets = self._template_offsets(dataset, train)
+        rest = self.lbs(self.subject_betas[None]).v_shaped[0] + self.template_offsets
+        self.layout = UVLayout(model, dataset.uv_size, rest.cpu().numpy()).to(self.device)
         if driver is None:
             source, rows = dataset, np.arange(len(dataset.frames)) if rows is None else rows
-            betas = source.betas[rows]
-            v_shaped = source.v_shaped[rows]
-            face = (source.face[rows] - source.face_mean()) * source.face_valid[rows][..., None]
-            self.offsets = tensor(source.offsets[rows])
             self.texture = tensor(source.texture[rows] / 255.0).permute(0, 3, 1, 2)
             self.texture_mask = torch.as_tensor(source.seen[rows] & source.uv_mask, device=self.device)
         else:  # another sequence's poses on this subject's body: no targets
-            rows = np.arange(len(driver.frames)) if rows is None else rows
-            source = driver
-            betas = np.repeat(dataset.betas[train[:1]], len(rows), axis=0)
-            v_shaped = None  # the subject's shape with the driver's expression, from the posing below
-            face = (driver.face[rows] - driver.face_mean()) * driver.face_valid[rows][..., None]
-            self.offsets = self.texture = self.texture_mask = None
+            source, rows = driver, np.arange(len(driver.frames)) if rows is None else rows
+            self.texture = self.texture_mask = None
+        face = (source.face[rows] - source.face_mean()) * source.face_valid[rows][..., None]
         self.rows = rows
         self.count = len(rows)
         self.pose = tensor(source.pose[rows])
         self.face = tensor(face)
-        self.transforms, self.pose_offsets, posed_v_shaped = self._posing(
-            tensor(betas), tensor(source.expression[rows]), self.pose, tensor(source.transl[rows])
-        )
-        self.v_shaped = posed_v_shaped if v_shaped is None else tensor(v_shaped)
-        self.target = None
-        if self.offsets is not None:
-            self.target = torch.cat(
-                [
-                    self.posed(self.v_shaped[part] + self.offsets[part], part)
-                    for part in np.array_split(np.arange(self.count), max(1, int(np.ceil(self.count / 64))))
-                ]
-            )
+        frames = self._subject_frames(source, rows, targets=driver is None)
+        self.transforms, self.pose_offsets, self.v_shaped = frames.transforms, frames.correctives, frames.v_shaped
+        self.target, self.offsets = frames.target, frames.offsets
+        self.light: Irradiance | None = None
+        self.mean_irradiance: torch.Tensor | None = None
+        if shaded:
+            self.light, self.mean_irradiance = self._fit_light(dataset)
 
-    def _posing(self, betas, expression, pose, transl, chunk: int = 64):
-        """(transforms (F, K, 4, 4), pose correctives (F, N, 3), v_shaped (F, N, 3)) of the frames' body fits, in
-        chunks of frames."""
-        transforms, correctives, shaped = [], [], []
+    def _subject_frames(self, source: AvatarDataset, rows: np.ndarray, targets: bool) -> "SubjectFrames":
+        """The subject's body (`subject_betas`) in the poses of `source`'s frames `rows`, in chunks of frames: each
+        frame's body fit with its betas replaced by the subject's and its translation moved so that the subject's
+        body lies where the fit's body lies (their mean vertices coincide). With `targets`, also the frames' posed
+        Lite-D fits (their own body fits posed v_shaped + D) and their rest-pose offsets on the subject's body, the
+        inverse LBS of the fits with the subject's skeleton minus its v_shaped: every frame's offsets on one
+        skeleton, as the template and the network need them, whatever shape each action's fit found."""
+        tensor = lambda array: torch.as_tensor(np.asarray(array, np.float32), device=self.device)  # noqa: E731
+        parts = {name: [] for name in ("transforms", "correctives", "v_shaped", "target", "offsets")}
         with torch.no_grad():
-            for start in range(0, len(pose), chunk):
-                part = slice(start, start + chunk)
-                output = self.lbs(betas[part], expression[part], pose[part], transl[part])
-                transforms.append(output.transforms)
-                correctives.append(output.pose_offsets)
-                shaped.append(output.v_shaped)
-        return torch.cat(transforms), torch.cat(correctives), torch.cat(shaped)
+            for start in range(0, len(rows), 64):
+                part = rows[start : start + 64]
+                expression, pose = tensor(source.expression[part]), tensor(source.pose[part])
+                transl = tensor(source.transl[part])
+                own = self.lbs(tensor(source.betas[part]), expression, pose, transl)
+                betas = self.subject_betas.expand(len(part), -1)
+                subject = self.lbs(betas, expression, pose, transl)
+                # the least-squares translation of the subject's body onto the fit's (skinning weights sum to 1: a
+                # shift of every joint's transform moves the whole body)
+                subject.transforms[:, :, :3, 3] += (own.vertices - subject.vertices).mean(1)[:, None]
+                parts["transforms"].append(subject.transforms)
+                parts["correctives"].append(subject.pose_offsets)
+                parts["v_shaped"].append(subject.v_shaped)
+                if targets:
+                    target = self.lbs.repose(own.v_shaped + tensor(source.offsets[part]), own)
+                    parts["target"].append(target)
+                    parts["offsets"].append(self.lbs.inverse(target, subject) - subject.v_shaped)
+        joined = {name: torch.cat(values) if values else None for name, values in parts.items()}
+        return SubjectFrames(**joined)
+
+    def _template_offsets(self, dataset: AvatarDataset, train: np.ndarray) -> torch.Tensor:
+        """(N, 3) the mean rest-pose offsets of the training frames on the subject's body (`_subject_frames`): the
+        template of the CVAE and the naive avatar's geometry, accumulated in chunks of frames."""
+        total = torch.zeros((self.lbs.v_template.shape[0], 3), device=self.device)
+        for start in range(0, len(train), 64):
+            total += self._subject_frames(dataset, train[start : start + 64], targets=True).offsets.sum(0)
+        return total / len(train)
+
+    def _fit_light(self, dataset: AvatarDataset) -> tuple[Irradiance, torch.Tensor]:
+        """The subject's light from up to LIGHT_FRAMES of its training frames (their Lite-D textures at S against the
+        world normals of their posed Lite-D fits) and the mean texture's irradiance per texel (S, S): the irradiance
+        at the normals of the template posed by each of those frames, averaged over the frames that saw the texel,
+        as the mean texture averages their colours."""
+        train = dataset.rows("train")
+        rows = np.unique(train[np.linspace(0, len(train) - 1, min(LIGHT_FRAMES, len(train))).round().astype(int)])
+        frames = self._subject_frames(dataset, rows, targets=True)
+        output = LBSOutput(frames.v_shaped, None, frames.transforms, None, frames.correctives)
+        normal_maps = {}
+        with torch.no_grad():
+            for name, posed in (
+                ("fit", frames.target),
+                ("template", self.lbs.repose(frames.v_shaped + self.template_offsets, output)),
+            ):
+                normals = torch.stack([vertex_normals(vertices, self.faces) for vertices in posed])
+                normal_maps[name] = self.layout.normal_map(normals).permute(0, 2, 3, 1).cpu().numpy()
+        covered = self.layout.covered.cpu().numpy()
+        weights = (dataset.seen[rows] & dataset.uv_mask & covered).astype(np.float64)
+        flat = lambda array: array.reshape(len(rows), -1, *array.shape[3:])  # noqa: E731
+        light = fit_irradiance(flat(dataset.texture[rows] / 255.0), flat(normal_maps["fit"]), flat(weights))
+        irradiance = light(normal_maps["template"])  # (F, S, S)
+        seen = weights.sum(0)
+        mean = np.where(seen > 0, (weights * irradiance).sum(0) / np.maximum(seen, 1), irradiance.mean(0))
+        log.info(
+            "the subject's light from %d training frames: irradiance spread %.3f over the seen texels, fit error %.4f",
+            len(rows),
+            light.spread,
+            light.fit_error,
+        )
+        return light, torch.as_tensor(np.where(covered, mean, 1.0), dtype=torch.float32, device=self.device)
+
+    def relight(self, index) -> torch.Tensor:
+        """(B, 1, S, S) the factor that re-lights the mean texture for frames `index`: the subject's irradiance at
+        the normals of the template posed by each frame over the mean texture's (`_fit_light`); ones outside the
+        islands and when the rig is not shaded."""
+        size = self.layout.size
+        if self.light is None:
+            return torch.ones((len(index), 1, size, size), device=self.device)
+        with torch.no_grad():
+            posed = self.posed(self.template(index), index)
+            normals = torch.stack([vertex_normals(vertices, self.faces) for vertices in posed])
+            normal_map = self.layout.normal_map(normals).permute(0, 2, 3, 1)
+            ratio = relight_ratio(self.light, normal_map, self.mean_irradiance)
+            return torch.where(self.layout.covered, ratio, torch.ones_like(ratio))[:, None]
 
     def posed(self, rest: torch.Tensor, index) -> torch.Tensor:
         """rest (B, N, 3) vertices of frames `index` (B positions of this rig's frames) posed by their body fit."""
@@ -163,12 +250,14 @@ class AvatarRig:
         residual = network.texture(hidden, self.view(index, centres))
         offsets = self.layout.to_vertices(geometry) / 100.0
         rest = self.template(index) + offsets
+        relight = self.relight(index)
         return Prediction(
             offsets=offsets,
             rest=rest,
             posed=self.posed(rest, index),
-            texture=self.mean_texture + residual,
+            texture=self.mean_texture * relight + residual,
             residual=residual,
+            relight=relight,
             mu=mu,
             log_variance=log_variance,
             hidden=hidden,

@@ -361,6 +361,7 @@ properties:
       mask_weight: {type: number, minimum: 0, default: 5.0, description: "lambda_M, the render's contour against the captured mask, pixels^2 / 9 (when supervision is image or both)"}
       free_bits: {type: number, minimum: 0, default: 0.1, description: "nats per latent dimension below which KL is not penalised: the remedy for the posterior collapse that lambda_KL = 1 gives (docs/avatar.md; 0: off)"}
       kl_warmup_steps: {type: integer, minimum: 0, default: 0, description: "steps over which lambda_KL ramps from 0 to its value (KL annealing; 0: off)"}
+      shading: {type: boolean, default: true, description: "re-light the mean texture for each pose by the subject's light, a degree-2 irradiance of the world normal fitted to its training frames (docs/avatar.md, Shading); false: the paper's avatar, whose texture carries the training frames' mean shading"}
       checkpoint_every: {type: integer, minimum: 1, default: 100, description: "training steps between checkpoints (also at every epoch's end)"}
       drive_subject: {type: string, default: "", description: "subject whose action drives every avatar ('': the first subject with a test action)"}
       drive_action: {type: string, default: "", description: "the driving action ('': that subject's first test action)"}
