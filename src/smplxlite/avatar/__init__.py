@@ -3,9 +3,10 @@ Sec. 3), evaluated in reconstruction (z from the encoder) and driving (z ~ N(0, 
 own textured Lite-D) and the naive avatar (mean offsets and mean texture posed by LBS), and driven by one sequence.
 
 Modules: `data` (the dataset file and the UV layout's feature maps), `model` (the network), `rig` (a subject's frames
-as tensors: posing and feature maps), `train` (training with checkpoints), `evaluate` (scores, pictures, driving),
-`tables` (the run's tables from the evaluations' TSVs). The package loads the torch modules on first use, so that
-the tables job does not import torch (docs/architecture.md, Imports).
+on its one body as tensors: posing, re-lighting and feature maps), `shading` (the subject's light), `train` (training
+with checkpoints), `evaluate` (scores, pictures, driving), `tables` (the run's tables from the evaluations' TSVs). The
+package loads the torch modules on first use, so that the tables job does not import torch (docs/architecture.md,
+Imports).
 """
 
 from __future__ import annotations

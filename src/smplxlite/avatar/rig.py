@@ -1,10 +1,12 @@
 """A subject's frames as tensors on one device, and what turns a network output into a posed, textured avatar.
 
-Per frame i (a row of the dataset): the rest body v_shaped, the Lite-D offsets D_i (G_i = v_shaped + D_i), the body
-fit's joint transforms and pose correctives, the face keypoints' displacement from the subject's mean, the Lite-D
-texture and its mask M_T. The CVAE's template is G_T = v_shaped + mean_train(D); its output offsets are added to it
-and posed by the Lite model's LBS (Eq. 5). A driven rig takes another sequence's poses and face keypoints and keeps
-the subject's own body shape, template and textures. A shaded rig re-lights the mean texture for each frame's pose
+Every frame is put on the subject's one body, the mean betas of its training frames (each action's body fit has its
+own): per frame i, that body's rest pose v_shaped (with the frame's expression), its joint transforms and pose
+correctives in the frame's pose, the frame's Lite-D fit re-expressed on it as offsets D_i (G_i = v_shaped + D_i, by
+inverse LBS), the face keypoints' displacement from the subject's mean, the Lite-D texture and its mask M_T. The
+CVAE's template is G_T = v_shaped + mean_train(D); its output offsets are added to it and posed by the Lite model's
+LBS (Eq. 5). A driven rig takes another sequence's poses and face keypoints on the subject's body, template and
+textures. A shaded rig re-lights the mean texture for each frame's pose
 by the subject's light, estimated from its training frames (`smplxlite.avatar.shading`).
 """
 
