@@ -163,22 +163,27 @@ def _mode_meshes(rig: AvatarRig, network, row: int, centres, mean_full, oracle, 
         latent = torch.randn((1, network.latent_size), generator=generator, device=centres.device)
         for mode, z in (("reconstruction", None), ("driving", latent)):
             prediction = rig.predict(network, [row], centres[:1], z=z)
-            residuals = [rig.residual_for(network, prediction, [row], centres[k : k + 1]) for k in range(count)]
-            textures = [_full_texture(rig, mean_full, residual, prediction.relight) for residual in residuals]
+            relit = _relit_mean(rig, mean_full, prediction.relight)
+            textures = [
+                _full_texture(rig, relit, rig.residual_for(network, prediction, [row], centres[k : k + 1]))
+                for k in range(count)
+            ]
             result[mode] = (prediction.posed[0].cpu().numpy(), textures)
     result["oracle"] = (oracle.vertices, [torch.as_tensor(oracle.texture, dtype=torch.float32)] * count)
     return result
 
 
-def _full_texture(
-    rig: AvatarRig, mean_full: torch.Tensor, residual: torch.Tensor, relight: torch.Tensor
-) -> torch.Tensor:
-    """mean_full (H, W, 3) times the re-lighting factor (1, 1, S, S) plus a residual (1, 3, S, S), both upsampled
-    from the islands (`UVLayout.upsample`), clamped to [0, 1]."""
-    size = mean_full.shape[0]
-    factor = rig.layout.upsample(relight, size)[0].permute(1, 2, 0)
-    upsampled = rig.layout.upsample(residual, size)[0].permute(1, 2, 0)
-    return (mean_full * factor + upsampled).clamp(0.0, 1.0)
+def _relit_mean(rig: AvatarRig, mean_full: torch.Tensor, relight: torch.Tensor) -> torch.Tensor:
+    """mean_full (H, W, 3) times a frame's re-lighting factor (1, 1, S, S) upsampled from the islands
+    (`UVLayout.upsample`): the same for every camera of the frame."""
+    return mean_full * rig.layout.upsample(relight, mean_full.shape[0])[0].permute(1, 2, 0)
+
+
+def _full_texture(rig: AvatarRig, base: torch.Tensor, residual: torch.Tensor) -> torch.Tensor:
+    """base (H, W, 3), the re-lit mean texture (`_relit_mean`), plus a residual (1, 3, S, S) upsampled from the
+    islands (`UVLayout.upsample`), clamped to [0, 1]."""
+    upsampled = rig.layout.upsample(residual, base.shape[0])[0]
+    return (base + upsampled.permute(1, 2, 0)).clamp(0.0, 1.0)
 
 
 def _score(vertices, faces, model, texture, view, rays):
@@ -230,7 +235,7 @@ def drive_avatars(
         with torch.no_grad():
             for k in range(rig.count):
                 prediction = rig.predict(network, [k], centre, z=torch.zeros(1, network.latent_size, device=device))
-                texture = _full_texture(rig, mean_full, prediction.residual, prediction.relight)
+                texture = _full_texture(rig, _relit_mean(rig, mean_full, prediction.relight), prediction.residual)
                 mesh = TexturedMesh(prediction.posed[0], rig.faces, rig.uvs, rig.uv_faces, texture)
                 images.append(render([mesh], camera, UNLIT).image.cpu().numpy())
         renders[subject] = images

@@ -6,8 +6,8 @@ correctives in the frame's pose, the frame's Lite-D fit re-expressed on it as of
 inverse LBS), the face keypoints' displacement from the subject's mean, the Lite-D texture and its mask M_T. The
 CVAE's template is G_T = v_shaped + mean_train(D); its output offsets are added to it and posed by the Lite model's
 LBS (Eq. 5). A driven rig takes another sequence's poses and face keypoints on the subject's body, template and
-textures. A shaded rig re-lights the mean texture for each frame's pose
-by the subject's light, estimated from its training frames (`smplxlite.avatar.shading`).
+textures. A shaded rig re-lights the mean texture for each frame's pose by the subject's light, estimated from its
+training frames (`smplxlite.avatar.shading`).
 """
 
 from __future__ import annotations
@@ -95,9 +95,6 @@ class AvatarRig:
         self.mean_texture = tensor(dataset.mean_texture).permute(2, 0, 1)
         train = dataset.rows("train")
         self.subject_betas = tensor(dataset.betas[train].mean(0))
-        self.template_offsets = self._template_offsets(dataset, train)
-        rest = self.lbs(self.subject_betas[None]).v_shaped[0] + self.template_offsets
-        self.layout = UVLayout(model, dataset.uv_size, rest.cpu().numpy()).to(self.device)
         if driver is None:
             source, rows = dataset, np.arange(len(dataset.frames)) if rows is None else rows
             self.texture = tensor(source.texture[rows] / 255.0).permute(0, 3, 1, 2)
@@ -113,10 +110,14 @@ class AvatarRig:
         frames = self._subject_frames(source, rows, targets=driver is None)
         self.transforms, self.pose_offsets, self.v_shaped = frames.transforms, frames.correctives, frames.v_shaped
         self.target, self.offsets = frames.target, frames.offsets
+        own = frames if driver is None else None  # the subject's training frames are taken from here when it has them
+        self.template_offsets = self._template_offsets(dataset, train, own)
+        rest = self.lbs(self.subject_betas[None]).v_shaped[0] + self.template_offsets
+        self.layout = UVLayout(model, dataset.uv_size, rest.cpu().numpy()).to(self.device)
         self.light: Irradiance | None = None
         self.mean_irradiance: torch.Tensor | None = None
         if shaded:
-            self.light, self.mean_irradiance = self._fit_light(dataset)
+            self.light, self.mean_irradiance = self._fit_light(dataset, own)
 
     def _subject_frames(self, source: AvatarDataset, rows: np.ndarray, targets: bool) -> "SubjectFrames":
         """The subject's body (`subject_betas`) in the poses of `source`'s frames `rows`, in chunks of frames: each
@@ -148,22 +149,38 @@ class AvatarRig:
         joined = {name: torch.cat(values) if values else None for name, values in parts.items()}
         return SubjectFrames(**joined)
 
-    def _template_offsets(self, dataset: AvatarDataset, train: np.ndarray) -> torch.Tensor:
+    def _training_frames(self, dataset: AvatarDataset, rows: np.ndarray, own: SubjectFrames | None):
+        """The subject's frames `rows` of `dataset` with targets (`_subject_frames`): taken from `own`, this rig's
+        own frames, when it holds every one of them; None when it does not."""
+        if own is None:
+            return None
+        position = np.full(len(dataset.frames), -1)
+        position[self.rows] = np.arange(len(self.rows))
+        at = position[rows]
+        if (at < 0).any():
+            return None
+        return SubjectFrames(own.transforms[at], own.correctives[at], own.v_shaped[at], own.target[at], own.offsets[at])
+
+    def _template_offsets(self, dataset: AvatarDataset, train: np.ndarray, own: SubjectFrames | None) -> torch.Tensor:
         """(N, 3) the mean rest-pose offsets of the training frames on the subject's body (`_subject_frames`): the
-        template of the CVAE and the naive avatar's geometry, accumulated in chunks of frames."""
+        template of the CVAE and the naive avatar's geometry; from `own` when it holds them, else posed in chunks
+        of frames."""
+        frames = self._training_frames(dataset, train, own)
+        if frames is not None:
+            return frames.offsets.mean(0)
         total = torch.zeros((self.lbs.v_template.shape[0], 3), device=self.device)
         for start in range(0, len(train), 64):
             total += self._subject_frames(dataset, train[start : start + 64], targets=True).offsets.sum(0)
         return total / len(train)
 
-    def _fit_light(self, dataset: AvatarDataset) -> tuple[Irradiance, torch.Tensor]:
+    def _fit_light(self, dataset: AvatarDataset, own: SubjectFrames | None) -> tuple[Irradiance, torch.Tensor]:
         """The subject's light from up to LIGHT_FRAMES of its training frames (their Lite-D textures at S against the
         world normals of their posed Lite-D fits) and the mean texture's irradiance per texel (S, S): the irradiance
         at the normals of the template posed by each of those frames, averaged over the frames that saw the texel,
         as the mean texture averages their colours."""
         train = dataset.rows("train")
         rows = np.unique(train[np.linspace(0, len(train) - 1, min(LIGHT_FRAMES, len(train))).round().astype(int)])
-        frames = self._subject_frames(dataset, rows, targets=True)
+        frames = self._training_frames(dataset, rows, own) or self._subject_frames(dataset, rows, targets=True)
         output = LBSOutput(frames.v_shaped, None, frames.transforms, None, frames.correctives)
         normal_maps = {}
         with torch.no_grad():
