@@ -18,7 +18,7 @@ import torch
 from smplxlite.avatar import AvatarError, AvatarSettings
 from smplxlite.avatar.data import AvatarDataset, UVLayout, save_dataset
 from smplxlite.avatar.model import AvatarCVAE
-from smplxlite.avatar.rig import AvatarRig
+from smplxlite.avatar.rig import AvatarRig, fit_pose_to_body
 from smplxlite.avatar.shading import fit_irradiance, relight_ratio
 from smplxlite.avatar.train import TrainingViews, load_network, train_avatar
 from smplxlite.body.lbs import LBS
@@ -212,6 +212,38 @@ def test_the_rig_puts_actions_fitted_with_other_shapes_on_the_subjects_one_body(
     error = lambda vertices: float((vertices - surface[-1]).norm(dim=-1).mean())  # noqa: E731
     # measured: 3.1 mm against 16.2 mm
     assert error(naive) < 0.005 and error(naive) < 0.5 * error(per_action)
+
+
+def test_a_frames_pose_fitted_on_the_subjects_body_lands_it_on_the_fits_body(lite):
+    # each action's fit found other betas; the fit's joint angles do not put the subject's one body where the fit's
+    # body was, the pose fitted on the subject's body does
+    dataset = toy_dataset(lite)
+    count = len(dataset.frames)
+    shapes = np.zeros((count, lite.num_shape), np.float32)
+    shapes[: count // 2, 0], shapes[count // 2 :, 0], shapes[:, 1] = 0.5, -0.5, 0.05
+    dataset.betas[:] = shapes
+    lbs = LBS(lite)
+    tensor = lambda array: torch.as_tensor(np.asarray(array, np.float32))  # noqa: E731
+    fits = lbs(tensor(shapes), tensor(dataset.expression), tensor(dataset.pose), tensor(dataset.transl)).vertices
+    every = np.arange(count)
+    error = lambda rig: float((rig.posed(rig.v_shaped, every) - fits).norm(dim=-1).mean())  # noqa: E731
+    angles, fitted = AvatarRig(lite, dataset), AvatarRig(lite, dataset, refit_pose=True)
+    assert not torch.allclose(fitted.pose, angles.pose)
+    # measured: 4.8 mm against 11.6 mm
+    assert error(fitted) < 0.6 * error(angles)
+    # a body of the same shape is brought back to its pose from every angle 0.1 radians off
+    betas = tensor(shapes[:1])
+    pose = tensor(dataset.pose[:1]) + 0.1 * torch.randn(
+        (1, lite.num_joints, 3), generator=torch.Generator().manual_seed(0)
+    )
+    body = lbs(betas, pose=tensor(dataset.pose[:1])).vertices
+    expression = torch.zeros((1, lite.num_expression))
+    found, translation = fit_pose_to_body(lbs, betas, expression, pose, torch.zeros((1, 3)), body)
+    distance = lambda pose, translation: float(  # noqa: E731
+        (lbs(betas, expression, pose, translation).vertices - body).norm(dim=-1).mean()
+    )
+    # measured: 3.5 mm from 128 mm
+    assert distance(found, translation) < 0.005 and distance(pose, None) > 0.1
 
 
 def test_training_lowers_the_loss_logs_the_latent_and_writes_the_model(lite, tmp_path):

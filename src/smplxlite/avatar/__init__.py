@@ -63,6 +63,7 @@ class AvatarSettings:
     geometry_weight, texture_weight, laplacian_weight, kl_weight, image_weight, mask_weight: the loss weights;
     free_bits (nats per latent dimension) and kl_warmup_steps: the remedies for posterior collapse (0: off);
     shading: whether the mean texture is re-lit per pose by the subject's light (`smplxlite.avatar.shading`);
+    refit_pose: whether each frame's pose is fitted on the subject's one body (`smplxlite.avatar.rig`);
     checkpoint_every: steps between checkpoints; drive_subject, drive_action, drive_camera, drive_frames: the
     sequence that drives every avatar ('' : the first test action, the first camera; 0: all frames); ablation:
     whether the run trains the supervision ablation; device: 'auto', 'cpu' or 'cuda'; seed."""
@@ -86,6 +87,7 @@ class AvatarSettings:
     free_bits: float
     kl_warmup_steps: int
     shading: bool
+    refit_pose: bool
     checkpoint_every: int
     drive_subject: str
     drive_action: str

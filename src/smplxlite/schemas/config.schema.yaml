@@ -362,6 +362,7 @@ properties:
       free_bits: {type: number, minimum: 0, default: 0.1, description: "nats per latent dimension below which KL is not penalised: the remedy for the posterior collapse that lambda_KL = 1 gives (docs/avatar.md; 0: off)"}
       kl_warmup_steps: {type: integer, minimum: 0, default: 0, description: "steps over which lambda_KL ramps from 0 to its value (KL annealing; 0: off)"}
       shading: {type: boolean, default: true, description: "re-light the mean texture for each pose by the subject's light, a degree-2 irradiance of the world normal fitted to its training frames (docs/avatar.md, Shading); false: the paper's avatar, whose texture carries the training frames' mean shading"}
+      refit_pose: {type: boolean, default: true, description: "fit each frame's joint angles and translation on the subject's one body (the mean betas of its training frames) to the frame's body fit, whose own betas differ per action (docs/avatar.md, The subject's one body); false: the body fit's angles as they are, the body moved onto the fit's by a translation"}
       checkpoint_every: {type: integer, minimum: 1, default: 100, description: "training steps between checkpoints (also at every epoch's end)"}
       drive_subject: {type: string, default: "", description: "subject whose action drives every avatar ('': the first subject with a test action)"}
       drive_action: {type: string, default: "", description: "the driving action ('': that subject's first test action)"}
