@@ -12,8 +12,15 @@ Rows:
 - `relit_naive` (with `--relit-naive`): the naive avatar with its mean texture re-lit for each pose by the subject's
   light and no network (an untrained CVAE of a shaded rig, whose heads start at zero), evaluated like the modes
   above: what the re-lighting alone gives, apart from what the network learns.
+- `headroom` (with `--headroom`): what the data leaves a network to learn. `offsets`: RMS per vertex (mm) of the
+  test frames' rest-pose offsets on the subject's body (`AvatarRig`) about the training frames' mean (what the naive
+  avatar's geometry misses), with the pose fitted on the subject's body and with the fit's angles; its parts between
+  and within actions over every frame; and that RMS after the best linear map from the pose (ridge regression of the
+  offsets on every joint's `R - I`, fitted on the training frames, at a few ridge weights). `ceiling`: the evaluation
+  with each frame's own Lite-D fit as the geometry and the mean texture re-lit, and with the frame's own texture on
+  the naive geometry: what perfect geometry alone, or a perfect texture alone, would score.
 
-    python benchmarks/avatar.py [--subject s01] [--sizes 64 128 256] [--channels 16 32] [--relit-naive]
+    python benchmarks/avatar.py [--subject s01] [--sizes 64 128 256] [--channels 16 32] [--relit-naive] [--headroom]
 """
 
 from __future__ import annotations
@@ -47,6 +54,7 @@ def main() -> None:
     parser.add_argument("--channels", nargs="+", type=int, default=[16, 32])
     parser.add_argument("--steps", type=int, default=20)
     parser.add_argument("--relit-naive", action="store_true", help="also evaluate the re-lit naive avatar")
+    parser.add_argument("--headroom", action="store_true", help="also measure what the data leaves to learn")
     arguments = parser.parse_args()
     torch.set_num_threads(2)
     results = Path(arguments.results)
@@ -82,6 +90,48 @@ def main() -> None:
             g = geometry[geometry_rows & (geometry["mode"] == "reconstruction")]
             scores = f"{v.psnr.mean():.2f}\t{v.ssim.mean():.4f}\t{g.chamfer_mm.mean():.3f}"
             print(f"relit_naive\t{name}\tnaive, re-lit\t{scores}")
+    if arguments.headroom:
+        print("row\tpose\tpart\tridge\trms_mm")
+        for refit in (True, False):
+            for part, ridge, rms in _offset_headroom(model, dataset, refit):
+                print(f"headroom\t{'fitted' if refit else 'angles'}\t{part}\t{ridge}\t{rms:.2f}")
+        print("row\tframes\tmode\tpsnr\tssim\tchamfer_mm")
+        views, geometry = _relit_naive(results, arguments.subject, arguments.lite, actions, model, ceiling=True)
+        for name, (view_rows, geometry_rows) in _subsets(views, geometry).items():
+            for mode in ("naive", "fit geometry, mean texture re-lit", "naive geometry, own texture", "oracle"):
+                v = views[view_rows & (views["mode"] == mode)]
+                g = geometry[geometry_rows & (geometry["mode"] == mode)]
+                print(f"ceiling\t{name}\t{mode}\t{v.psnr.mean():.2f}\t{v.ssim.mean():.4f}\t{g.chamfer_mm.mean():.3f}")
+
+
+def _offset_headroom(model, dataset: AvatarDataset, refit: bool) -> list[tuple[str, str, float]]:
+    """[(part, ridge weight or '-', RMS mm)] of the rest-pose offsets about the training mean (`--headroom`)."""
+    from smplxlite.body.lbs import axis_angle_to_matrix
+
+    rig = AvatarRig(model, dataset, refit_pose=refit)
+    offsets = rig.offsets.numpy().reshape(len(dataset.frames), -1)
+    train, test = dataset.rows("train"), dataset.rows("test")
+    rms = lambda error: 1000 * float(np.sqrt((error.reshape(len(error), -1, 3) ** 2).sum(-1).mean()))  # noqa: E731
+    mean = offsets[train].mean(0)
+    deviation = offsets - offsets.mean(0)
+    within = np.concatenate(
+        [deviation[dataset.actions == a] - deviation[dataset.actions == a].mean(0) for a in np.unique(dataset.actions)]
+    )
+    between = np.stack([deviation[dataset.actions == a].mean(0) for a in np.unique(dataset.actions)])
+    rows = [
+        ("test about the training mean", "-", rms(offsets[test] - mean)),
+        ("every frame, between actions", "-", rms(between)),
+        ("every frame, within actions", "-", rms(within)),
+    ]
+    features = (axis_angle_to_matrix(rig.pose).numpy()[:, 1:] - np.eye(3)).reshape(len(offsets), -1)
+    centred = features[train] - features[train].mean(0)
+    for ridge in (1.0, 10.0, 100.0):
+        weights = np.linalg.solve(
+            centred.T @ centred + ridge * np.eye(centred.shape[1]), centred.T @ (offsets[train] - mean)
+        )
+        predicted = (features[test] - features[train].mean(0)) @ weights + mean
+        rows.append(("test after the pose's linear map", f"{ridge:g}", rms(offsets[test] - predicted)))
+    return rows
 
 
 def _subsets(views, geometry) -> dict:
@@ -93,12 +143,24 @@ def _subsets(views, geometry) -> dict:
     }
 
 
-def _relit_naive(results: Path, subject: str, lite_path: str, actions: list[dict], model):
+def _relit_naive(results: Path, subject: str, lite_path: str, actions: list[dict], model, ceiling: bool = False):
     """The avatar evaluation's tables for an untrained CVAE on a shaded rig: its reconstruction is the naive
-    geometry with the re-lit mean texture."""
+    geometry with the re-lit mean texture. ceiling: with two more modes, each frame's Lite-D fit with the re-lit
+    mean texture and the naive geometry with the frame's own Lite-D texture (`--headroom`)."""
     import tempfile
+    from unittest import mock
 
+    import smplxlite.avatar.evaluate as evaluation
     from smplxlite.avatar.evaluate import EvaluationAction, evaluate_avatar
+
+    modes = evaluation._mode_meshes
+
+    def with_ceiling(rig, network, row, centres, mean_full, oracle, seed):
+        meshes = modes(rig, network, row, centres, mean_full, oracle, seed)
+        relit, own = meshes["reconstruction"][1], meshes["oracle"][1]
+        meshes["fit geometry, mean texture re-lit"] = (rig.target[row].cpu().numpy(), relit)
+        meshes["naive geometry, own texture"] = (meshes["naive"][0], own)
+        return meshes
 
     settings = AvatarSettings(shading=True)
     network = AvatarCVAE(settings.uv_size, settings.channels, settings.latent_size, settings.condition)
@@ -114,7 +176,10 @@ def _relit_naive(results: Path, subject: str, lite_path: str, actions: list[dict
         )
         for a in actions
     ]
-    with tempfile.TemporaryDirectory() as temporary:
+    with (
+        tempfile.TemporaryDirectory() as temporary,
+        mock.patch.object(evaluation, "_mode_meshes", with_ceiling if ceiling else modes),
+    ):
         (Path(temporary) / "avatar").mkdir()
         saved = {"network": network.state_dict(), "sizes": network.sizes(), "num_vertices": model.num_vertices}
         torch.save(saved, Path(temporary) / "avatar" / "model.pt")

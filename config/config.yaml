@@ -12,7 +12,3 @@ synthetic:
 
 body_model:
   name: anny
-
-# the demo trains its avatar on 4 frames of one action: 20 passes over them (640 steps) instead of the appendix's 5
-avatar:
-  epochs: 20

@@ -4,7 +4,3 @@
 # runs every stage for it (about an hour on 2 cores); the demo's subject s01 is left as it is.
 captures: config/avatar_benchmark/captures.tsv
 frames_per_job: 2
-# the appendix's 5 epochs (720 steps): with every frame on the subject's one body, 20 epochs fitted the 18 training
-# frames past what carries to the test actions (test PSNR 17.75 against 18.13 dB, CD 7.19 against 6.25 mm)
-avatar:
-  epochs: 5
