@@ -16,9 +16,11 @@ Rows:
   test frames' rest-pose offsets on the subject's body (`AvatarRig`) about the training frames' mean (what the naive
   avatar's geometry misses), with the pose fitted on the subject's body and with the fit's angles; its parts between
   and within actions over every frame; and that RMS after the best linear map from the pose (ridge regression of the
-  offsets on every joint's `R - I`, fitted on the training frames, at a few ridge weights). `ceiling`: the evaluation
-  with each frame's own Lite-D fit as the geometry and the mean texture re-lit, and with the frame's own texture on
-  the naive geometry: what perfect geometry alone, or a perfect texture alone, would score.
+  offsets on every joint's `R - I`, fitted on the training frames, at a few ridge weights), and after the test
+  offsets' projection on the span of the training frames' (what any encoder linear in them could pass on).
+  `ceiling`: the evaluation with each frame's own Lite-D fit as the geometry and the mean texture re-lit, and with
+  the frame's own texture on the naive geometry: what perfect geometry alone, or a perfect texture alone, would
+  score.
 
     python benchmarks/avatar.py [--subject s01] [--sizes 64 128 256] [--channels 16 32] [--relit-naive] [--headroom]
 """
@@ -131,6 +133,10 @@ def _offset_headroom(model, dataset: AvatarDataset, refit: bool) -> list[tuple[s
         )
         predicted = (features[test] - features[train].mean(0)) @ weights + mean
         rows.append(("test after the pose's linear map", f"{ridge:g}", rms(offsets[test] - predicted)))
+    # the best any encoder linear in the offsets could pass on: the test offsets projected on the training span
+    _, _, directions = np.linalg.svd(offsets[train] - mean, full_matrices=False)
+    projected = (offsets[test] - mean) @ directions.T @ directions + mean
+    rows.append(("test after projection on the training frames' span", "-", rms(offsets[test] - projected)))
     return rows
 
 
