@@ -244,6 +244,11 @@ def test_a_frames_pose_fitted_on_the_subjects_body_lands_it_on_the_fits_body(lit
     )
     # measured: 3.5 mm from 128 mm
     assert distance(found, translation) < 0.005 and distance(pose, None) > 0.1
+    # a body that is already where the other lies keeps its pose: Adam's first steps, about a learning rate each
+    # whatever the gradient, would move it away
+    exact = tensor(dataset.pose[:1])
+    kept, shift = fit_pose_to_body(lbs, betas, expression, exact + 1e-5, torch.zeros((1, 3)), body, steps=5)
+    assert torch.equal(kept, exact + 1e-5) and torch.equal(shift, torch.zeros((1, 3)))
 
 
 def test_training_lowers_the_loss_logs_the_latent_and_writes_the_model(lite, tmp_path):

@@ -316,15 +316,25 @@ def fit_pose_to_body(
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """The pose (B, K, 3) axis-angle and translation (B, 3) metres of the body `betas` (B, B_s), `expression`
     (B, E) that bring its vertices closest to `body` (B, N, 3), another body's posed vertices of the same topology
-    (mean squared distance; Adam from `pose`, `translation`, `steps` steps). On the avatar benchmark the subject's
-    mean body lands 9.3 mm RMS from each action's body fit this way, against 14.7 mm with the fit's own angles."""
+    (mean squared distance; Adam from `pose`, `translation`, `steps` steps; a frame that the steps did not bring
+    closer keeps its start). On the avatar benchmark the subject's mean body lands 9.3 mm RMS from each action's body
+    fit this way, against 14.7 mm with the fit's own angles."""
+    error = lambda pose, translation: (  # noqa: E731
+        ((lbs(betas, expression, pose, translation).vertices - body) ** 2).sum(-1).mean(-1)
+    )
+    start_pose, start_translation = pose.detach(), translation.detach()
     with torch.enable_grad():
-        pose = pose.detach().clone().requires_grad_(True)
-        translation = translation.detach().clone().requires_grad_(True)
+        pose = start_pose.clone().requires_grad_(True)
+        translation = start_translation.clone().requires_grad_(True)
         optimiser = torch.optim.Adam([pose, translation], lr=POSE_LEARNING_RATE)
         for _ in range(steps):
-            loss = ((lbs(betas, expression, pose, translation).vertices - body) ** 2).sum(-1).mean()
+            loss = error(pose, translation).mean()
             optimiser.zero_grad()
             loss.backward()
             optimiser.step()
-    return pose.detach(), translation.detach()
+    with torch.no_grad():
+        pose, translation = pose.detach(), translation.detach()
+        better = error(pose, translation) < error(start_pose, start_translation)
+        pose = torch.where(better[:, None, None], pose, start_pose)
+        translation = torch.where(better[:, None], translation, start_translation)
+    return pose, translation
