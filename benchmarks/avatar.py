@@ -119,7 +119,8 @@ def _offset_headroom(model, dataset: AvatarDataset, refit: bool) -> list[tuple[s
     within = np.concatenate(
         [deviation[dataset.actions == a] - deviation[dataset.actions == a].mean(0) for a in np.unique(dataset.actions)]
     )
-    between = np.stack([deviation[dataset.actions == a].mean(0) for a in np.unique(dataset.actions)])
+    # each frame's action mean, so that between and within add up over the frames whatever each action's count
+    between = np.stack([deviation[dataset.actions == a].mean(0) for a in dataset.actions])
     rows = [
         ("test about the training mean", "-", rms(offsets[test] - mean)),
         ("every frame, between actions", "-", rms(between)),

@@ -285,11 +285,16 @@ def test_image_supervision_renders_the_captured_views_and_logs_both_image_terms(
     assert settings.weight("texture") == 0.0 and settings.weight("image") == settings.weight("mask") == 5.0
 
 
-def test_a_model_of_another_size_is_refused_with_the_sizes_named(lite, tmp_path):
+def test_a_model_of_another_size_is_refused_with_the_sizes_named(lite, tmp_path, caplog):
     save_dataset(tmp_path / "dataset.npz", toy_dataset(lite))
     _train(lite, tmp_path, dataclasses.replace(SMALL, epochs=1))
     with pytest.raises(AvatarError, match=r"another size: channels 8 \(settings: 16\)"):
         load_network(tmp_path / "out" / "model.pt", dataclasses.replace(SMALL, channels=16), lite.num_vertices)
+    # a model trained with other rig settings loads, with a warning that names them
+    with caplog.at_level("WARNING", logger="smplxlite.avatar.train"):
+        flipped = dataclasses.replace(SMALL, refit_pose=not SMALL.refit_pose)
+        load_network(tmp_path / "out" / "model.pt", flipped, lite.num_vertices)
+    assert f"refit_pose {SMALL.refit_pose}, used with {not SMALL.refit_pose}" in caplog.text
 
 
 def test_a_nan_loss_stops_training_with_the_step_and_the_last_checkpoint_named(lite, tmp_path, monkeypatch):

@@ -12,7 +12,8 @@ training frames (`smplxlite.avatar.shading`).
 The subject's body is not the body that each action's fit found, so the fit's joint angles do not place it where
 the fit's body was: a rig with `refit_pose` fits each of the subject's frames' pose and translation on the subject's
 body to that frame's body fit (`fit_pose_to_body`; the body fit only, never the Lite-D fit, so that the pose stays
-an input the driving has). A driven rig takes the driver's joint angles as they are.
+an input the driving has). A driven rig fits the subject's body to the driver's body fits the same way, so that a
+frame driven and the same frame evaluated are posed alike.
 """
 
 from __future__ import annotations
@@ -79,7 +80,8 @@ class AvatarRig:
     """The frames of `dataset` (or, with `driver`, the poses and face keypoints of the driver dataset's `rows`, on this
     subject's body) on `device`, with the Lite model's UV layout at the dataset's UV size. shaded: re-light the mean
     texture per frame by the subject's light (`light`, `mean_irradiance`; None when not shaded). refit_pose: fit the
-    pose of each of the subject's own frames on its body (`fit_pose_to_body`); `pose` holds the poses used."""
+    pose of each frame on the subject's body to the frame's body fit (`fit_pose_to_body`); `pose` holds the poses
+    used."""
 
     def __init__(
         self,
@@ -136,8 +138,8 @@ class AvatarRig:
     def _subject_frames(self, source: AvatarDataset, rows: np.ndarray, targets: bool) -> "SubjectFrames":
         """The subject's body (`subject_betas`) in the poses of `source`'s frames `rows`, in chunks of frames: each
         frame's body fit with its betas replaced by the subject's and its translation moved so that the subject's
-        body lies where the fit's body lies (their mean vertices coincide); with `targets` and `refit_pose`, its pose
-        and translation then fitted to the fit's body (`fit_pose_to_body`). With `targets`, also the frames' posed
+        body lies where the fit's body lies (their mean vertices coincide); with `refit_pose`, its pose and
+        translation then fitted to the fit's body (`fit_pose_to_body`). With `targets`, also the frames' posed
         Lite-D fits (their own body fits posed v_shaped + D) and their rest-pose offsets on the subject's body, the
         inverse LBS of the fits with the subject's skeleton minus its v_shaped: every frame's offsets on one
         skeleton, as the template and the network need them, whatever shape each action's fit found."""
@@ -151,7 +153,7 @@ class AvatarRig:
                 betas = self.subject_betas.expand(len(part), -1)
                 # the least-squares translation of the subject's body onto the fit's
                 transl = (own.vertices - self.lbs(betas, expression, pose).vertices).mean(1)
-                if targets and self.refit_pose:
+                if self.refit_pose:
                     pose, transl = fit_pose_to_body(self.lbs, betas, expression, pose, transl, own.vertices)
                 subject = self.lbs(betas, expression, pose, transl)
                 parts["pose"].append(pose)
@@ -317,7 +319,8 @@ def fit_pose_to_body(
     """The pose (B, K, 3) axis-angle and translation (B, 3) metres of the body `betas` (B, B_s), `expression`
     (B, E) that bring its vertices closest to `body` (B, N, 3), another body's posed vertices of the same topology
     (mean squared distance; Adam from `pose`, `translation`, `steps` steps; a frame that the steps did not bring
-    closer keeps its start). On the avatar benchmark the subject's mean body lands 9.3 mm RMS from each action's body
+    closer keeps its start). Each frame's fit is its own: the loss sums the frames, so a frame's steps do not depend
+    on the others in the batch. On the avatar benchmark the subject's mean body lands 9.3 mm RMS from each action's body
     fit this way, against 14.7 mm with the fit's own angles."""
     error = lambda pose, translation: (  # noqa: E731
         ((lbs(betas, expression, pose, translation).vertices - body) ** 2).sum(-1).mean(-1)
@@ -328,7 +331,7 @@ def fit_pose_to_body(
         translation = start_translation.clone().requires_grad_(True)
         optimiser = torch.optim.Adam([pose, translation], lr=POSE_LEARNING_RATE)
         for _ in range(steps):
-            loss = error(pose, translation).mean()
+            loss = error(pose, translation).sum()
             optimiser.zero_grad()
             loss.backward()
             optimiser.step()

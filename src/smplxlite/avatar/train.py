@@ -215,9 +215,13 @@ def train_avatar(
     return final
 
 
+# the settings that change what the rig feeds the network and adds to its output
+RIG_SETTINGS = ("shading", "refit_pose")
+
+
 def load_network(path, settings: AvatarSettings, num_vertices: int, device: str = "cpu") -> AvatarCVAE:
     """The trained network in model.pt of `avatar`; a file of another model size (or another body model) is refused
-    with the sizes that differ."""
+    with the sizes that differ, and one trained with other RIG_SETTINGS is loaded with a warning that names them."""
     path = Path(path)
     try:
         saved = torch.load(path, map_location=device, weights_only=True)
@@ -231,6 +235,10 @@ def load_network(path, settings: AvatarSettings, num_vertices: int, device: str 
     ]
     if differ:
         raise AvatarError(f"{path}: a model of another size: {', '.join(differ)}; retrain it or change the settings")
+    trained = saved.get("settings", {})
+    for key in RIG_SETTINGS:  # what the rig does to the network's inputs: a model trained otherwise still loads
+        if key in trained and trained[key] != getattr(settings, key):
+            log.warning("%s: trained with %s %s, used with %s", path, key, trained[key], getattr(settings, key))
     network.load_state_dict(saved["network"])
     return network.to(device).eval()
 
