@@ -63,10 +63,9 @@ class Prediction:
 @dataclass
 class SubjectFrames:
     """Frames on the subject's body (`AvatarRig._subject_frames`): pose (F, K, 3) axis-angle, transforms (F, K, 4, 4)
-    rest to posed,
-    correctives (F, N, 3) pose correctives, v_shaped (F, N, 3) the subject's rest body with each frame's expression;
-    target (F, N, 3) the posed Lite-D fits and offsets (F, N, 3) their rest-pose offsets on the subject's body, or
-    None without targets."""
+    rest to posed, correctives (F, N, 3) pose correctives, v_shaped (F, N, 3) the subject's rest body with each
+    frame's expression; target (F, N, 3) the posed Lite-D fits and offsets (F, N, 3) their rest-pose offsets on the
+    subject's body, or None without targets."""
 
     pose: torch.Tensor
     transforms: torch.Tensor
