@@ -203,7 +203,7 @@ def _relit_naive(results: Path, subject: str, lite_path: str, actions: list[dict
 
 
 def _step_time(model, dataset: AvatarDataset, settings: AvatarSettings, steps: int, views=None) -> tuple[float, int]:
-    rig = AvatarRig(model, dataset, shaded=settings.shading, refit_pose=settings.refit_pose)
+    rig = AvatarRig.from_settings(model, dataset, settings)
     network = AvatarCVAE(settings.uv_size, settings.channels, settings.latent_size, settings.condition)
     optimiser = torch.optim.AdamW(network.parameters(), lr=settings.learning_rate)
     image_terms = ImageTerms(rig, views, sorted(views.cameras)) if views is not None else None
@@ -226,7 +226,7 @@ def _drive_time(model, dataset: AvatarDataset, actions) -> None:
     from smplxlite.io.cameras import read_cameras_json
 
     settings = AvatarSettings()
-    rig = AvatarRig(model, dataset, shaded=settings.shading, refit_pose=settings.refit_pose)
+    rig = AvatarRig.from_settings(model, dataset, settings)
     network = AvatarCVAE(settings.uv_size, settings.channels, settings.latent_size, settings.condition).eval()
     cameras = read_cameras_json(actions[0]["cameras"]) if actions else None
     name = next(iter(cameras)) if cameras else None

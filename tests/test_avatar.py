@@ -251,6 +251,35 @@ def test_a_frames_pose_fitted_on_the_subjects_body_lands_it_on_the_fits_body(lit
     assert torch.equal(kept, exact + 1e-5) and torch.equal(shift, torch.zeros((1, 3)))
 
 
+def test_a_driven_rig_fits_each_of_the_subjects_frames_once(lite, monkeypatch):
+    # a driven rig needs the subject's training frames on its body twice, for the template and for the light; the
+    # pose fit, about half a second per frame, runs once per frame
+    from smplxlite.avatar import rig as rig_module
+
+    dataset = toy_dataset(lite)
+    dataset.betas[: len(dataset.frames) // 2, 0] = 0.3  # another shape per action: the fits move the poses
+    settings = AvatarSettings()
+    assert settings.shading and settings.refit_pose
+    alone = AvatarRig.from_settings(lite, dataset, settings)
+    fitted, fit = [], rig_module.fit_pose_to_body
+
+    def counted(lbs, betas, *rest):
+        fitted.append(len(betas))
+        return fit(lbs, betas, *rest)
+
+    monkeypatch.setattr(rig_module, "fit_pose_to_body", counted)
+    driver = toy_dataset(lite, frames=3, seed=1)
+    driven = AvatarRig.from_settings(lite, dataset, settings, driver=driver, rows=np.array([0, 2]))
+    train = len(dataset.rows("train"))
+    assert fitted == [2, train]  # the driver's two frames, then the subject's training frames once
+    # the same template and light as the rig of the subject alone, whose frames were fitted in a batch of another
+    # size: Adam's steps near the optimum, about a learning rate whatever the gradient, carry the rounding of a
+    # batch of another size into the poses
+    offsets = float((driven.template_offsets - alone.template_offsets).abs().max())
+    irradiance = float((driven.mean_irradiance - alone.mean_irradiance).abs().max())
+    assert offsets < 1e-3 and irradiance < 1e-2, (offsets, irradiance)
+
+
 def test_training_lowers_the_loss_logs_the_latent_and_writes_the_model(lite, tmp_path):
     save_dataset(tmp_path / "dataset.npz", toy_dataset(lite))
     settings = dataclasses.replace(SMALL, epochs=30)

@@ -86,7 +86,7 @@ def evaluate_avatar(
     device = settings.torch_device()
     dataset = load_dataset(dataset_path)
     model = load_body_model(lite_model_path)
-    rig = AvatarRig(model, dataset, device, shaded=settings.shading, refit_pose=settings.refit_pose)
+    rig = AvatarRig.from_settings(model, dataset, settings, device)
     check_uv_size(dataset, dataset_path, settings.uv_size)
     network = load_network(Path(model_dir) / "model.pt", settings, model.num_vertices, device)
     mean_full = torch.as_tensor(filled_mean_texture(model, Path(mean_texture_path).parent), device=device)
@@ -228,9 +228,7 @@ def drive_avatars(
     for subject, (dataset_path, model_dir, mean_path) in sorted(avatars.items()):
         dataset = load_dataset(dataset_path)
         check_uv_size(dataset, dataset_path, settings.uv_size)
-        rig = AvatarRig(
-            model, dataset, device, driver=driver, rows=rows, shaded=settings.shading, refit_pose=settings.refit_pose
-        )
+        rig = AvatarRig.from_settings(model, dataset, settings, device, driver=driver, rows=rows)
         network = load_network(Path(model_dir) / "model.pt", settings, model.num_vertices, device)
         mean_full = torch.as_tensor(filled_mean_texture(model, Path(mean_path).parent), device=device)
         images = []

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
@@ -30,6 +31,9 @@ from smplxlite.avatar.shading import Irradiance, fit_irradiance, relight_ratio
 from smplxlite.body.lbs import LBS, LBSOutput
 from smplxlite.body.model import BodyModel
 from smplxlite.mesh import adjacency, uniform_laplacian, vertex_normals
+
+if TYPE_CHECKING:
+    from smplxlite.avatar import AvatarSettings
 
 log = logging.getLogger(__name__)
 
@@ -80,7 +84,7 @@ class AvatarRig:
     subject's body) on `device`, with the Lite model's UV layout at the dataset's UV size. shaded: re-light the mean
     texture per frame by the subject's light (`light`, `mean_irradiance`; None when not shaded). refit_pose: fit the
     pose of each frame on the subject's body to the frame's body fit (`fit_pose_to_body`); `pose` holds the poses
-    used."""
+    used; each of the subject's own frames is fitted once per rig, however many of its parts need it."""
 
     def __init__(
         self,
@@ -108,6 +112,7 @@ class AvatarRig:
         ).to(self.device)
         self.mean_texture = tensor(dataset.mean_texture).permute(2, 0, 1)
         self.refit_pose = refit_pose
+        self._fitted_poses: dict[int, tuple[torch.Tensor, torch.Tensor]] = {}  # dataset row -> pose, translation
         train = dataset.rows("train")
         self.subject_betas = tensor(dataset.betas[train].mean(0))
         if driver is None:
@@ -134,6 +139,20 @@ class AvatarRig:
         if shaded:
             self.light, self.mean_irradiance = self._fit_light(dataset, own)
 
+    @classmethod
+    def from_settings(
+        cls,
+        model: BodyModel,
+        dataset: AvatarDataset,
+        settings: "AvatarSettings",
+        device: str = "cpu",
+        driver: AvatarDataset | None = None,
+        rows: np.ndarray | None = None,
+    ) -> "AvatarRig":
+        """The rig that `settings` ask for (their `shading` and `refit_pose`), as training, evaluation and driving
+        build it."""
+        return cls(model, dataset, device, driver, rows, shaded=settings.shading, refit_pose=settings.refit_pose)
+
     def _subject_frames(self, source: AvatarDataset, rows: np.ndarray, targets: bool) -> "SubjectFrames":
         """The subject's body (`subject_betas`) in the poses of `source`'s frames `rows`, in chunks of frames: each
         frame's body fit with its betas replaced by the subject's and its translation moved so that the subject's
@@ -153,7 +172,7 @@ class AvatarRig:
                 # the least-squares translation of the subject's body onto the fit's
                 transl = (own.vertices - self.lbs(betas, expression, pose).vertices).mean(1)
                 if self.refit_pose:
-                    pose, transl = fit_pose_to_body(self.lbs, betas, expression, pose, transl, own.vertices)
+                    pose, transl = self._fitted_pose(source, part, betas, expression, pose, transl, own.vertices)
                 subject = self.lbs(betas, expression, pose, transl)
                 parts["pose"].append(pose)
                 parts["transforms"].append(subject.transforms)
@@ -165,6 +184,32 @@ class AvatarRig:
                     parts["offsets"].append(self.lbs.inverse(target, subject) - subject.v_shaped)
         joined = {name: torch.cat(values) if values else None for name, values in parts.items()}
         return SubjectFrames(**joined)
+
+    def _fitted_pose(
+        self,
+        source: AvatarDataset,
+        part: np.ndarray,
+        betas: torch.Tensor,
+        expression: torch.Tensor,
+        pose: torch.Tensor,
+        translation: torch.Tensor,
+        body: torch.Tensor,
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """`fit_pose_to_body` for `source`'s frames `part`; the subject's own frames are fitted once and then taken
+        from `_fitted_poses` (a driven rig needs its training frames for the template and again for the light).
+        Each frame's fit is independent of the others in its batch, so a frame taken from there is the one that a
+        fresh fit would give, to the rounding of a batch of another size."""
+        if source is not self.dataset:
+            return fit_pose_to_body(self.lbs, betas, expression, pose, translation, body)
+        todo = [i for i, row in enumerate(part) if int(row) not in self._fitted_poses]
+        if todo:
+            fitted = fit_pose_to_body(
+                self.lbs, betas[todo], expression[todo], pose[todo], translation[todo], body[todo]
+            )
+            for i, frame_pose, frame_translation in zip(todo, *fitted):
+                self._fitted_poses[int(part[i])] = (frame_pose, frame_translation)
+        poses, translations = zip(*(self._fitted_poses[int(row)] for row in part))
+        return torch.stack(poses), torch.stack(translations)
 
     def _training_frames(self, dataset: AvatarDataset, rows: np.ndarray, own: SubjectFrames | None):
         """The subject's frames `rows` of `dataset` with targets (`_subject_frames`): taken from `own`, this rig's

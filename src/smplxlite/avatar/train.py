@@ -104,7 +104,7 @@ def train_avatar(
     dataset = load_dataset(dataset_path)
     check_uv_size(dataset, dataset_path, settings.uv_size)
     model = load_body_model(lite_model_path)
-    rig = AvatarRig(model, dataset, device, shaded=settings.shading, refit_pose=settings.refit_pose)
+    rig = AvatarRig.from_settings(model, dataset, settings, device)
     train_rows = dataset.rows("train")
     names = sorted(training.cameras)
     if not names:
