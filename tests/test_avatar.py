@@ -249,6 +249,13 @@ def test_a_frames_pose_fitted_on_the_subjects_body_lands_it_on_the_fits_body(lit
     exact = tensor(dataset.pose[:1])
     kept, shift = fit_pose_to_body(lbs, betas, expression, exact + 1e-5, torch.zeros((1, 3)), body, steps=5)
     assert torch.equal(kept, exact + 1e-5) and torch.equal(shift, torch.zeros((1, 3)))
+    # in a batch, a frame already on its body takes no steps while the other is fitted
+    two = lambda tensor: tensor.expand(2, *tensor.shape[1:])  # noqa: E731
+    poses, shifts = fit_pose_to_body(
+        lbs, two(betas), two(expression), torch.cat([exact, pose]), torch.zeros((2, 3)), two(body)
+    )
+    assert torch.equal(poses[0], exact[0]) and torch.equal(shifts[0], torch.zeros(3))
+    assert distance(poses[1:], shifts[1:]) < 0.005
 
 
 def test_a_driven_rig_fits_each_of_the_subjects_frames_once(lite, monkeypatch):

@@ -43,6 +43,9 @@ LIGHT_FRAMES = 64
 # avatar benchmark the body RMS is 9.3 mm after 150 steps, 8.9 after 600
 POSE_STEPS = 150
 POSE_LEARNING_RATE = 0.01
+# a frame whose body already lies this close (metres RMS per vertex) to the fit's is not refitted: every frame of a
+# subject whose body fits hold the subject's shape (body_fit.subject_shape)
+POSE_PLACED = 1e-4
 
 
 @dataclass
@@ -360,16 +363,27 @@ def fit_pose_to_body(
     body: torch.Tensor,
     steps: int = POSE_STEPS,
 ) -> tuple[torch.Tensor, torch.Tensor]:
-    """The pose (B, K, 3) axis-angle and translation (B, 3) metres of the body `betas` (B, B_s), `expression`
-    (B, E) that bring its vertices closest to `body` (B, N, 3), another body's posed vertices of the same topology
-    (mean squared distance; Adam from `pose`, `translation`, `steps` steps; a frame that the steps did not bring
-    closer keeps its start). Each frame's fit is its own: the loss sums the frames, so a frame's steps do not depend
-    on the others in the batch. On the avatar benchmark the subject's mean body lands 9.3 mm RMS from each action's body
-    fit this way, against 14.7 mm with the fit's own angles."""
+    """The pose (B, K, 3) axis-angle and translation (B, 3) metres of the body `betas` (B, B_s), `expression` (B, E)
+    that bring its vertices closest to `body` (B, N, 3), another body's posed vertices of the same topology (mean
+    squared distance; Adam from `pose`, `translation`, `steps` steps; a frame that the steps did not bring closer keeps
+    its start, and so does a frame that starts within POSE_PLACED of `body`, with no steps). Each frame's fit is its
+    own: the loss sums the frames, so a frame's steps do not depend on the others in the batch. On the avatar benchmark
+    the subject's mean body lands 9.3 mm RMS from each action's body fit this way, against 14.7 mm with the fit's own
+    angles."""
     error = lambda pose, translation: (  # noqa: E731
         ((lbs(betas, expression, pose, translation).vertices - body) ** 2).sum(-1).mean(-1)
     )
     start_pose, start_translation = pose.detach(), translation.detach()
+    with torch.no_grad():
+        moving = error(start_pose, start_translation) > POSE_PLACED**2
+    if not moving.all():
+        pose, translation = start_pose.clone(), start_translation.clone()
+        if moving.any():
+            fitted = fit_pose_to_body(
+                lbs, betas[moving], expression[moving], pose[moving], translation[moving], body[moving], steps
+            )
+            pose[moving], translation[moving] = fitted
+        return pose, translation
     with torch.enable_grad():
         pose = start_pose.clone().requires_grad_(True)
         translation = start_translation.clone().requires_grad_(True)
