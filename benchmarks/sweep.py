@@ -9,12 +9,13 @@ action and a window over which jitter is measured. Calibration runs once; the ru
 `--workdir` (its own config and captures sheet, written here), so a second call resumes where the first stopped and
 `--score-only` scores what is there (`--run-only` runs without scoring, for a sweep run in several calls). `--subjects`
 and `--actions` choose the cells that a call runs (the sheet always holds all 75); every cell run through Lite-D is
-scored. `--detector easy` generates the captures with the detector of the first releases (config/detectors/easy.yaml)
-instead of the default one, for comparison; each detector needs its own working directory.
+scored. `--until body_fit` stops at the body fit (captures, 2D keypoints, triangulation and fit; no masks, depth or
+scans) and scores the cells fitted. `--detector easy` generates the captures with the detector of the first releases
+(config/detectors/easy.yaml) instead of the default one, for comparison; each detector needs its own working directory.
 
     python benchmarks/sweep.py [--workdir runs/sweep] [--subjects s01 s02] [--actions walking posing]
         [--frames 3] [--clip 200] [--cores 2] [--detector real|easy] [--score-only | --run-only]
-        [--picture docs/images/sweep.png]
+        [--until lited|body_fit] [--picture docs/images/sweep.png]
 
 Needs the anny body model in the working directory (the run converts it first). Run from the repository root.
 """
@@ -39,6 +40,8 @@ REPO = Path(__file__).resolve().parents[1]
 SUBJECTS = ("s01", "s02", "s03", "s04", "s05")
 # the paper's split: 9 actions train the avatar, 6 test it (only the sheet needs it here)
 TRAIN_ACTIONS = 9
+# the stages that a sweep can stop after (`--until`)
+STAGES = ("lited", "body_fit")
 MODEL = Path("resources/body_models/anny/model.npz")
 CALIBRATION = Path("results/calibration/sweep_calibration/cameras.json")
 
@@ -84,6 +87,12 @@ def main() -> None:
     parser.add_argument("--score-only", action="store_true", help="score the cells run so far, run nothing")
     parser.add_argument("--run-only", action="store_true", help="run the chosen cells, score nothing")
     parser.add_argument("--picture", type=Path, default=None, help="heat map PNG (default: <workdir>/sweep.png)")
+    parser.add_argument(
+        "--until",
+        choices=STAGES,
+        default="lited",
+        help="the last stage to run: body_fit runs and scores the fits alone, without masks, depth or scans",
+    )
     arguments = parser.parse_args()
     workdir = arguments.workdir.resolve()
     workdir.mkdir(parents=True, exist_ok=True)
@@ -95,13 +104,13 @@ def main() -> None:
     sheet = _write_sheet(workdir, config, arguments.frames, body=load_body_model(workdir / MODEL))
     if not arguments.score_only:
         chosen = sheet[sheet.subject.isin(arguments.subjects) & sheet.action.isin(arguments.actions)]
-        targets = [f"results/{row.subject}/{row.action}/lited/{row.first_frame:06d}" for row in chosen.itertuples()]
+        targets = [_target(row, arguments.until) for row in chosen.itertuples()]
         started = time.perf_counter()
         _snakemake(workdir, arguments.cores, "--keep-going", *targets)
         _add_seconds(workdir, time.perf_counter() - started)
     if arguments.run_only:
         return
-    frames, actions = _score(workdir, sheet)
+    frames, actions = _score(workdir, sheet, arguments.until)
     frames.to_csv(workdir / "scores_frames.tsv", sep="\t", index=False)
     actions.to_csv(workdir / "scores_actions.tsv", sep="\t", index=False)
     cells = _cells(frames, actions)
@@ -156,6 +165,12 @@ def _write_sheet(workdir: Path, config: dict, frames: int, body) -> pd.DataFrame
     return sheet
 
 
+def _target(row, until: str) -> str:
+    """The output that runs a captures sheet row through the stage `until`."""
+    folder = f"results/{row.subject}/{row.action}"
+    return f"{folder}/body_fit" if until == "body_fit" else f"{folder}/lited/{row.first_frame:06d}"
+
+
 def _snakemake(workdir: Path, cores: int, *arguments: str) -> None:
     command = [sys.executable, "-m", "snakemake", "-s", str(REPO / "Snakefile"), "-d", str(workdir)]
     command += ["--configfile", str(workdir / "config.yaml"), "--cores", str(cores), "--rerun-incomplete"]
@@ -170,13 +185,14 @@ def _add_seconds(workdir: Path, seconds: float) -> None:
     path.write_text(f"{total + seconds:.1f}\n")
 
 
-def _score(workdir: Path, sheet: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame]:
+def _score(workdir: Path, sheet: pd.DataFrame, until: str) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """The frame and action scores of the cells run through the stage `until`."""
     body = load_body_model(workdir / MODEL)
     frames, actions = [], []
     for row in sheet.itertuples():
         capture = workdir / row.capture
-        if not (workdir / "results" / row.subject / row.action / "lited").is_dir():
-            print(f"{row.subject}/{row.action}: not run through Lite-D yet", file=sys.stderr)
+        if not (workdir / "results" / row.subject / row.action / until).is_dir():
+            print(f"{row.subject}/{row.action}: not run through {until} yet", file=sys.stderr)
             continue
         scored = score_action(
             workdir / "results", capture, workdir / CALIBRATION, body, list(range(row.first_frame, row.last_frame + 1))
