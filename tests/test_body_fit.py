@@ -13,10 +13,11 @@ import torch
 from smplxlite.body.keypoints import BODY, FACE, LEFT_HAND, RIGHT_HAND
 from smplxlite.body.lbs import LBS
 from smplxlite.body.model import load_body_model
-from smplxlite.body_fit.fit import BodyFitError, BodyFitSettings, fit_action, fit_sequence
+from smplxlite.body_fit import BodyFitError, BodyFitSettings, fit_action, fit_sequence, fit_subject_shape
 from smplxlite.body_fit.keypoint_model import joint_groups, keypoint_body_model
+from smplxlite.body_fit.losses import LIMBS, limb_lengths
 from smplxlite.geometry import Projection, intrinsics, look_at
-from smplxlite.io.body_fit import read_body_fit
+from smplxlite.io.body_fit import BodyFitFileError, BodyShapeFile, read_body_fit, read_body_shape, write_body_shape
 from smplxlite.io.cameras import read_cameras_json
 from smplxlite.io.keypoints import read_keypoints3d, read_smpl
 from smplxlite.scoring import keypoint_jitter
@@ -179,6 +180,86 @@ def test_keypoints_far_off_their_limbs_are_left_out(anny_model_file):
     trusting = fit_sequence(model, keypoints, dataclasses.replace(settings, limb_outlier_fraction=100.0))
     assert not trusting.dropped.any()
     assert np.linalg.norm(trusting.keypoints[1, 7] - truth[1, 7]) > 0.1
+
+
+def test_the_subject_shape_is_fitted_on_all_its_actions_and_held_in_each(anny_model_file, tmp_path):
+    """One fit over the frames of two actions recovers the body's limbs; a fit given that shape has no shape stage
+    of its own and holds it through the refine stage that would free it; the smoothness term does not span two
+    actions."""
+    from smplxlite.body_fit.fit import _Problem
+    from smplxlite.io.keypoints import write_keypoints3d
+
+    model = load_body_model(anny_model_file)
+    lbs = LBS(model, torch.float64)
+    betas = np.zeros(model.num_shape)
+    betas[:6] = [0.6, -0.4, 0.3, 0.5, -0.5, 0.2]
+    pose = torch.zeros(6, model.num_joints, 3, dtype=torch.float64)
+    pose[:, 0, 1] = torch.tensor([0.0, 0.1, 0.2, 1.0, 1.1, 1.2])  # two actions that turn the other way
+    truth = lbs.keypoints(lbs(betas=torch.tensor(betas)[None].repeat(6, 1), pose=pose)).numpy()
+    keypoints = np.concatenate([truth, np.ones((6, 118, 1))], axis=-1)
+    folders = [tmp_path / "s01" / action / "triangulation" / "000000" for action in ("greeting", "walking")]
+    for index, frame in enumerate([0, 1, 2, 0, 1, 2]):
+        write_keypoints3d(folders[index // 3] / f"{frame:06d}.json", keypoints[index])
+    settings = BodyFitSettings(iterations=(20, 20, 30, 10, 10))
+    fitted = fit_subject_shape(folders, anny_model_file, settings, tmp_path / "s01" / "body_shape.json")
+    rest = lambda shape: lbs.keypoints(lbs(betas=torch.tensor(shape)[None]))[0].numpy()  # noqa: E731
+    limbs = limb_lengths(rest(betas), LIMBS)
+    assert np.abs(limb_lengths(rest(fitted), LIMBS) - limbs).max() < 0.002  # the mean shape's are 28 mm off
+    assert read_body_shape(tmp_path / "s01" / "body_shape.json").actions == ["greeting", "walking"]
+    assert settings.free_shape_in_refine
+    fit = fit_sequence(model, keypoints[:3], settings, betas=fitted)
+    assert "shape" not in [stage["stage"] for stage in fit.stages]
+    np.testing.assert_array_equal(fit.betas, fitted)
+    # runs of three frames within one action only: 0-1-2 and 3-4-5, not 1-2-3 nor 2-3-4
+    problem = _Problem(model, keypoints, settings, None, None, segments=np.array([0, 0, 0, 1, 1, 1]))
+    assert problem.smooth_weight.tolist() == [1.0, 0.0, 0.0, 1.0]
+    with pytest.raises(BodyFitError, match="shape components"):
+        fit_sequence(model, keypoints, settings, betas=np.zeros(3))
+    with pytest.raises(BodyFitError, match="one label per frame"):
+        fit_sequence(model, keypoints, settings, segments=np.zeros(2))
+
+
+def test_the_subject_shape_file_is_written_and_checked(tiny_fit, anny_model_file, tmp_path):
+    root, keypoints3d_dir, _, fit = tiny_fit
+    # the workflow's layout, results/<subject>/<action>/<stage>/<chunk>, of the fixture's one action
+    action = tmp_path / "results" / "s01" / "greeting"
+    for stage, folder in (("triangulation", keypoints3d_dir), ("keypoints2d", root / "annots")):
+        (action / stage).mkdir(parents=True)
+        (action / stage / "000000").symlink_to(folder)
+    shape_path = tmp_path / "s01" / "body_shape.json"
+    betas = fit_subject_shape(
+        [action / "triangulation" / "000000"],
+        anny_model_file,
+        BodyFitSettings(),
+        shape_path,
+        keypoints2d_dirs=[action / "keypoints2d" / "000000"],
+        cameras_paths=[root / "gt" / "cameras.json"],
+    )
+    shape = read_body_shape(shape_path)
+    assert shape.frames == len(FRAMES) and shape.actions == ["greeting"]
+    np.testing.assert_allclose(shape.betas, betas)
+    # a subject of one action: its shape is the one that the action's own fit finds, 2D keypoints and all, to the
+    # rounding that L-BFGS in float32 carries from one run to another (measured: 1.3e-3 of a coefficient)
+    np.testing.assert_allclose(betas, fit.betas, atol=1e-2)
+    wrong = tmp_path / "wrong.json"
+    write_body_shape(wrong, BodyShapeFile(shape.model, np.zeros(3), 3, ["greeting"]))
+    with pytest.raises(BodyFitError, match="wrong.json: 3 shape components"):
+        fit_action(
+            [keypoints3d_dir],
+            [root / "annots"],
+            root / "gt" / "cameras.json",
+            anny_model_file,
+            FRAMES,
+            BodyFitSettings(),
+            tmp_path / "out",
+            subject_shape=wrong,
+        )
+    assert not (tmp_path / "out").exists()
+    wrong.write_text('{"model": "anny", "betas": [1.0]}')
+    with pytest.raises(BodyFitFileError, match="wrong.json: missing keys frames, actions"):
+        read_body_shape(wrong)
+    with pytest.raises(BodyFitError, match="no 3D keypoint file"):
+        fit_subject_shape([tmp_path / "empty"], anny_model_file, BodyFitSettings(), tmp_path / "none.json")
 
 
 def test_bad_inputs_are_named(anny_model_file):

@@ -73,6 +73,19 @@ def test_a_changed_parameter_reruns_its_stage_and_what_depends_on_it(run_copy):
 
 
 @pytest.mark.slow
+def test_the_subjects_shape_turned_on_fits_it_and_refits_every_action_with_it(run_copy):
+    config = yaml.safe_load((run_copy / "config" / "tiny" / "config.yaml").read_text())
+    config.setdefault("body_fit", {})["subject_shape"] = True
+    changed = run_copy / "config" / "changed.yaml"
+    changed.write_text(yaml.safe_dump(config))
+    jobs = planned_jobs(run_copy, f"--configfile={changed}")
+    # one shape job for the subject, from its training action; both actions' fits then hold it
+    assert [wildcards for rule, wildcards in jobs if rule == "body_shape"] == [{"subject": "s01"}]
+    refit = Counter({"body_fit": 2, "lited": 2, "lited_texture": 2, "evaluation": 2})
+    assert rules_of(jobs) == once({"body_shape", "mean_texture"} | AVATAR_AND_TABLES | RUN) + refit
+
+
+@pytest.mark.slow
 def test_the_same_settings_in_another_key_order_rerun_nothing(run_copy):
     # a default that the schema fills in at the end of its section written out first, and every key sorted
     assert planned_with_lited(run_copy, {"weight_smooth": 10.0}, sort_keys=True) == []

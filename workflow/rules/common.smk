@@ -325,6 +325,46 @@ def training_chunks(pattern):
     return chunks
 
 
+def shape_rows(subject):
+    """The capture rows that `subject`'s shape is fitted on: its training actions (captures.tsv's `split`), or all
+    its actions when none is for training, so that a test capture added later moves neither the shape nor the fits
+    of the other actions."""
+    rows = subject_rows(subject)
+    training = rows[rows.split == "train"]
+    return training if len(training) else rows
+
+
+def shape_chunks(pattern):
+    """An input function: `pattern` expanded over every {action} and {chunk} of the {subject}'s `shape_rows`."""
+
+    def chunks(wildcards):
+        return per_chunk(
+            pattern.replace("{subject}", wildcards.subject),
+            shape_rows(wildcards.subject),
+        )
+
+    return chunks
+
+
+def shape_calibrations(wildcards):
+    """An input function: the cameras.json of every calibration session of the {subject}'s `shape_rows`."""
+    sessions = sorted(
+        {
+            _session_id(calibration)
+            for calibration in shape_rows(wildcards.subject).calibration
+        }
+    )
+    return [f"results/calibration/{session}/cameras.json" for session in sessions]
+
+
+def subject_shape_file(wildcards):
+    """An input function: the {subject}'s shape file that its actions' body fits hold, or none when each action fits
+    its own (body_fit.subject_shape false)."""
+    if not config["body_fit"]["subject_shape"]:
+        return []
+    return f"results/{wildcards.subject}/body_shape.json"
+
+
 def subjects_with_training():
     """Subjects that have a training action on disk (their mean texture can be made)."""
     rows = captures_with_calibration()

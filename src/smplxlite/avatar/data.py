@@ -14,9 +14,9 @@ vertices, K joints, S = `avatar.uv_size`:
                                      `filled_mean_texture`) and M_T at S
     skipped (A,) text                frames without a Lite-D texture, '<action>/<frame>', counted and left out
 
-Each action's body fit has its own betas; the avatar's rig (`smplxlite.avatar.rig`) puts every frame on the
-subject's one body, the mean of its training frames' betas, and averages the training frames' offsets on that body
-into the naive avatar's geometry and the CVAE's template.
+The avatar's rig (`smplxlite.avatar.rig`) puts every frame on the subject's one body, the mean of its training frames'
+betas (the subject's shape that every body fit holds, or their mean where each action fits its own), and averages the
+training frames' offsets on that body into the naive avatar's geometry and the CVAE's template.
 """
 
 from __future__ import annotations

@@ -1,9 +1,11 @@
 """Multi-stage fit of a body model (SMPL-X, the open default, any model file) to the 3D and 2D keypoints of an
 action, batched over its frames (stage 8, docs/architecture.md), in the way EasyMocap fits SMPL-X, with the same stages:
 
-1. shape: shape coefficients from limb lengths (the median of each limb over the action's frames); then, per frame,
-   3D keypoints whose limbs are far longer or shorter than the fitted shape's are dropped (a wrist triangulated
-   on the wrong side of the body, a toe on the floor half a metre away) before they steer the later stages;
+1. shape: shape coefficients from limb lengths (the median of each limb over the frames), or the shape given (in
+   the workflow, the subject's: one fit of every stage to the frames of its training actions, `fit_subject_shape`,
+   held in each action's fit); then, per frame, 3D keypoints whose limbs are far longer or shorter than the shape's
+   are dropped (a wrist triangulated on the wrong side of the body, a toe on the floor half a metre away) before they
+   steer the later stages;
 2. global: per frame rotation and translation, from a rigid alignment of the torso keypoints, then refined;
 3. body: body joints (torso, limbs, head, feet) to the body keypoints;
 4. hands and face: finger joints to the hand keypoints, expression and face joints to the face keypoints;
@@ -53,7 +55,9 @@ class BodyFitSettings:
     min_confidence: keypoints below it are ignored; weight_*: weights of the terms (data terms per keypoint,
     priors per parameter, all as means); pose_limit_*: the largest rotation angle (rad) of a joint of each group;
     iterations: L-BFGS iterations per stage (shape, global, body, hands_face, refine); free_shape_in_refine: let
-    the shape move in the last stage; limb_outlier_fraction, limb_outlier_min: a 3D keypoint is dropped from a
+    the shape move in the last stage; subject_shape: in the workflow, fit one shape per subject on its training
+    actions (`fit_subject_shape`, at most subject_shape_frames frames) and hold it in every action's fit, instead of
+    a shape per action; limb_outlier_fraction, limb_outlier_min: a 3D keypoint is dropped from a
     frame when its limbs' lengths differ from the fitted shape's by more than the larger of this fraction of the
     shape's length and this many metres; device: 'cpu', 'cuda' or 'auto'."""
 
@@ -77,6 +81,8 @@ class BodyFitSettings:
     pose_limit_face: float
     iterations: tuple[int, ...]
     free_shape_in_refine: bool
+    subject_shape: bool
+    subject_shape_frames: int
     limb_outlier_fraction: float
     limb_outlier_min: float
     device: str
@@ -116,9 +122,15 @@ def fit_sequence(
     settings: BodyFitSettings = BodyFitSettings(),
     keypoints2d: np.ndarray | None = None,
     cameras: list[Camera] | None = None,
+    betas: np.ndarray | None = None,
+    segments: np.ndarray | None = None,
 ) -> BodyFit:
     """Fit `model` to keypoints3d: (F, 118, 4) x, y, z metres and confidence per frame (consecutive frames of one
-    action), and, in the last stage, to keypoints2d: (F, C, 118, 3) pixels and confidence seen by `cameras` (C)."""
+    action), and, in the last stage, to keypoints2d: (F, C, 118, 3) pixels and confidence seen by `cameras` (C).
+    betas (B,): the shape, held in every stage (the subject's, `fit_subject_shape`), instead of the one that these
+    frames' shape stage finds and the refine stage moves. segments (F,): a label per frame where the frames are not
+    all consecutive (frames of several actions, or with gaps): the smoothness term spans only three frames in a row
+    of one label."""
     keypoints3d = np.asarray(keypoints3d, dtype=np.float64)
     if keypoints3d.ndim != 3 or keypoints3d.shape[1:] != (len(model.keypoint_names), 4):
         raise BodyFitError(f"keypoints3d must be (frames, {len(model.keypoint_names)}, 4), got {keypoints3d.shape}")
@@ -129,15 +141,25 @@ def fit_sequence(
             f"keypoints2d must be (frames={len(keypoints3d)}, cameras={len(cameras)}, keypoints, 3), "
             f"got {np.shape(keypoints2d)}"
         )
-    problem = _Problem(model, keypoints3d, settings, keypoints2d, cameras)
-    problem.run()
+    if segments is not None and np.shape(segments) != (len(keypoints3d),):
+        raise BodyFitError(f"segments must have one label per frame ({len(keypoints3d)}), got {np.shape(segments)}")
+    problem = _Problem(model, keypoints3d, settings, keypoints2d, cameras, segments)
+    if betas is not None:
+        betas = np.asarray(betas, dtype=np.float64).reshape(-1)
+        if len(betas) != model.num_shape:
+            raise BodyFitError(f"betas must have the model's {model.num_shape} shape components, got {len(betas)}")
+        with torch.no_grad():
+            problem.betas.copy_(torch.as_tensor(betas, dtype=problem.betas.dtype))
+    problem.run(shape=betas is None)
     return problem.result()
 
 
 class _Problem:
     """The parameters, the targets and the objective of one sequence fit."""
 
-    def __init__(self, model: BodyModel, keypoints3d: np.ndarray, settings: BodyFitSettings, keypoints2d, cameras):
+    def __init__(
+        self, model: BodyModel, keypoints3d: np.ndarray, settings: BodyFitSettings, keypoints2d, cameras, segments=None
+    ):
         device, dtype = settings.torch_device, torch.float32
         self.settings = settings
         self.lbs = LBS(keypoint_body_model(model), dtype=dtype, device=device)
@@ -165,15 +187,25 @@ class _Problem:
         self.limits[self.groups.face] = settings.pose_limit_face
         self.limits[0] = float("inf")
         self.stages: list[dict] = []
+        # 1 for each run of three frames that the smoothness term spans: all of them, or those within one segment
+        self.smooth_weight = None  # every run of three frames, as one segment's
+        labels = None if segments is None else np.asarray(segments)
+        if labels is not None and (labels != labels[0]).any():
+            self.smooth_weight = tensor((labels[2:] == labels[1:-1]) & (labels[1:-1] == labels[:-2]))
+        self.shape_given = False
         self.dropped = np.zeros(confidence.shape, dtype=bool)
         if not (confidence > 0).any():
             raise BodyFitError("no 3D keypoint in any frame: nothing to fit")
 
     # -- stages ------------------------------------------------------------------------------------------------
 
-    def run(self) -> None:
+    def run(self, shape: bool = True) -> None:
+        """Every stage; `shape` False: the betas are given (the subject's) and held: no shape stage, and the refine
+        stage leaves them as they are."""
         iterations = dict(zip(STAGES, self.settings.iterations))
-        self._stage("shape", [self.betas], iterations["shape"], self._shape_objective)
+        self.shape_given = not shape
+        if shape:
+            self._stage("shape", [self.betas], iterations["shape"], self._shape_objective)
         self._drop_implausible_limbs()
         self._initial_global()
         body = np.concatenate([[0], self.groups.body])
@@ -202,9 +234,8 @@ class _Problem:
             lambda: self._objective(keypoints=np.r_[LEFT_HAND, RIGHT_HAND, FACE], joints=detail, expression=True),
             joints=detail,
         )
-        refine = [self.pose, self.translation, self.expression] + (
-            [self.betas] if self.settings.free_shape_in_refine else []
-        )
+        free_shape = self.settings.free_shape_in_refine and not self.shape_given
+        refine = [self.pose, self.translation, self.expression] + ([self.betas] if free_shape else [])
         self._stage(
             "refine",
             refine,
@@ -213,7 +244,7 @@ class _Problem:
                 keypoints=np.arange(self.target.shape[1]),
                 joints=everything,
                 expression=True,
-                shape=self.settings.free_shape_in_refine,
+                shape=free_shape,
                 use_2d=True,
             ),
             joints=everything,
@@ -448,8 +479,12 @@ class _Problem:
         if len(predicted) >= 3 and settings.weight_smooth > 0:
             # robust as well: jitter (accelerations about sigma_smooth and below) is smoothed away, while the large
             # accelerations of real motion, or of frames far apart in time, pull with vanishing force
-            jerk = (acceleration(predicted[:, keypoints]) ** 2).sum(-1)
-            value = value + settings.weight_smooth * geman_mcclure(jerk, settings.sigma_smooth).mean()
+            jerk = geman_mcclure((acceleration(predicted[:, keypoints]) ** 2).sum(-1), settings.sigma_smooth)
+            if self.smooth_weight is None:
+                value = value + settings.weight_smooth * jerk.mean()
+            elif self.smooth_weight.sum() > 0:  # the runs of three frames within one segment
+                runs = self.smooth_weight[:, None]
+                value = value + settings.weight_smooth * (jerk * runs).sum() / (runs.sum() * jerk.shape[1])
         return value
 
     def _pose_prior(self, joints) -> torch.Tensor:
@@ -534,6 +569,7 @@ def fit_action(
     frames: list[int],
     settings: BodyFitSettings,
     out_dir,
+    subject_shape=None,
 ) -> BodyFit:
     """Fit the body model file `body_model_path` to the action's frames: 3D keypoints from
     keypoints3d_dirs (chunk folders of <frame:06d>.json, EasyMocap keypoints3d), 2D keypoints from
@@ -542,9 +578,11 @@ def fit_action(
     three zeros first, shapes, expression), out_dir/fit.npz (`smplxlite.io.body_fit`: frames, model,
     joint_names, pose, global_orient, transl, betas, expression, keypoints, and smplx's per-part pose arrays for
     SMPL-X) and out_dir/summary.tsv (per frame: keypoints used, the mean distance of the fit to them, mm, and
-    the keypoints dropped for implausible limbs, per part) and out_dir/stages.tsv (objective and seconds per stage)."""
+    the keypoints dropped for implausible limbs, per part) and out_dir/stages.tsv (objective and seconds per stage).
+    subject_shape: the subject's shape file (`fit_subject_shape`): the fit holds its betas, with no shape stage of
+    its own, so that every action of the subject has the one shape."""
     from smplxlite.body.model import load_body_model
-    from smplxlite.io.body_fit import BodyFitFile, write_body_fit
+    from smplxlite.io.body_fit import BodyFitFile, read_body_shape, write_body_fit
     from smplxlite.io.cameras import read_cameras_json, select_cameras
     from smplxlite.io.keypoints import SmplParameters, read_keypoints3d, read_views, write_smpl
     from smplxlite.io.tables import write_summary
@@ -555,7 +593,17 @@ def fit_action(
     names, keypoints2d = read_views(keypoints2d_dirs, frames)
     cameras = select_cameras(read_cameras_json(cameras_path), names, f"{cameras_path} for the body fit")
     log.info("fitting %s to %d frames (%d views)", Path(body_model_path).name, len(frames), len(names))
-    fit = fit_sequence(model, keypoints3d, settings, keypoints2d, cameras)
+    betas = None
+    if subject_shape is not None:
+        shape = read_body_shape(subject_shape)
+        if len(shape.betas) != model.num_shape:
+            raise BodyFitError(
+                f"{subject_shape}: {len(shape.betas)} shape components, the body model {body_model_path} has "
+                f"{model.num_shape}; rerun its body_shape"
+            )
+        betas = shape.betas
+        log.info("the subject's shape, held (fitted on %d frames of %s)", shape.frames, ", ".join(shape.actions))
+    fit = fit_sequence(model, keypoints3d, settings, keypoints2d, cameras, betas=betas)
     out_dir = Path(out_dir)
     rows = []
     model_name = str(model.meta.get("source", Path(body_model_path).name))
@@ -604,6 +652,75 @@ def fit_action(
     elapsed = time.perf_counter() - started
     log.info("fitted %d frames in %.1f s (%.2f s per frame)", len(frames), elapsed, elapsed / len(frames))
     return fit
+
+
+def fit_subject_shape(
+    keypoints3d_dirs: list,
+    body_model_path,
+    settings: BodyFitSettings,
+    out_path,
+    keypoints2d_dirs: list | None = None,
+    cameras_paths: list | None = None,
+) -> np.ndarray:
+    """The subject's shape: the betas (B,) of one fit (`fit_sequence`, every stage) to the frames of the 3D keypoint
+    chunk folders `keypoints3d_dirs` (results/<subject>/<action>/triangulation/<chunk>, of several of the subject's
+    actions), one shape for all of them; at most `settings.subject_shape_frames` frames, spread over them. With
+    `keypoints2d_dirs` (the same actions' keypoints2d/<chunk> folders) and `cameras_paths` (their calibrations) the
+    refine stage fits the 2D keypoints too, as an action's fit does, when the actions share one calibration; with
+    several, the 3D keypoints alone. Written to `out_path` (`smplxlite.io.body_fit.write_body_shape`). An action's few
+    frames fix a shape only as well as the detector's errors in them allow (on the sweep, s03's legs came out 17 to
+    43 mm short from 3 frames); the frames of all the subject's training actions average those errors out."""
+    from smplxlite.body.model import load_body_model
+    from smplxlite.io.body_fit import BodyShapeFile, write_body_shape
+    from smplxlite.io.cameras import read_cameras_json, select_cameras
+    from smplxlite.io.keypoints import read_keypoints3d, read_views
+
+    started = time.perf_counter()
+    frames = sorted(
+        (Path(folder).parent.parent.name, int(path.stem), path)
+        for folder in keypoints3d_dirs
+        for path in Path(folder).glob("[0-9]*.json")
+    )
+    if not frames:
+        raise BodyFitError(f"no 3D keypoint file in {', '.join(map(str, keypoints3d_dirs))}: no shape to fit")
+    if len(frames) > settings.subject_shape_frames:
+        chosen = np.linspace(0, len(frames) - 1, settings.subject_shape_frames).round().astype(int)
+        frames = [frames[index] for index in np.unique(chosen)]
+    # a new segment wherever the action changes or a frame is not the one after the last: no smoothing across
+    follows = [
+        index > 0 and (action, number - 1) == frames[index - 1][:2] for index, (action, number, _) in enumerate(frames)
+    ]
+    segments = np.cumsum(np.logical_not(follows))
+    actions = sorted({action for action, _, _ in frames})
+    model = load_body_model(body_model_path)
+    keypoints2d, cameras = None, None
+    calibrations = sorted({str(path) for path in cameras_paths or []})
+    if keypoints2d_dirs and len(calibrations) == 1:
+        views = {}
+        for action in actions:
+            folders = [folder for folder in keypoints2d_dirs if Path(folder).parent.parent.name == action]
+            views[action] = read_views(folders, [number for name, number, _ in frames if name == action])
+        names = sorted(set.intersection(*(set(names) for names, _ in views.values())))
+        keypoints2d = np.concatenate(
+            [found[:, [list(names_of).index(name) for name in names]] for names_of, found in views.values()]
+        )
+        cameras = select_cameras(
+            read_cameras_json(calibrations[0]), names, f"{calibrations[0]} for the subject's shape"
+        )
+    elif keypoints2d_dirs:
+        log.info("the actions have %d calibrations: the subject's shape from the 3D keypoints alone", len(calibrations))
+    log.info(
+        "fitting the subject's shape to %d frames of %s (%s)",
+        len(frames),
+        ", ".join(actions),
+        f"{len(cameras)} views" if cameras else "3D keypoints",
+    )
+    keypoints3d = np.stack([read_keypoints3d(path) for _, _, path in frames])
+    fit = fit_sequence(model, keypoints3d, settings, keypoints2d, cameras, segments=segments)
+    model_name = str(model.meta.get("source", Path(body_model_path).name))
+    write_body_shape(out_path, BodyShapeFile(model_name, fit.betas, len(frames), actions))
+    log.info("the subject's shape from %d frames in %.1f s", len(frames), time.perf_counter() - started)
+    return fit.betas
 
 
 def _frame_file(folders: list, frame: int, subfolder: str) -> Path:

@@ -21,12 +21,17 @@ batch_size=F)(**arrays)` poses the same body:
     body_pose (F, 63)          joints 1 to 21        jaw_pose, leye_pose, reye_pose (F, 3)   joints 22, 23, 24
     left_hand_pose (F, 45)     joints 25 to 39       right_hand_pose (F, 45)                 joints 40 to 54
 
+The subject's shape, `results/<subject>/body_shape.json` (`write_body_shape`, `read_body_shape`; written by
+`body_shape`, read by `body_fit` to start each action of the subject from): {"model": text, "betas": [B floats],
+"frames": int, "actions": [text]}, the frames and actions it was fitted on.
+
 Both our LBS and smplx's rotate the body by joint 0's rotation about the root (pelvis) joint of the shaped rest
 mesh, J_regressor[0] @ v_shaped, and add the translation last, so global_orient and transl mean the same in both.
 """
 
 from __future__ import annotations
 
+import json
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -34,7 +39,7 @@ from pathlib import Path
 import numpy as np
 
 from smplxlite.errors import SmplxliteError
-from smplxlite.io.atomic import atomic_path
+from smplxlite.io.atomic import atomic_path, write_text_atomic
 
 # smplx.SMPLX's pose arrays: name and the joints of SMPL-X's 55 that each holds
 SMPLX_POSE_PARTS = {
@@ -137,6 +142,47 @@ def read_body_fit(path: str | os.PathLike) -> BodyFitFile:
                 f"{path}: {name} {arrays[name].shape} does not hold joints {joints.start} to {joints.stop - 1} of pose"
             )
     return fit
+
+
+@dataclass
+class BodyShapeFile:
+    """A subject's shape: betas (B,) of `model`, fitted on `frames` frames of `actions`."""
+
+    model: str
+    betas: np.ndarray
+    frames: int
+    actions: list[str]
+
+
+def write_body_shape(path: str | os.PathLike, shape: BodyShapeFile) -> None:
+    """Write a subject's shape file (JSON, atomic)."""
+    record = {
+        "model": shape.model,
+        "betas": [float(value) for value in np.asarray(shape.betas, dtype=np.float64).reshape(-1)],
+        "frames": int(shape.frames),
+        "actions": list(shape.actions),
+    }
+    write_text_atomic(path, json.dumps(record, indent=1) + "\n")
+
+
+def read_body_shape(path: str | os.PathLike) -> BodyShapeFile:
+    """Read and check a subject's shape file of `write_body_shape`."""
+    path = Path(path)
+    if not path.is_file():
+        raise BodyFitFileError(f"{path}: subject shape file not found")
+    try:
+        record = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as error:
+        raise BodyFitFileError(f"{path}: not a readable subject shape file: {error}") from error
+    missing = [
+        key for key in ("model", "betas", "frames", "actions") if not isinstance(record, dict) or key not in record
+    ]
+    if missing:
+        raise BodyFitFileError(f"{path}: missing keys {', '.join(missing)}")
+    betas = np.asarray(record["betas"], dtype=np.float64)
+    if betas.ndim != 1 or not len(betas) or not np.isfinite(betas).all():
+        raise BodyFitFileError(f"{path}: betas must be a list of finite numbers")
+    return BodyShapeFile(str(record["model"]), betas, int(record["frames"]), [str(a) for a in record["actions"]])
 
 
 def _check(fit: BodyFitFile, where: str) -> dict[str, np.ndarray]:
