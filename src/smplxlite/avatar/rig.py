@@ -371,32 +371,30 @@ def fit_pose_to_body(
     own: the loss sums the frames, so a frame's steps do not depend on the others in the batch. On the avatar benchmark
     the subject's mean body lands 9.3 mm RMS from each action's body fit this way, against 14.7 mm with the fit's own
     angles."""
-    error = lambda pose, translation: (  # noqa: E731
-        ((lbs(betas, expression, pose, translation).vertices - body) ** 2).sum(-1).mean(-1)
-    )
+
+    def error(betas, expression, pose, translation, body):
+        return ((lbs(betas, expression, pose, translation).vertices - body) ** 2).sum(-1).mean(-1)
+
     start_pose, start_translation = pose.detach(), translation.detach()
     with torch.no_grad():
-        moving = error(start_pose, start_translation) > POSE_PLACED**2
-    if not moving.all():
-        pose, translation = start_pose.clone(), start_translation.clone()
-        if moving.any():
-            fitted = fit_pose_to_body(
-                lbs, betas[moving], expression[moving], pose[moving], translation[moving], body[moving], steps
-            )
-            pose[moving], translation[moving] = fitted
+        start_error = error(betas, expression, start_pose, start_translation, body)
+    pose, translation = start_pose.clone(), start_translation.clone()
+    moving = start_error > POSE_PLACED**2
+    if not moving.any():
         return pose, translation
+    betas, expression, body, start_error = betas[moving], expression[moving], body[moving], start_error[moving]
     with torch.enable_grad():
-        pose = start_pose.clone().requires_grad_(True)
-        translation = start_translation.clone().requires_grad_(True)
-        optimiser = torch.optim.Adam([pose, translation], lr=POSE_LEARNING_RATE)
+        fitted_pose = start_pose[moving].clone().requires_grad_(True)
+        fitted_translation = start_translation[moving].clone().requires_grad_(True)
+        optimiser = torch.optim.Adam([fitted_pose, fitted_translation], lr=POSE_LEARNING_RATE)
         for _ in range(steps):
-            loss = error(pose, translation).sum()
+            loss = error(betas, expression, fitted_pose, fitted_translation, body).sum()
             optimiser.zero_grad()
             loss.backward()
             optimiser.step()
     with torch.no_grad():
-        pose, translation = pose.detach(), translation.detach()
-        better = error(pose, translation) < error(start_pose, start_translation)
-        pose = torch.where(better[:, None, None], pose, start_pose)
-        translation = torch.where(better[:, None], translation, start_translation)
+        fitted_pose, fitted_translation = fitted_pose.detach(), fitted_translation.detach()
+        better = error(betas, expression, fitted_pose, fitted_translation, body) < start_error
+        pose[moving] = torch.where(better[:, None, None], fitted_pose, start_pose[moving])
+        translation[moving] = torch.where(better[:, None], fitted_translation, start_translation[moving])
     return pose, translation

@@ -187,12 +187,11 @@ class _Problem:
         self.limits[self.groups.face] = settings.pose_limit_face
         self.limits[0] = float("inf")
         self.stages: list[dict] = []
-        # 1 for each run of three frames that the smoothness term spans: all of them, or those within one segment
-        self.smooth_weight = None  # every run of three frames, as one segment's
+        # 1 for each run of three frames within one segment, which the smoothness term spans; None: every run
+        self.smooth_weight = None
         labels = None if segments is None else np.asarray(segments)
         if labels is not None and (labels != labels[0]).any():
             self.smooth_weight = tensor((labels[2:] == labels[1:-1]) & (labels[1:-1] == labels[:-2]))
-        self.shape_given = False
         self.dropped = np.zeros(confidence.shape, dtype=bool)
         if not (confidence > 0).any():
             raise BodyFitError("no 3D keypoint in any frame: nothing to fit")
@@ -203,7 +202,6 @@ class _Problem:
         """Every stage; `shape` False: the betas are given (the subject's) and held: no shape stage, and the refine
         stage leaves them as they are."""
         iterations = dict(zip(STAGES, self.settings.iterations))
-        self.shape_given = not shape
         if shape:
             self._stage("shape", [self.betas], iterations["shape"], self._shape_objective)
         self._drop_implausible_limbs()
@@ -234,7 +232,7 @@ class _Problem:
             lambda: self._objective(keypoints=np.r_[LEFT_HAND, RIGHT_HAND, FACE], joints=detail, expression=True),
             joints=detail,
         )
-        free_shape = self.settings.free_shape_in_refine and not self.shape_given
+        free_shape = self.settings.free_shape_in_refine and shape
         refine = [self.pose, self.translation, self.expression] + ([self.betas] if free_shape else [])
         self._stage(
             "refine",
