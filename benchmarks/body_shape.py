@@ -3,15 +3,16 @@ actions from three sources, and its rest-pose vertices scored against the true s
 
 The sources, for the frames that the sweep triangulated (`benchmarks/sweep.py`, its working directory):
 
-- `triangulation`: the run's own 3D keypoints (results/<subject>/<action>/triangulation/);
+- `triangulation`: the run's own 3D keypoints (results/<subject>/<action>/triangulation/), with its 2D keypoints
+  (keypoints2d/) and calibration in the refine stage, as the pipeline's fits use them;
 - `detector_points`: the points that the simulated detector aims at (gt/detector_keypoints3d/), noise-free: what
   the detector's own keypoint definition alone costs the shape (docs/synthetic.md: each body keypoint sits a fixed
   offset, RMS 2 cm, from the body model's, in the frame of its joint);
 - `model_keypoints`: the body model's keypoints of the true body (gt/keypoints3d/): the fit with nothing to bridge.
 
-Each source is fitted per training action (`fit_sequence` on the action's frames, every stage, 3D keypoints alone)
-and pooled over all of them (one shape, as `body_fit.subject_shape` fits it, 3D alone; the smoothness term within
-each action). Rows also give the mean of the per-action shapes. `rest_mm`: mean distance of the rest-pose vertices
+Each source is fitted per training action (`fit_sequence` on the action's frames, every stage) and pooled over all
+of them (one fit, one shape; the smoothness term within each action). Rows also give the mean of the per-action
+shapes, which `body_fit.subject_shape` holds (`fit_subject_shape`). `rest_mm`: mean distance of the rest-pose vertices
 to the true shape's; `height_mm`: the rest mesh's height minus the truth's.
 
     python benchmarks/body_shape.py [--workdir runs/sweep] [--subjects s03 s05]
@@ -33,9 +34,11 @@ import torch
 from smplxlite.body.lbs import LBS
 from smplxlite.body.model import load_body_model
 from smplxlite.body_fit.fit import BodyFitSettings, fit_sequence
-from smplxlite.io.keypoints import read_keypoints3d, read_smpl
+from smplxlite.io.cameras import read_cameras_json, select_cameras
+from smplxlite.io.keypoints import read_keypoints3d, read_smpl, read_views
 
 MODEL = Path("resources/body_models/anny/model.npz")
+CALIBRATION = Path("results/calibration/sweep_calibration/cameras.json")
 # where each source keeps a frame's 3D keypoints: (the results or the capture, the folder below it)
 SOURCES = {
     "triangulation": ("results", "triangulation"),
@@ -82,23 +85,37 @@ def main() -> None:
                 )
                 for action, found in frames.items()
             }
+            views = {action: (None, None) for action in keypoints}
+            if source == "triangulation":
+                views = {action: _views(workdir, subject, action, found) for action, found in frames.items()}
             shapes = []
             for action, points in keypoints.items():
                 started = time.perf_counter()
-                betas = fit_sequence(model, points, settings).betas
+                betas = fit_sequence(model, points, settings, *views[action]).betas
                 shapes.append(betas)
                 _print(subject, source, action, len(points), lbs, betas, true_rest, time.perf_counter() - started)
             _print(subject, source, "mean of the actions", sum(map(len, keypoints.values())), lbs,
                    np.mean(shapes, axis=0), true_rest, 0.0)  # fmt: skip
             started = time.perf_counter()
             segments = np.concatenate([np.full(len(points), index) for index, points in enumerate(keypoints.values())])
-            pooled = fit_sequence(model, np.concatenate(list(keypoints.values())), settings, segments=segments).betas
+            pooled_views = (None, None)
+            if source == "triangulation":  # one calibration: the sweep's
+                pooled_views = (np.concatenate([found for found, _ in views.values()]), next(iter(views.values()))[1])
+            everything = np.concatenate(list(keypoints.values()))
+            pooled = fit_sequence(model, everything, settings, *pooled_views, segments=segments).betas
             _print(subject, source, "pooled", len(segments), lbs, pooled, true_rest, time.perf_counter() - started)
 
 
 def _triangulated_frames(workdir: Path, subject: str, action: str) -> list[int]:
     folder = workdir / "results" / subject / action / "triangulation"
     return sorted(int(path.stem) for path in folder.glob("*/[0-9]*.json"))
+
+
+def _views(workdir: Path, subject: str, action: str, frames: list[int]):
+    """The action's 2D keypoints (F, C, 118, 3) of `frames` and the calibrated cameras (C) that saw them."""
+    folders = sorted((workdir / "results" / subject / action / "keypoints2d").glob("*"))
+    names, keypoints2d = read_views(folders, frames)
+    return keypoints2d, select_cameras(read_cameras_json(workdir / CALIBRATION), names, str(workdir / CALIBRATION))
 
 
 def _keypoint_file(workdir, subject, action, capture, place, folder, frame) -> Path:

@@ -183,9 +183,9 @@ def test_keypoints_far_off_their_limbs_are_left_out(anny_model_file):
 
 
 def test_the_subject_shape_is_fitted_on_all_its_actions_and_held_in_each(anny_model_file, tmp_path):
-    """One fit over the frames of two actions recovers the body's limbs; a fit given that shape has no shape stage
-    of its own and holds it through the refine stage that would free it; the smoothness term does not span two
-    actions."""
+    """The mean of the shapes fitted on each of two actions recovers the body's limbs; a fit given that shape has no
+    shape stage of its own and holds it through the refine stage that would free it; the smoothness term does not
+    span two actions."""
     from smplxlite.body_fit.fit import _Problem
     from smplxlite.io.keypoints import write_keypoints3d
 
@@ -217,6 +217,35 @@ def test_the_subject_shape_is_fitted_on_all_its_actions_and_held_in_each(anny_mo
         fit_sequence(model, keypoints, settings, betas=np.zeros(3))
     with pytest.raises(BodyFitError, match="one label per frame"):
         fit_sequence(model, keypoints, settings, segments=np.zeros(2))
+
+
+def test_the_subject_shape_is_the_mean_of_its_actions_shapes(anny_model_file, tmp_path):
+    """Two actions of bodies of different shapes: the subject's shape is the mean of the shapes that each action's
+    own fit finds, and its rest mesh lies within 2 mm of the mean of the two true rest meshes."""
+    from smplxlite.io.keypoints import write_keypoints3d
+
+    model = load_body_model(anny_model_file)
+    lbs = LBS(model, torch.float64)
+    shapes = np.zeros((2, model.num_shape))
+    shapes[0, :6] = [0.6, -0.4, 0.3, 0.5, -0.5, 0.2]
+    shapes[1, :6] = [-0.2, 0.4, -0.3, -0.1, 0.5, -0.4]
+    pose = torch.zeros(3, model.num_joints, 3, dtype=torch.float64)
+    pose[:, 0, 1] = torch.tensor([0.0, 0.1, 0.2])
+    settings = BodyFitSettings(iterations=(20, 20, 30, 10, 10))
+    folders, own = [], []
+    for shape, action in zip(shapes, ("greeting", "walking")):
+        truth = lbs.keypoints(lbs(betas=torch.tensor(shape)[None].repeat(3, 1), pose=pose)).numpy()
+        keypoints = np.concatenate([truth, np.ones((3, 118, 1))], axis=-1)
+        folders.append(tmp_path / "s01" / action / "triangulation" / "000000")
+        for frame in range(3):
+            write_keypoints3d(folders[-1] / f"{frame:06d}.json", keypoints[frame])
+        own.append(fit_sequence(model, keypoints, settings).betas)
+    fitted = fit_subject_shape(folders, anny_model_file, settings, tmp_path / "s01" / "body_shape.json")
+    rest = lambda shape: lbs(betas=torch.tensor(np.asarray(shape, dtype=np.float64))[None]).v_shaped[0].numpy()  # noqa: E731
+    # to the rounding that L-BFGS in float32 carries from one run to another (up to 1e-2 of a weak coefficient)
+    assert np.linalg.norm(rest(fitted) - rest(np.mean(own, axis=0)), axis=1).mean() < 5e-4
+    middle = (rest(shapes[0]) + rest(shapes[1])) / 2
+    assert np.linalg.norm(rest(fitted) - middle, axis=1).mean() < 0.002
 
 
 def test_the_subject_shape_file_is_written_and_checked(tiny_fit, anny_model_file, tmp_path):

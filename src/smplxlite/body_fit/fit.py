@@ -660,14 +660,19 @@ def fit_subject_shape(
     keypoints2d_dirs: list | None = None,
     cameras_paths: list | None = None,
 ) -> np.ndarray:
-    """The subject's shape: the betas (B,) of one fit (`fit_sequence`, every stage) to the frames of the 3D keypoint
-    chunk folders `keypoints3d_dirs` (results/<subject>/<action>/triangulation/<chunk>, of several of the subject's
-    actions), one shape for all of them; at most `settings.subject_shape_frames` frames, spread over them. With
-    `keypoints2d_dirs` (the same actions' keypoints2d/<chunk> folders) and `cameras_paths` (their calibrations) the
-    refine stage fits the 2D keypoints too, as an action's fit does, when the actions share one calibration; with
-    several, the 3D keypoints alone. Written to `out_path` (`smplxlite.io.body_fit.write_body_shape`). An action's few
-    frames fix a shape only as well as the detector's errors in them allow (on the sweep, s03's legs came out 17 to
-    43 mm short from 3 frames); the frames of all the subject's training actions average those errors out."""
+    """The subject's shape: the mean of the betas (B,) that a fit (`fit_sequence`, every stage) finds on each of
+    its actions' frames, from the 3D keypoint chunk folders `keypoints3d_dirs` (results/<subject>/<action>/
+    triangulation/<chunk>, of several of the subject's actions); at most `settings.subject_shape_frames` frames in
+    all, spread over them. With `keypoints2d_dirs` (the same actions' keypoints2d/<chunk> folders) and
+    `cameras_paths` (their calibrations) the refine stages fit the 2D keypoints too, as an action's fit does, when
+    the actions share one calibration; with several, the 3D keypoints alone. Written to `out_path`
+    (`smplxlite.io.body_fit.write_body_shape`).
+
+    An action's few frames fix a shape only as well as the detector's errors in them allow (on the sweep, s03's legs
+    came out 17 to 43 mm short from 3 frames), and those errors depend on the action's poses. The mean over actions
+    averages them; one fit to all the frames pooled does not, since it finds the one shape that serves every pose
+    under the detector's keypoint definition: on the sweep it lay 20.7 to 26.4 mm from the true shape where the mean
+    of the actions' shapes lay 7.6 to 11.0 on three subjects of four (docs/body_fit.md, benchmarks/body_shape.py)."""
     from smplxlite.body.model import load_body_model
     from smplxlite.io.body_fit import BodyShapeFile, write_body_shape
     from smplxlite.io.cameras import read_cameras_json, select_cameras
@@ -714,11 +719,27 @@ def fit_subject_shape(
         f"{len(cameras)} views" if cameras else "3D keypoints",
     )
     keypoints3d = np.stack([read_keypoints3d(path) for _, _, path in frames])
-    fit = fit_sequence(model, keypoints3d, settings, keypoints2d, cameras, segments=segments)
+    of_action = np.array([action for action, _, _ in frames])
+    shapes = []
+    for action in actions:
+        use = of_action == action
+        fit = fit_sequence(
+            model,
+            keypoints3d[use],
+            settings,
+            None if keypoints2d is None else keypoints2d[use],
+            cameras,
+            segments=segments[use],
+        )
+        log.info("%s: shape from %d frames", action, use.sum())
+        shapes.append(fit.betas)
+    # rounded to the fits' float32, so that the file holds the very shape that every action's fit holds
+    betas = np.mean(shapes, axis=0).astype(np.float32).astype(np.float64)
     model_name = str(model.meta.get("source", Path(body_model_path).name))
-    write_body_shape(out_path, BodyShapeFile(model_name, fit.betas, len(frames), actions))
-    log.info("the subject's shape from %d frames in %.1f s", len(frames), time.perf_counter() - started)
-    return fit.betas
+    write_body_shape(out_path, BodyShapeFile(model_name, betas, len(frames), actions))
+    seconds = time.perf_counter() - started
+    log.info("the subject's shape, the mean of %d actions' shapes, in %.1f s", len(actions), seconds)
+    return betas
 
 
 def _frame_file(folders: list, frame: int, subfolder: str) -> Path:
