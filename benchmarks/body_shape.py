@@ -30,6 +30,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import torch
+from sweep import CALIBRATION, MODEL  # the sweep's working directory is the one read here
 
 from smplxlite.body.lbs import LBS
 from smplxlite.body.model import load_body_model
@@ -37,8 +38,6 @@ from smplxlite.body_fit.fit import BodyFitSettings, fit_sequence
 from smplxlite.io.cameras import read_cameras_json, select_cameras
 from smplxlite.io.keypoints import read_keypoints3d, read_smpl, read_views
 
-MODEL = Path("resources/body_models/anny/model.npz")
-CALIBRATION = Path("results/calibration/sweep_calibration/cameras.json")
 # where each source keeps a frame's 3D keypoints: (the results or the capture, the folder below it)
 SOURCES = {
     "triangulation": ("results", "triangulation"),
@@ -62,6 +61,7 @@ def main() -> None:
     model = load_body_model(workdir / MODEL)
     lbs = LBS(model, torch.float64)
     settings = BodyFitSettings()
+    calibration = read_cameras_json(workdir / CALIBRATION)
     print("\t".join(COLUMNS), flush=True)
     for subject, rows in sheet.groupby("subject", sort=True):
         if arguments.subjects and subject not in arguments.subjects:
@@ -87,7 +87,9 @@ def main() -> None:
             }
             views = {action: (None, None) for action in keypoints}
             if source == "triangulation":
-                views = {action: _views(workdir, subject, action, found) for action, found in frames.items()}
+                views = {
+                    action: _views(workdir, subject, action, found, calibration) for action, found in frames.items()
+                }
             shapes = []
             for action, points in keypoints.items():
                 started = time.perf_counter()
@@ -111,11 +113,11 @@ def _triangulated_frames(workdir: Path, subject: str, action: str) -> list[int]:
     return sorted(int(path.stem) for path in folder.glob("*/[0-9]*.json"))
 
 
-def _views(workdir: Path, subject: str, action: str, frames: list[int]):
-    """The action's 2D keypoints (F, C, 118, 3) of `frames` and the calibrated cameras (C) that saw them."""
+def _views(workdir: Path, subject: str, action: str, frames: list[int], calibration: dict):
+    """The action's 2D keypoints (F, C, 118, 3) of `frames` and the cameras (C) of `calibration` that saw them."""
     folders = sorted((workdir / "results" / subject / action / "keypoints2d").glob("*"))
     names, keypoints2d = read_views(folders, frames)
-    return keypoints2d, select_cameras(read_cameras_json(workdir / CALIBRATION), names, str(workdir / CALIBRATION))
+    return keypoints2d, select_cameras(calibration, names, str(workdir / CALIBRATION))
 
 
 def _keypoint_file(workdir, subject, action, capture, place, folder, frame) -> Path:

@@ -2,10 +2,10 @@
 action, batched over its frames (stage 8, docs/architecture.md), in the way EasyMocap fits SMPL-X, with the same stages:
 
 1. shape: shape coefficients from limb lengths (the median of each limb over the frames), or the shape given (in
-   the workflow, the subject's: one fit of every stage to the frames of its training actions, `fit_subject_shape`,
-   held in each action's fit); then, per frame, 3D keypoints whose limbs are far longer or shorter than the shape's
-   are dropped (a wrist triangulated on the wrong side of the body, a toe on the floor half a metre away) before they
-   steer the later stages;
+   the workflow, the subject's: the mean of the shapes that every stage finds on each of its training actions,
+   `fit_subject_shape`, held in each action's fit); then, per frame, 3D keypoints whose limbs are far longer or
+   shorter than the shape's are dropped (a wrist triangulated on the wrong side of the body, a toe on the floor half
+   a metre away) before they steer the later stages;
 2. global: per frame rotation and translation, from a rigid alignment of the torso keypoints, then refined;
 3. body: body joints (torso, limbs, head, feet) to the body keypoints;
 4. hands and face: finger joints to the hand keypoints, expression and face joints to the face keypoints;
@@ -664,15 +664,15 @@ def fit_subject_shape(
     its actions' frames, from the 3D keypoint chunk folders `keypoints3d_dirs` (results/<subject>/<action>/
     triangulation/<chunk>, of several of the subject's actions); at most `settings.subject_shape_frames` frames in
     all, spread over them. With `keypoints2d_dirs` (the same actions' keypoints2d/<chunk> folders) and
-    `cameras_paths` (their calibrations) the refine stages fit the 2D keypoints too, as an action's fit does, when
-    the actions share one calibration; with several, the 3D keypoints alone. Written to `out_path`
+    `cameras_paths` (their calibrations) each fit's refine stage fits the 2D keypoints too, as an action's fit does,
+    when the actions share one calibration; with several, the 3D keypoints alone. Written to `out_path`
     (`smplxlite.io.body_fit.write_body_shape`).
 
     An action's few frames fix a shape only as well as the detector's errors in them allow (on the sweep, s03's legs
     came out 17 to 43 mm short from 3 frames), and those errors depend on the action's poses. The mean over actions
     averages them; one fit to all the frames pooled does not, since it finds the one shape that serves every pose
-    under the detector's keypoint definition: on the sweep it lay 20.7 to 26.4 mm from the true shape where the mean
-    of the actions' shapes lay 7.6 to 11.0 on three subjects of four (docs/body_fit.md, benchmarks/body_shape.py)."""
+    under the detector's keypoint definition: on the sweep it lay 12.9 to 24.2 mm from the true shape where the mean
+    of the actions' shapes lay 6.1 to 11.1, on four subjects of five (docs/body_fit.md, benchmarks/body_shape.py)."""
     from smplxlite.body.model import load_body_model
     from smplxlite.io.body_fit import BodyShapeFile, write_body_shape
     from smplxlite.io.cameras import read_cameras_json, select_cameras

@@ -22,7 +22,7 @@ batch_size=F)(**arrays)` poses the same body:
     left_hand_pose (F, 45)     joints 25 to 39       right_hand_pose (F, 45)                 joints 40 to 54
 
 The subject's shape, `results/<subject>/body_shape.json` (`write_body_shape`, `read_body_shape`; written by
-`body_shape`, read by `body_fit` to start each action of the subject from): {"model": text, "betas": [B floats],
+`body_shape`, read by `body_fit`, whose every action of the subject holds it): {"model": text, "betas": [B floats],
 "frames": int, "actions": [text]}, the frames and actions it was fitted on.
 
 Both our LBS and smplx's rotate the body by joint 0's rotation about the root (pelvis) joint of the shaped rest
