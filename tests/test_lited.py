@@ -8,6 +8,7 @@ import shutil
 import numpy as np
 import pytest
 import torch
+from scipy import sparse
 
 from smplxlite.body.lbs import LBS
 from smplxlite.body.model import load_body_model
@@ -17,6 +18,8 @@ from smplxlite.io.meshes import Mesh, read_mesh
 from smplxlite.lited import (
     LitedError,
     LitedSettings,
+    _damped,
+    _solve_positive_definite,
     embedded_graph,
     fit_lited,
     lited_chunk,
@@ -65,8 +68,6 @@ def test_embedded_graph_follows_app_c(start, graph):
     np.testing.assert_allclose(np.asarray(weights.sum(1)).ravel(), 1.0, atol=1e-9)
     # nodes by connectivity with k = 2: no node lies within 2 edges of another
     faces = lite.f.astype(np.int64)
-    import scipy.sparse as sparse
-
     rows = np.concatenate([faces[:, 0], faces[:, 1], faces[:, 2]])
     cols = np.concatenate([faces[:, 1], faces[:, 2], faces[:, 0]])
     adjacency = sparse.coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(lite.num_vertices,) * 2).tocsr()
@@ -197,6 +198,17 @@ def test_a_skirt_is_fitted_by_the_scan_points_that_pull_the_mesh(start, graph, a
     assert chamfer(Mesh(result.vertices, faces), scan)["chamfer_mm"] < 5.0
     changes = surface_changes(posed, result.vertices, faces, part_masks(lite))
     assert changes["face_flipped"] == changes["hands_flipped"] == changes["feet_flipped"] == 0
+
+
+def test_a_step_along_what_the_data_barely_fix_is_held():
+    # stage 1's Gauss-Newton matrix: a node that no edge joins and whose vertices find only a weak match has a
+    # translation that the matrix barely fixes (the sweep's s02 eating: a node thrown 58 m); the damping's floor holds
+    # it there, and the well-fixed unknowns step as before (undamped here: 10 m)
+    hessian = sparse.diags([4.0, 2.0, 1e-13]).tocsr()
+    gradient = np.array([-4.0, 2.0, 1e-8])
+    step = _solve_positive_definite(_damped(hessian), -gradient)
+    np.testing.assert_allclose(step[:2], [1.0, -1.0], rtol=1e-3)
+    assert abs(step[2]) < 0.01
 
 
 def test_settings_are_checked():

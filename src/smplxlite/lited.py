@@ -295,8 +295,7 @@ def _embedded_deformation(vertices, faces, graph: EmbeddedGraph, scan: "_Scan", 
             gradient = linear @ x - linear_rhs + w_rigid * (rot_jacobian.T @ rot_residual)
             # Levenberg-Marquardt damping on the diagonal, and a step halved until the energy falls: the rotation
             # term is not quadratic, and a node with few matches can otherwise overshoot
-            damped = hessian + sparse.diags(1e-4 * hessian.diagonal() + 1e-9)
-            step = _solve_positive_definite(damped, -gradient)
+            step = _solve_positive_definite(_damped(hessian), -gradient)
             before, scale = energy(x), 1.0
             while scale > 1e-3 and energy(x + scale * step) > before:
                 scale *= 0.5
@@ -306,6 +305,19 @@ def _embedded_deformation(vertices, faces, graph: EmbeddedGraph, scan: "_Scan", 
         )
         factor = max(factor * 0.5, settings.relax_floor)
     return (warp @ x + base).reshape(-1, 3)
+
+
+def _damped(hessian: sparse.spmatrix) -> sparse.spmatrix:
+    """The Gauss-Newton matrix (n, n) with Levenberg-Marquardt damping: 1e-4 of each diagonal entry, and a floor of
+    1e-6 of the mean diagonal entry wherever an entry is below it. The paper's neighbour rule leaves some nodes joined
+    to none (fingertips, toes: a small base radius) and whole hands and feet apart from the rest of the graph, so no
+    smoothness term holds them; a node of those whose vertices find only a match or two has a translation that the
+    data barely fix, and the least-squares step along it can be metres (the sweep's s02 eating, frame 118: a node
+    thrown 58 m, Lite-D 63 mm from the scan). The floor keeps such a node where it is; a node that its data or
+    neighbours fix has entries far above it and is damped as before."""
+    diagonal = hessian.diagonal()
+    floor = 1e-6 * diagonal.mean()
+    return hessian + sparse.diags(1e-4 * diagonal + np.where(diagonal < floor, floor, 0.0) + 1e-9)
 
 
 def _solve_positive_definite(matrix: sparse.spmatrix, rhs: np.ndarray) -> np.ndarray:
@@ -662,5 +674,12 @@ def lited_chunk(
             result.seconds["stage1"],
             result.seconds["stage2"],
         )
+        if row["chamfer_mm"] > row["start_chamfer_mm"]:
+            log.warning(
+                "frame %d: Lite-D ended %.2f mm from the scan, further than the body fit it started from (%.2f mm)",
+                frame,
+                row["chamfer_mm"],
+                row["start_chamfer_mm"],
+            )
         progress.step()
     return write_summary(out_dir, "lited", rows)
