@@ -310,7 +310,7 @@ def _embedded_deformation(vertices, faces, graph: EmbeddedGraph, scan: "_Scan", 
 def _damped(hessian: sparse.spmatrix) -> sparse.spmatrix:
     """The Gauss-Newton matrix (n, n) with Levenberg-Marquardt damping: 1e-4 of each diagonal entry, and a floor of
     1e-6 of the mean diagonal entry wherever an entry is below it. The paper's neighbour rule leaves some nodes joined
-    to none (fingertips, toes: a small base radius) and whole hands and feet apart from the rest of the graph, so no
+    to none (fingertips, toes: a small base radius) and a hand, a foot, fingers and toes apart from the rest, so no
     smoothness term holds them; a node of those whose vertices find only a match or two has a translation that the
     data barely fix, and the least-squares step along it can be metres (the sweep's s02 eating, frame 118: a node
     thrown 58 m, Lite-D 63 mm from the scan). The floor keeps such a node where it is; a node that its data or
