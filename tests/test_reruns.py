@@ -105,6 +105,22 @@ def test_a_new_capture_row_runs_only_its_jobs(run_copy):
 
 
 @pytest.mark.slow
+def test_a_second_training_action_gives_the_subject_its_shape_and_refits_every_action(run_copy):
+    # body_fit.subject_shape auto: the tiny subject's one training action keeps a shape per action; a second one
+    # makes the mean of the two actions' shapes, which every action's fit then holds
+    sheet = run_copy / "config" / "tiny" / "captures.tsv"
+    with sheet.open("a") as rows:
+        rows.write(
+            "s01\tposing\tresources/captures/tiny/s01/posing\tresources/captures/tiny/calibration\t0\t2\ttrain\n"
+        )
+    jobs = planned_jobs(run_copy, TINY)
+    assert [wildcards for rule, wildcards in jobs if rule == "body_shape"] == [{"subject": "s01"}]
+    fitted = {wildcards["action"] for rule, wildcards in jobs if rule == "body_fit"}
+    assert fitted == {"greeting", "walking", "posing"}
+    assert rules_of(jobs)["lited"] == 3
+
+
+@pytest.mark.slow
 def test_a_deleted_output_reruns_its_job_and_what_depends_on_it(run_copy):
     shutil.rmtree(run_copy / "results" / "s01" / "walking" / "triangulation" / "000000")
     jobs = planned_jobs(run_copy, TINY)

@@ -357,10 +357,20 @@ def shape_calibrations(wildcards):
     return [f"results/calibration/{session}/cameras.json" for session in sessions]
 
 
+def holds_subject_shape(subject):
+    """Whether `subject`'s body fits hold its shape (body_fit.subject_shape; `auto`: when the shape is the mean of
+    two actions' shapes or more, since with one it is that action's shape, no better an estimate for another action
+    than that action's own; docs/body_fit.md)."""
+    setting = config["body_fit"]["subject_shape"]
+    if setting == "auto":
+        return len(shape_rows(subject)) >= 2
+    return setting
+
+
 def subject_shape_file(wildcards):
     """An input function: the {subject}'s shape file that its actions' body fits hold, or none when each action fits
-    its own (body_fit.subject_shape false)."""
-    if not config["body_fit"]["subject_shape"]:
+    its own (`holds_subject_shape`)."""
+    if not holds_subject_shape(wildcards.subject):
         return []
     return f"results/{wildcards.subject}/body_shape.json"
 

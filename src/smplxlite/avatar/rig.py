@@ -9,12 +9,12 @@ LBS (Eq. 5). A driven rig takes another sequence's poses and face keypoints on t
 textures. A shaded rig re-lights the mean texture for each frame's pose by the subject's light, estimated from its
 training frames (`smplxlite.avatar.shading`).
 
-Where each action's fit found its own shape (the default; not with `body_fit.subject_shape`), the subject's body is not
-the body that the fit found, so the fit's joint angles do not place it where the fit's body was: a rig with `refit_pose`
-fits each of the subject's frames' pose and translation on the subject's body to that frame's body fit
-(`fit_pose_to_body`; the body fit only, never the Lite-D fit, so that the pose stays an input the driving has). A driven
-rig fits the subject's body to the driver's body fits the same way, so that a frame driven and the same frame evaluated
-are posed alike.
+Where each action's fit found its own shape (`body_fit.subject_shape` false, or auto with one training action), the
+subject's body is not the body that the fit found, so the fit's joint angles do not place it where the fit's body
+was: a rig with `refit_pose` fits each of the subject's frames' pose and translation on the subject's body to that
+frame's body fit (`fit_pose_to_body`; the body fit only, never the Lite-D fit, so that the pose stays an input the
+driving has). A driven rig fits the subject's body to the driver's body fits the same way, so that a frame driven and
+the same frame evaluated are posed alike.
 """
 
 from __future__ import annotations

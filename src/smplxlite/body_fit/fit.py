@@ -57,9 +57,10 @@ class BodyFitSettings:
     iterations: L-BFGS iterations per stage (shape, global, body, hands_face, refine); free_shape_in_refine: let
     the shape move in the last stage; subject_shape: in the workflow, fit one shape per subject on its training
     actions (`fit_subject_shape`, at most subject_shape_frames frames) and hold it in every action's fit, instead of
-    a shape per action; limb_outlier_fraction, limb_outlier_min: a 3D keypoint is dropped from a
-    frame when its limbs' lengths differ from the fitted shape's by more than the larger of this fraction of the
-    shape's length and this many metres; device: 'cpu', 'cuda' or 'auto'."""
+    a shape per action (True, False, or 'auto': for a subject of two training actions or more); limb_outlier_fraction,
+    limb_outlier_min: a 3D keypoint is dropped from a frame when its limbs' lengths differ from the fitted shape's by
+    more than the larger of this fraction of the shape's length and this many metres; device: 'cpu', 'cuda' or
+    'auto'."""
 
     sigma_3d: float
     sigma_3d_initial: float
@@ -81,7 +82,7 @@ class BodyFitSettings:
     pose_limit_face: float
     iterations: tuple[int, ...]
     free_shape_in_refine: bool
-    subject_shape: bool
+    subject_shape: bool | str
     subject_shape_frames: int
     limb_outlier_fraction: float
     limb_outlier_min: float

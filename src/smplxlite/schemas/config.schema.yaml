@@ -266,7 +266,7 @@ properties:
         default: [50, 30, 80, 60, 60]
         description: "L-BFGS iterations of the stages shape, global, body, hands_face, refine (0 skips a stage)"
       free_shape_in_refine: {type: boolean, default: true, description: "let the shape coefficients move in the refine stage (of a shape per action)"}
-      subject_shape: {type: boolean, default: false, description: "one shape per subject, the mean of the shapes fitted on each of its training actions (rule body_shape), held in each action's fit; false: a shape per action"}
+      subject_shape: {enum: [auto, true, false], default: auto, description: "true: one shape per subject, the mean of the shapes fitted on each of its training actions (rule body_shape), held in each action's fit; false: a shape per action; auto: true for a subject with two training actions or more, else false"}
       subject_shape_frames: {type: integer, minimum: 3, default: 200, description: "the subject's shape is fitted on at most this many of its training frames, spread over them"}
       limb_outlier_fraction: {type: number, minimum: 0, default: 0.5, description: "a 3D keypoint is left out of a frame when a limb length differs from the fitted shape's by more than this fraction of it"}
       limb_outlier_min: {type: number, minimum: 0, default: 0.05, description: "metres, or by more than this, whichever is larger"}
