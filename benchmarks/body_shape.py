@@ -34,9 +34,8 @@ from sweep import CALIBRATION, MODEL  # the sweep's working directory is the one
 
 from smplxlite.body.lbs import LBS
 from smplxlite.body.model import load_body_model
-from smplxlite.body_fit.fit import BodyFitSettings, fit_sequence
-from smplxlite.io.cameras import read_cameras_json, select_cameras
-from smplxlite.io.keypoints import read_keypoints3d, read_smpl, read_views
+from smplxlite.body_fit.fit import BodyFitSettings, fit_sequence, read_fit_views
+from smplxlite.io.keypoints import read_keypoints3d, read_smpl
 
 # where each source keeps a frame's 3D keypoints: (the results or the capture, the folder below it)
 SOURCES = {
@@ -61,7 +60,6 @@ def main() -> None:
     model = load_body_model(workdir / MODEL)
     lbs = LBS(model, torch.float64)
     settings = BodyFitSettings()
-    calibration = read_cameras_json(workdir / CALIBRATION)
     print("\t".join(COLUMNS), flush=True)
     for subject, rows in sheet.groupby("subject", sort=True):
         if arguments.subjects and subject not in arguments.subjects:
@@ -85,15 +83,13 @@ def main() -> None:
                 )
                 for action, found in frames.items()
             }
-            views = {action: (None, None) for action in keypoints}
+            views = {action: (None, None, None) for action in keypoints}
             if source == "triangulation":
-                views = {
-                    action: _views(workdir, subject, action, found, calibration) for action, found in frames.items()
-                }
+                views = {action: _views(workdir, subject, action, found) for action, found in frames.items()}
             shapes = []
             for action, points in keypoints.items():
                 started = time.perf_counter()
-                betas = fit_sequence(model, points, settings, *views[action]).betas
+                betas = fit_sequence(model, points, settings, *views[action][1:]).betas
                 shapes.append(betas)
                 _print(subject, source, action, len(points), lbs, betas, true_rest, time.perf_counter() - started)
             _print(subject, source, "mean of the actions", sum(map(len, keypoints.values())), lbs,
@@ -101,8 +97,13 @@ def main() -> None:
             started = time.perf_counter()
             segments = np.concatenate([np.full(len(points), index) for index, points in enumerate(keypoints.values())])
             pooled_views = (None, None)
-            if source == "triangulation":  # one calibration: the sweep's
-                pooled_views = (np.concatenate([found for found, _ in views.values()]), next(iter(views.values()))[1])
+            if source == "triangulation":  # one calibration, the sweep's: the cameras that every action has
+                names = sorted(set.intersection(*(set(of) for of, _, _ in views.values())))
+                first_names, _, first_cameras = next(iter(views.values()))
+                pooled_views = (
+                    np.concatenate([found[:, [of.index(name) for name in names]] for of, found, _ in views.values()]),
+                    [first_cameras[first_names.index(name)] for name in names],
+                )
             everything = np.concatenate(list(keypoints.values()))
             pooled = fit_sequence(model, everything, settings, *pooled_views, segments=segments).betas
             _print(subject, source, "pooled", len(segments), lbs, pooled, true_rest, time.perf_counter() - started)
@@ -113,11 +114,11 @@ def _triangulated_frames(workdir: Path, subject: str, action: str) -> list[int]:
     return sorted(int(path.stem) for path in folder.glob("*/[0-9]*.json"))
 
 
-def _views(workdir: Path, subject: str, action: str, frames: list[int], calibration: dict):
-    """The action's 2D keypoints (F, C, 118, 3) of `frames` and the cameras (C) of `calibration` that saw them."""
+def _views(workdir: Path, subject: str, action: str, frames: list[int]):
+    """The action's camera names (C), 2D keypoints (F, C, 118, 3) of `frames` and the sweep calibration's cameras
+    (C) that saw them (`read_fit_views`)."""
     folders = sorted((workdir / "results" / subject / action / "keypoints2d").glob("*"))
-    names, keypoints2d = read_views(folders, frames)
-    return keypoints2d, select_cameras(calibration, names, str(workdir / CALIBRATION))
+    return read_fit_views(folders, frames, workdir / CALIBRATION)
 
 
 def _keypoint_file(workdir, subject, action, capture, place, folder, frame) -> Path:

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import logging
 
 import numpy as np
 import pytest
@@ -18,7 +19,7 @@ from smplxlite.body_fit.keypoint_model import joint_groups, keypoint_body_model
 from smplxlite.body_fit.losses import LIMBS, limb_lengths
 from smplxlite.geometry import Projection, intrinsics, look_at
 from smplxlite.io.body_fit import BodyFitFileError, BodyShapeFile, read_body_fit, read_body_shape, write_body_shape
-from smplxlite.io.cameras import read_cameras_json
+from smplxlite.io.cameras import CameraFileError, read_cameras_json, write_cameras_json
 from smplxlite.io.keypoints import read_keypoints3d, read_smpl
 from smplxlite.scoring import keypoint_jitter
 from tests.conftest import TINY_FIT_FRAMES as FRAMES  # the frames of the tiny_fit fixture
@@ -248,7 +249,7 @@ def test_the_subject_shape_is_the_mean_of_its_actions_shapes(anny_model_file, tm
     assert np.linalg.norm(rest(fitted) - middle, axis=1).mean() < 0.002
 
 
-def test_the_subject_shape_file_is_written_and_checked(tiny_fit, anny_model_file, tmp_path):
+def test_the_subject_shape_file_is_written_and_checked(tiny_fit, anny_model_file, tmp_path, caplog):
     root, keypoints3d_dir, _, fit = tiny_fit
     # the workflow's layout, results/<subject>/<action>/<stage>/<chunk>, of the fixture's one action
     action = tmp_path / "results" / "s01" / "greeting"
@@ -262,7 +263,7 @@ def test_the_subject_shape_file_is_written_and_checked(tiny_fit, anny_model_file
         BodyFitSettings(),
         shape_path,
         keypoints2d_dirs=[action / "keypoints2d" / "000000"],
-        cameras_paths=[root / "gt" / "cameras.json"],
+        cameras_paths={"greeting": root / "gt" / "cameras.json"},
     )
     shape = read_body_shape(shape_path)
     assert shape.frames == len(FRAMES) and shape.actions == ["greeting"]
@@ -270,6 +271,39 @@ def test_the_subject_shape_file_is_written_and_checked(tiny_fit, anny_model_file
     # a subject of one action: its shape is the one that the action's own fit finds, 2D keypoints and all, to the
     # rounding that L-BFGS in float32 carries from one run to another (measured: 1.3e-3 of a coefficient)
     np.testing.assert_allclose(betas, fit.betas, atol=1e-2)
+    # each action reads its own views and calibration, as its own fit does: two actions of two calibration files
+    # both fit their 2D keypoints; an action given no calibration is named, and so is a camera that an action's
+    # calibration lacks
+    other = tmp_path / "results" / "s01" / "walking"
+    for stage in ("triangulation", "keypoints2d"):
+        (other / stage).mkdir(parents=True)
+        (other / stage / "000000").symlink_to(action / stage / "000000")
+    calibration = read_cameras_json(root / "gt" / "cameras.json")
+    write_cameras_json(tmp_path / "day2" / "cameras.json", calibration)
+    write_cameras_json(tmp_path / "lacking.json", dict(list(calibration.items())[1:]))
+    folders = {
+        stage: [place / stage / "000000" for place in (action, other)] for stage in ("triangulation", "keypoints2d")
+    }
+    quick = BodyFitSettings(iterations=(2, 2, 2, 2, 2))
+
+    def shape_of_both(calibrations):
+        return fit_subject_shape(
+            folders["triangulation"],
+            anny_model_file,
+            quick,
+            tmp_path / "both.json",
+            keypoints2d_dirs=folders["keypoints2d"],
+            cameras_paths=calibrations,
+        )
+
+    with caplog.at_level(logging.INFO, logger="smplxlite.body_fit.fit"):
+        shape_of_both({"greeting": root / "gt" / "cameras.json", "walking": tmp_path / "day2" / "cameras.json"})
+    for name in ("greeting", "walking"):
+        assert f"{name}: shape from {len(FRAMES)} frames, 4 views" in caplog.text
+    with pytest.raises(BodyFitError, match=r"no calibration given for action\(s\) walking"):
+        shape_of_both({"greeting": root / "gt" / "cameras.json"})
+    with pytest.raises(CameraFileError, match="lacking.json for the body fit: no calibration for camera"):
+        shape_of_both({"greeting": tmp_path / "lacking.json", "walking": root / "gt" / "cameras.json"})
     wrong = tmp_path / "wrong.json"
     write_body_shape(wrong, BodyShapeFile(shape.model, np.zeros(3), 3, ["greeting"]))
     with pytest.raises(BodyFitError, match="wrong.json: 3 shape components"):

@@ -22,6 +22,7 @@ rule body_shape:
         mem_mb=measured_mem_mb("body_shape"),
         runtime=measured_runtime("body_shape"),
     params:
+        calibrations=shape_calibration_of_actions,
         settings=lookup(within=config, dpath="body_fit"),
         device=lookup(within=config, dpath="device"),
     script:

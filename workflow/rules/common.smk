@@ -357,6 +357,15 @@ def shape_calibrations(wildcards):
     return [f"results/calibration/{session}/cameras.json" for session in sessions]
 
 
+def shape_calibration_of_actions(wildcards):
+    """A params function: the cameras.json of each action of the {subject}'s `shape_rows`, by action name (each
+    action's fit in the subject's shape reads its own calibration)."""
+    return {
+        row.action: f"results/calibration/{_session_id(row.calibration)}/cameras.json"
+        for row in shape_rows(wildcards.subject).itertuples()
+    }
+
+
 def holds_subject_shape(subject):
     """Whether `subject`'s body fits hold its shape (body_fit.subject_shape; `auto`: when the shape is the mean of
     two actions' shapes or more, since with one it is that action's shape, no better an estimate for another action

@@ -582,16 +582,14 @@ def fit_action(
     its own, so that every action of the subject has the one shape."""
     from smplxlite.body.model import load_body_model
     from smplxlite.io.body_fit import BodyFitFile, read_body_shape, write_body_fit
-    from smplxlite.io.cameras import read_cameras_json, select_cameras
-    from smplxlite.io.keypoints import SmplParameters, read_keypoints3d, read_views, write_smpl
+    from smplxlite.io.keypoints import SmplParameters, read_keypoints3d, write_smpl
     from smplxlite.io.tables import write_summary
 
     started = time.perf_counter()
     model = load_body_model(body_model_path)
     keypoints3d = np.stack([read_keypoints3d(_frame_file(keypoints3d_dirs, frame, "")) for frame in frames])
-    names, keypoints2d = read_views(keypoints2d_dirs, frames)
-    cameras = select_cameras(read_cameras_json(cameras_path), names, f"{cameras_path} for the body fit")
-    log.info("fitting %s to %d frames (%d views)", Path(body_model_path).name, len(frames), len(names))
+    _, keypoints2d, cameras = read_fit_views(keypoints2d_dirs, frames, cameras_path)
+    log.info("fitting %s to %d frames (%d views)", Path(body_model_path).name, len(frames), len(cameras))
     betas = None
     if subject_shape is not None:
         shape = read_body_shape(subject_shape)
@@ -653,20 +651,32 @@ def fit_action(
     return fit
 
 
+def read_fit_views(keypoints2d_dirs: list, frames: list[int], cameras_path) -> tuple[list[str], np.ndarray, list]:
+    """What a fit's refine stage reads of one action's views: the camera names (C, sorted), the 2D keypoints
+    (F, C, 118, 3) of `frames` from keypoints2d chunk folders (<cam>/<frame:06d>.json, EasyMocap annots) and the
+    cameras (C) of the calibration `cameras_path` in that order; a camera that the calibration lacks is named."""
+    from smplxlite.io.cameras import read_cameras_json, select_cameras
+    from smplxlite.io.keypoints import read_views
+
+    names, keypoints2d = read_views(keypoints2d_dirs, frames)
+    cameras = select_cameras(read_cameras_json(cameras_path), names, f"{cameras_path} for the body fit")
+    return names, keypoints2d, cameras
+
+
 def fit_subject_shape(
     keypoints3d_dirs: list,
     body_model_path,
     settings: BodyFitSettings,
     out_path,
     keypoints2d_dirs: list | None = None,
-    cameras_paths: list | None = None,
+    cameras_paths: dict | None = None,
 ) -> np.ndarray:
     """The subject's shape: the mean of the betas (B,) that a fit (`fit_sequence`, every stage) finds on each of
     its actions' frames, from the 3D keypoint chunk folders `keypoints3d_dirs` (results/<subject>/<action>/
     triangulation/<chunk>, of several of the subject's actions); at most `settings.subject_shape_frames` frames in
     all, spread over them. With `keypoints2d_dirs` (the same actions' keypoints2d/<chunk> folders) and
-    `cameras_paths` (their calibrations) each fit's refine stage fits the 2D keypoints too, as an action's fit does,
-    when the actions share one calibration; with several, the 3D keypoints alone. Written to `out_path`
+    `cameras_paths` (each action's calibration, cameras.json by action name) each action's fit reads its own views
+    and calibration, as `fit_action` does, and its refine stage fits the 2D keypoints too. Written to `out_path`
     (`smplxlite.io.body_fit.write_body_shape`).
 
     An action's few frames fix a shape only as well as the detector's errors in them allow (on the sweep, s03's legs
@@ -676,8 +686,7 @@ def fit_subject_shape(
     of the actions' shapes lay 6.1 to 11.1, on four subjects of five (docs/body_fit.md, benchmarks/body_shape.py)."""
     from smplxlite.body.model import load_body_model
     from smplxlite.io.body_fit import BodyShapeFile, write_body_shape
-    from smplxlite.io.cameras import read_cameras_json, select_cameras
-    from smplxlite.io.keypoints import read_keypoints3d, read_views
+    from smplxlite.io.keypoints import read_keypoints3d
 
     started = time.perf_counter()
     frames = sorted(
@@ -696,43 +705,28 @@ def fit_subject_shape(
     ]
     segments = np.cumsum(np.logical_not(follows))
     actions = sorted({action for action, _, _ in frames})
+    with_views = bool(keypoints2d_dirs and cameras_paths)
+    if with_views and (missing := [action for action in actions if action not in cameras_paths]):
+        raise BodyFitError(f"the subject's shape: no calibration given for action(s) {', '.join(missing)}")
     model = load_body_model(body_model_path)
-    keypoints2d, cameras = None, None
-    calibrations = sorted({str(path) for path in cameras_paths or []})
-    if keypoints2d_dirs and len(calibrations) == 1:
-        views = {}
-        for action in actions:
-            folders = [folder for folder in keypoints2d_dirs if Path(folder).parent.parent.name == action]
-            views[action] = read_views(folders, [number for name, number, _ in frames if name == action])
-        names = sorted(set.intersection(*(set(names) for names, _ in views.values())))
-        keypoints2d = np.concatenate(
-            [found[:, [list(names_of).index(name) for name in names]] for names_of, found in views.values()]
-        )
-        cameras = select_cameras(
-            read_cameras_json(calibrations[0]), names, f"{calibrations[0]} for the subject's shape"
-        )
-    elif keypoints2d_dirs:
-        log.info("the actions have %d calibrations: the subject's shape from the 3D keypoints alone", len(calibrations))
     log.info(
         "fitting the subject's shape to %d frames of %s (%s)",
         len(frames),
         ", ".join(actions),
-        f"{len(cameras)} views" if cameras else "3D keypoints",
+        "3D and 2D keypoints" if with_views else "3D keypoints",
     )
     keypoints3d = np.stack([read_keypoints3d(path) for _, _, path in frames])
     of_action = np.array([action for action, _, _ in frames])
     shapes = []
     for action in actions:
         use = of_action == action
-        fit = fit_sequence(
-            model,
-            keypoints3d[use],
-            settings,
-            None if keypoints2d is None else keypoints2d[use],
-            cameras,
-            segments=segments[use],
-        )
-        log.info("%s: shape from %d frames", action, use.sum())
+        keypoints2d, cameras = None, None
+        if with_views:
+            folders = [folder for folder in keypoints2d_dirs if Path(folder).parent.parent.name == action]
+            numbers = [number for name, number, _ in frames if name == action]
+            _, keypoints2d, cameras = read_fit_views(folders, numbers, cameras_paths[action])
+        fit = fit_sequence(model, keypoints3d[use], settings, keypoints2d, cameras, segments=segments[use])
+        log.info("%s: shape from %d frames%s", action, use.sum(), f", {len(cameras)} views" if cameras else "")
         shapes.append(fit.betas)
     # rounded to the fits' float32, so that the file holds the very shape that every action's fit holds
     betas = np.mean(shapes, axis=0).astype(np.float32).astype(np.float64)
