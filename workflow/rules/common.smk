@@ -217,9 +217,14 @@ def calibration_session(wildcards):
     return SESSIONS[wildcards.session]
 
 
+def cameras_file(calibration):
+    """cameras.json that rule calibration writes for the calibration folder `calibration` (captures.tsv's column)."""
+    return f"results/calibration/{_session_id(calibration)}/cameras.json"
+
+
 def calibration_file(wildcards):
     """cameras.json of the calibration session of a capture row."""
-    return f"results/calibration/{_session_id(capture_row(wildcards).calibration)}/cameras.json"
+    return cameras_file(capture_row(wildcards).calibration)
 
 
 def calibrations():
@@ -346,24 +351,18 @@ def shape_chunks(pattern):
     return chunks
 
 
-def shape_calibrations(wildcards):
-    """An input function: the cameras.json of every calibration session of the {subject}'s `shape_rows`."""
-    sessions = sorted(
-        {
-            _session_id(calibration)
-            for calibration in shape_rows(wildcards.subject).calibration
-        }
-    )
-    return [f"results/calibration/{session}/cameras.json" for session in sessions]
-
-
 def shape_calibration_of_actions(wildcards):
     """A params function: the cameras.json of each action of the {subject}'s `shape_rows`, by action name (each
     action's fit in the subject's shape reads its own calibration)."""
     return {
-        row.action: f"results/calibration/{_session_id(row.calibration)}/cameras.json"
+        row.action: cameras_file(row.calibration)
         for row in shape_rows(wildcards.subject).itertuples()
     }
+
+
+def shape_calibrations(wildcards):
+    """An input function: the cameras.json of every calibration session of the {subject}'s `shape_rows`."""
+    return sorted(set(shape_calibration_of_actions(wildcards).values()))
 
 
 def holds_subject_shape(subject):
