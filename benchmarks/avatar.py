@@ -21,14 +21,20 @@ Rows:
   `ceiling`: the evaluation with each frame's own Lite-D fit as the geometry and the mean texture re-lit, and with
   the frame's own texture on the naive geometry: what perfect geometry alone, or a perfect texture alone, would
   score.
+- `truth` (with `--truth`; reads the synthetic world's gt/, as a benchmark may): the RMS per vertex (mm) of the
+  world's own pose-dependent rest-pose offsets (the generator's folds) of the test frames about the training frames'
+  mean, beside the fits' (what the naive geometry misses); and the chamfer distance (mm) of the naive avatar and of
+  each frame's Lite-D fit to the true clothed surface, test and training frames.
 
     python benchmarks/avatar.py [--subject s01] [--sizes 64 128 256] [--channels 16 32] [--relit-naive] [--headroom]
+        [--truth] [--anny resources/body_models/anny/model.npz]
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
 import time
 from pathlib import Path
 
@@ -57,6 +63,8 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=20)
     parser.add_argument("--relit-naive", action="store_true", help="also evaluate the re-lit naive avatar")
     parser.add_argument("--headroom", action="store_true", help="also measure what the data leaves to learn")
+    parser.add_argument("--truth", action="store_true", help="also measure the avatar against the world's truth")
+    parser.add_argument("--anny", default="resources/body_models/anny/model.npz")
     arguments = parser.parse_args()
     torch.set_num_threads(2)
     results = Path(arguments.results)
@@ -92,6 +100,10 @@ def main() -> None:
             g = geometry[geometry_rows & (geometry["mode"] == "reconstruction")]
             scores = f"{v.psnr.mean():.2f}\t{v.ssim.mean():.4f}\t{g.chamfer_mm.mean():.3f}"
             print(f"relit_naive\t{name}\tnaive, re-lit\t{scores}")
+    if arguments.truth:
+        print("row\twhat\tframes\tmm")
+        for what, frames, mm in _truth_headroom(results, arguments.subject, actions, model, dataset, arguments.anny):
+            print(f"truth\t{what}\t{frames}\t{mm:.2f}")
     if arguments.headroom:
         print("row\tpose\tpart\tridge\trms_mm")
         for refit in (True, False):
@@ -104,6 +116,68 @@ def main() -> None:
                 v = views[view_rows & (views["mode"] == mode)]
                 g = geometry[geometry_rows & (geometry["mode"] == mode)]
                 print(f"ceiling\t{name}\t{mode}\t{v.psnr.mean():.2f}\t{v.ssim.mean():.4f}\t{g.chamfer_mm.mean():.3f}")
+
+
+def _truth_headroom(
+    results: Path, subject_name: str, actions: list[dict], model, dataset: AvatarDataset, anny_path: str
+) -> list[tuple[str, str, float]]:
+    """[(what, frames, mm)] against the synthetic world's truth (`--truth`; reads gt/, as a benchmark may): the RMS
+    per vertex of the world's own pose-dependent rest-pose offsets (the generator's folds from each frame's true pose
+    on the subject's true body) of the test frames about the training frames' mean, the most that any geometry
+    driven by the pose can learn; the same for the naive avatar's miss, the fits' rest-pose offsets on the rig's
+    body (`_offset_headroom`), for comparison; and the chamfer distance (mm) to the true clothed surface of the naive
+    avatar's posed mesh and of each frame's Lite-D fit, the truth moved into the calibrated world by the rigid
+    alignment of the camera centres, on the test and on the training frames."""
+    from smplxlite.body.lbs import LBS, axis_angle_to_matrix
+    from smplxlite.io.cameras import read_cameras_json
+    from smplxlite.io.meshes import Mesh, read_mesh
+    from smplxlite.mesh import vertex_normals
+    from smplxlite.metrics import chamfer
+    from smplxlite.scoring import world_alignment
+    from smplxlite.synthetic.subjects import dress, subject, wrinkles
+
+    body = load_body_model(anny_path)
+    person = subject(subject_name)
+    rest = LBS(body, dtype=torch.float64)(betas=torch.as_tensor(person.betas(body.num_shape)[None]))
+    vertices = rest.v_shaped[0].numpy()
+    joints, normals = body.J_regressor @ vertices, vertex_normals(vertices, body.f)
+    garments = dress(body, person, vertices, normals, joints)
+    by_action = {a["action"]: a for a in actions}
+    rig = AvatarRig.from_settings(model, dataset, AvatarSettings())
+    folds, distances = [], {"naive": [], "Lite-D fit": []}
+    for row in range(len(dataset.frames)):
+        action, frame = by_action[str(dataset.actions[row])], int(dataset.frames[row])
+        capture = Path(action["capture"])
+        pose = json.loads((capture / "gt" / "body" / f"{frame:06d}.json").read_text())[0]["pose"]
+        rotations = axis_angle_to_matrix(torch.as_tensor(pose, dtype=torch.float64)).numpy()
+        folds.append(wrinkles(body, garments, vertices, normals, joints, rotations))
+        alignment = world_alignment(
+            read_cameras_json(action["cameras"]), read_cameras_json(capture / "gt" / "cameras.json")
+        )
+        truth = read_mesh(capture / "gt" / "meshes" / f"{frame:06d}.ply")
+        truth.vertices = alignment.to_calibrated(truth.vertices)
+        with torch.no_grad():
+            naive = rig.posed(rig.template([row]), [row])[0].numpy()
+        fit = read_mesh(next((results / subject_name / action["action"] / "lited_textured").glob(f"*/{frame:06d}.obj")))
+        for name, mesh in (("naive", Mesh(naive, np.asarray(model.f))), ("Lite-D fit", fit)):
+            distances[name].append(chamfer(mesh, truth, samples=20000)["chamfer_mm"])
+    folds = np.stack(folds)
+    train, test = dataset.rows("train"), dataset.rows("test")
+    rms = lambda error: 1000 * float(np.sqrt((error**2).sum(-1).mean()))  # noqa: E731
+    rows = [
+        ("the world's pose-dependent offsets about the training mean", "test", rms(folds[test] - folds[train].mean(0)))
+    ]
+    rows += [(part, "test", mm) for part, ridge, mm in _offset_headroom(model, dataset, True)[:1]]
+    for name, values in distances.items():
+        for split, selected in (("test", test), ("train", train)):
+            rows.append(
+                (
+                    f"chamfer of the {name} to the true clothed surface",
+                    split,
+                    float(np.mean(np.array(values)[selected])),
+                )
+            )
+    return rows
 
 
 def _offset_headroom(model, dataset: AvatarDataset, refit: bool) -> list[tuple[str, str, float]]:
