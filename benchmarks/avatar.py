@@ -14,7 +14,8 @@ Rows:
   above: what the re-lighting alone gives, apart from what the network learns.
 - `headroom` (with `--headroom`): what the data leaves a network to learn. `offsets`: RMS per vertex (mm) of the
   test frames' rest-pose offsets on the subject's body (`AvatarRig`) about the training frames' mean (what the naive
-  avatar's geometry misses), with the pose fitted on the subject's body and with the fit's angles; its parts between
+  avatar's geometry misses), in the poses fitted with the clothed template (`clothed`, the default rig), fitted on
+  the subject's body only (`fitted`) and the fit's angles (`angles`); its parts between
   and within actions over every frame; and that RMS after the best linear map from the pose (ridge regression of the
   offsets on every joint's `R - I`, fitted on the training frames, at a few ridge weights), and after the test
   offsets' projection on the span of the training frames' (what any encoder linear in them could pass on).
@@ -106,9 +107,11 @@ def main() -> None:
             print(f"truth\t{what}\t{frames}\t{mm:.2f}")
     if arguments.headroom:
         print("row\tpose\tpart\tridge\trms_mm")
-        for refit in (True, False):
-            for part, ridge, rms in _offset_headroom(model, dataset, refit):
-                print(f"headroom\t{'fitted' if refit else 'angles'}\t{part}\t{ridge}\t{rms:.2f}")
+        rounds = AvatarSettings().clothed_pose_rounds
+        for name, refit, clothed in (("clothed", True, rounds), ("fitted", True, 0), ("angles", False, 0)):
+            rig = AvatarRig(model, dataset, refit_pose=refit, clothed_pose_rounds=clothed)
+            for part, ridge, rms in _offset_headroom(rig, dataset):
+                print(f"headroom\t{name}\t{part}\t{ridge}\t{rms:.2f}")
         print("row\tframes\tmode\tpsnr\tssim\tchamfer_mm")
         views, geometry = _relit_naive(results, arguments.subject, arguments.lite, actions, model, ceiling=True)
         for name, (view_rows, geometry_rows) in _subsets(views, geometry).items():
@@ -167,7 +170,7 @@ def _truth_headroom(
     rows = [
         ("the world's pose-dependent offsets about the training mean", "test", rms(folds[test] - folds[train].mean(0)))
     ]
-    rows += [(part, "test", mm) for part, ridge, mm in _offset_headroom(model, dataset, True)[:1]]
+    rows += [(part, "test", mm) for part, ridge, mm in _offset_headroom(rig, dataset)[:1]]
     for name, values in distances.items():
         for split, selected in (("test", test), ("train", train)):
             rows.append(
@@ -180,11 +183,11 @@ def _truth_headroom(
     return rows
 
 
-def _offset_headroom(model, dataset: AvatarDataset, refit: bool) -> list[tuple[str, str, float]]:
-    """[(part, ridge weight or '-', RMS mm)] of the rest-pose offsets about the training mean (`--headroom`)."""
+def _offset_headroom(rig: AvatarRig, dataset: AvatarDataset) -> list[tuple[str, str, float]]:
+    """[(part, ridge weight or '-', RMS mm)] of the rest-pose offsets of `rig` (a rig of `dataset`, in its poses)
+    about the training mean (`--headroom`)."""
     from smplxlite.body.lbs import axis_angle_to_matrix
 
-    rig = AvatarRig(model, dataset, refit_pose=refit)
     offsets = rig.offsets.numpy().reshape(len(dataset.frames), -1)
     train, test = dataset.rows("train"), dataset.rows("test")
     rms = lambda error: 1000 * float(np.sqrt((error.reshape(len(error), -1, 3) ** 2).sum(-1).mean()))  # noqa: E731

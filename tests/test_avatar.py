@@ -28,7 +28,11 @@ from smplxlite.io.tables import read_summary
 from smplxlite.mesh import vertex_normals
 
 SIZE = 32
-SMALL = AvatarSettings(uv_size=SIZE, channels=8, latent_size=4, condition=4, epochs=3, checkpoint_every=4)
+# the toy dataset's offsets follow its poses exactly: without the clothed template's pose fit, which would explain
+# some of them by the pose, the tests below see what the network learns from the pose maps
+SMALL = AvatarSettings(
+    uv_size=SIZE, channels=8, latent_size=4, condition=4, epochs=3, checkpoint_every=4, clothed_pose_rounds=0
+)
 
 
 def _camera(centre) -> Camera:
@@ -258,9 +262,39 @@ def test_a_frames_pose_fitted_on_the_subjects_body_lands_it_on_the_fits_body(lit
     assert distance(poses[1:], shifts[1:]) < 0.005
 
 
+def test_the_clothed_template_fit_recovers_the_poses_that_the_body_fits_missed(lite):
+    # the body fits' poses are off by a few degrees per joint, and each frame's Lite-D offsets absorb the error: the
+    # naive avatar, the mean offsets in those poses, misses every frame's surface; fitting each frame's pose with the
+    # clothed template to its Lite-D fit brings it back
+    dataset = toy_dataset(lite, frames=6)
+    count = len(dataset.frames)
+    lbs = LBS(lite)
+    tensor = lambda array: torch.as_tensor(np.asarray(array, np.float32))  # noqa: E731
+    truth = lbs(pose=tensor(dataset.pose))
+    clothes = tensor(dataset.offsets[0] + 0.01 * vertex_normals(dataset.v_shaped[0], lite.f))  # the same every frame
+    surface = lbs.repose(truth.v_shaped + clothes, truth)
+    noise = torch.randn((count, lite.num_joints, 3), generator=torch.Generator().manual_seed(0))
+    dataset.pose[:] = (tensor(dataset.pose) + 0.05 * noise * (torch.arange(lite.num_joints) > 0)[None, :, None]).numpy()
+    fits = lbs(pose=tensor(dataset.pose))
+    dataset.offsets[:] = (lbs.inverse(surface, fits) - fits.v_shaped).numpy()
+    every = np.arange(count)
+    error = lambda rig: float((rig.posed(rig.template(every), every) - surface).norm(dim=-1).mean())  # noqa: E731
+    body_error = lambda rig: float(  # noqa: E731
+        (lbs(pose=rig.pose, translation=rig.translation).vertices - truth.vertices).norm(dim=-1).mean()
+    )
+    body, clothed = AvatarRig(lite, dataset), AvatarRig(lite, dataset, clothed_pose_rounds=2)
+    assert torch.allclose(clothed.target, body.target) and torch.allclose(body.target, surface, atol=1e-4)
+    # the clothed rig still re-expresses each fit exactly on its own poses
+    assert torch.allclose(clothed.posed(clothed.v_shaped + clothed.offsets, every), clothed.target, atol=1e-4)
+    # the bare body in the fitted poses lies nearer the true body too: the fit recovers the articulation.
+    # measured: 2.4 against 78.8 mm, and the bare body 40 against 83 mm (the twist of a limb moves little surface)
+    assert error(clothed) < 0.1 * error(body), (error(clothed), error(body))
+    assert body_error(clothed) < 0.7 * body_error(body), (body_error(clothed), body_error(body))
+
+
 def test_a_driven_rig_fits_each_of_the_subjects_frames_once(lite, monkeypatch):
     # a driven rig needs the subject's training frames on its body twice, for the template and for the light; the
-    # pose fit, about half a second per frame, runs once per frame
+    # pose fits, about half a second per frame, run once per frame and round
     from smplxlite.avatar import rig as rig_module
 
     dataset = toy_dataset(lite)
@@ -277,14 +311,15 @@ def test_a_driven_rig_fits_each_of_the_subjects_frames_once(lite, monkeypatch):
     monkeypatch.setattr(rig_module, "fit_pose_to_body", counted)
     driver = toy_dataset(lite, frames=3, seed=1)
     driven = AvatarRig.from_settings(lite, dataset, settings, driver=driver, rows=np.array([0, 2]))
-    train = len(dataset.rows("train"))
-    assert fitted == [2, train]  # the driver's two frames, then the subject's training frames once
-    # the same template and light as the rig of the subject alone, whose frames were fitted in a batch of another
-    # size: Adam's steps near the optimum, about a learning rate whatever the gradient, carry the rounding of a
-    # batch of another size into the poses
-    offsets = float((driven.template_offsets - alone.template_offsets).abs().max())
-    irradiance = float((driven.mean_irradiance - alone.mean_irradiance).abs().max())
-    assert offsets < 1e-3 and irradiance < 1e-2, (offsets, irradiance)
+    # the subject's frames on its body once, then once per round with its clothed template, in the batches of its
+    # own rig; the driver's frames the same way in the driver's rig; then the driver's two frames on this body
+    rounds, own, frames = settings.clothed_pose_rounds, len(dataset.frames), len(driver.frames)
+    assert fitted == [own] * (1 + rounds) + [frames] * (1 + rounds) + [2], fitted
+    # the same template and light as the rig of the subject alone, whose frames were fitted in the same batches (in
+    # batches of another size, Adam's steps near the optimum, about a learning rate whatever the gradient, carry the
+    # batch's rounding into the poses: 1 mm of template after two rounds)
+    assert torch.equal(driven.template_offsets, alone.template_offsets)
+    assert torch.equal(driven.mean_irradiance, alone.mean_irradiance)
 
 
 def test_training_lowers_the_loss_logs_the_latent_and_writes_the_model(lite, tmp_path):

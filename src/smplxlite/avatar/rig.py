@@ -12,9 +12,16 @@ training frames (`smplxlite.avatar.shading`).
 Where each action's fit found its own shape (`body_fit.subject_shape` false, or auto with one training action), the
 subject's body is not the body that the fit found, so the fit's joint angles do not place it where the fit's body
 was: a rig with `refit_pose` fits each of the subject's frames' pose and translation on the subject's body to that
-frame's body fit (`fit_pose_to_body`; the body fit only, never the Lite-D fit, so that the pose stays an input the
-driving has). A driven rig fits the subject's body to the driver's body fits the same way, so that a frame driven and
-the same frame evaluated are posed alike.
+frame's body fit (`fit_pose_to_body`).
+
+The body fit's pose comes from keypoints, a few degrees off per joint, and each frame's Lite-D offsets absorb that
+error (Lite-D deforms the mesh from the body fit's pose): the mean offsets posed by it miss the frame's surface. A rig
+with `clothed_pose_rounds` then fits each of the subject's frames' pose and translation with the subject's clothed
+template (v_shaped + the mean training offsets) to the frame's posed Lite-D fit, re-expresses the fits on the new
+poses and recomputes the template, that many rounds: the pose becomes the articulation that explains the frame's
+clothed surface, as the scan shows it, and the offsets keep what no articulation explains. A driven rig takes the
+driver's poses as the driver's own rig finds them, and fits the subject's body to the driver's body in them, so that
+a frame driven and the same frame evaluated are posed alike.
 """
 
 from __future__ import annotations
@@ -70,12 +77,14 @@ class Prediction:
 
 @dataclass
 class SubjectFrames:
-    """Frames on the subject's body (`AvatarRig._subject_frames`): pose (F, K, 3) axis-angle, transforms (F, K, 4, 4)
+    """Frames on the subject's body (`AvatarRig._subject_frames`): pose (F, K, 3) axis-angle, translation (F, 3)
+    metres, transforms (F, K, 4, 4)
     rest to posed, correctives (F, N, 3) pose correctives, v_shaped (F, N, 3) the subject's rest body with each
     frame's expression; target (F, N, 3) the posed Lite-D fits and offsets (F, N, 3) their rest-pose offsets on the
     subject's body, or None without targets."""
 
     pose: torch.Tensor
+    translation: torch.Tensor
     transforms: torch.Tensor
     correctives: torch.Tensor
     v_shaped: torch.Tensor
@@ -87,8 +96,10 @@ class AvatarRig:
     """The frames of `dataset` (or, with `driver`, the poses and face keypoints of the driver dataset's `rows`, on this
     subject's body) on `device`, with the Lite model's UV layout at the dataset's UV size. shaded: re-light the mean
     texture per frame by the subject's light (`light`, `mean_irradiance`; None when not shaded). refit_pose: fit the
-    pose of each frame on the subject's body to the frame's body fit (`fit_pose_to_body`); `pose` holds the poses
-    used; each of the subject's own frames is fitted once per rig, however many of its parts need it."""
+    pose of each frame on the subject's body to the frame's body fit (`fit_pose_to_body`); clothed_pose_rounds: then
+    fit each of the subject's own frames' pose with the clothed template to its Lite-D fit, that many rounds (and
+    take a driver's poses from the driver's own rig); `pose` and `translation` hold the poses used; each of the
+    subject's own frames is fitted once per rig and round, however many of its parts need it."""
 
     def __init__(
         self,
@@ -99,6 +110,7 @@ class AvatarRig:
         rows: np.ndarray | None = None,
         shaded: bool = False,
         refit_pose: bool = False,
+        clothed_pose_rounds: int = 0,
     ):
         self.device = torch.device(device)
         self.dataset = dataset
@@ -115,8 +127,10 @@ class AvatarRig:
             check_invariants=False,
         ).to(self.device)
         self.mean_texture = tensor(dataset.mean_texture).permute(2, 0, 1)
-        self.refit_pose = refit_pose
+        self.model, self.refit_pose, self.clothed_pose_rounds = model, refit_pose, clothed_pose_rounds
+        self._driver_poses: tuple[AvatarDataset, torch.Tensor, torch.Tensor, torch.Tensor] | None = None
         self._fitted_poses: dict[int, tuple[torch.Tensor, torch.Tensor]] = {}  # dataset row -> pose, translation
+        self._clothed_poses: dict[int, tuple[torch.Tensor, torch.Tensor]] = {}  # the same, fitted with the template
         train = dataset.rows("train")
         self.subject_betas = tensor(dataset.betas[train].mean(0))
         if driver is None:
@@ -130,12 +144,21 @@ class AvatarRig:
         self.rows = rows
         self.count = len(rows)
         self.face = tensor(face)
-        frames = self._subject_frames(source, rows, targets=driver is None)
-        self.pose = frames.pose
+        # the subject's own frames, from which the template and the light take its training frames: a driven rig
+        # takes every one of them, fitted in the same batches as the subject's own rig, so that both have the same
+        # template and light
+        self._own_rows = rows if driver is None else np.arange(len(dataset.frames))
+        own_rows = self._own_rows
+        own = self._subject_frames(dataset, own_rows, targets=True)
+        self.template_offsets = self._template_offsets(dataset, train, own)
+        for _ in range(clothed_pose_rounds):
+            self._fit_clothed_poses(dataset, np.union1d(own_rows, train))
+            own = self._subject_frames(dataset, own_rows, targets=True)
+            self.template_offsets = self._template_offsets(dataset, train, own)
+        frames = own if driver is None else self._subject_frames(source, rows, targets=False)
+        self.pose, self.translation = frames.pose, frames.translation
         self.transforms, self.pose_offsets, self.v_shaped = frames.transforms, frames.correctives, frames.v_shaped
         self.target, self.offsets = frames.target, frames.offsets
-        own = frames if driver is None else None  # the subject's training frames are taken from here when it has them
-        self.template_offsets = self._template_offsets(dataset, train, own)
         rest = self.lbs(self.subject_betas[None]).v_shaped[0] + self.template_offsets
         self.layout = UVLayout(model, dataset.uv_size, rest.cpu().numpy()).to(self.device)
         self.light: Irradiance | None = None
@@ -155,7 +178,16 @@ class AvatarRig:
     ) -> "AvatarRig":
         """The rig that `settings` ask for (their `shading` and `refit_pose`), as training, evaluation and driving
         build it."""
-        return cls(model, dataset, device, driver, rows, shaded=settings.shading, refit_pose=settings.refit_pose)
+        return cls(
+            model,
+            dataset,
+            device,
+            driver,
+            rows,
+            shaded=settings.shading,
+            refit_pose=settings.refit_pose,
+            clothed_pose_rounds=settings.clothed_pose_rounds,
+        )
 
     def _subject_frames(self, source: AvatarDataset, rows: np.ndarray, targets: bool) -> "SubjectFrames":
         """The subject's body (`subject_betas`) in the poses of `source`'s frames `rows`, in chunks of frames: each
@@ -166,19 +198,32 @@ class AvatarRig:
         inverse LBS of the fits with the subject's skeleton minus its v_shaped: every frame's offsets on one
         skeleton, as the template and the network need them, whatever shape each action's fit found."""
         tensor = lambda array: torch.as_tensor(np.asarray(array, np.float32), device=self.device)  # noqa: E731
-        parts = {name: [] for name in ("pose", "transforms", "correctives", "v_shaped", "target", "offsets")}
+        parts = {
+            name: [] for name in ("pose", "translation", "transforms", "correctives", "v_shaped", "target", "offsets")
+        }
         with torch.no_grad():
             for start in range(0, len(rows), 64):
                 part = rows[start : start + 64]
                 expression, pose = tensor(source.expression[part]), tensor(source.pose[part])
-                own = self.lbs(tensor(source.betas[part]), expression, pose, tensor(source.transl[part]))
+                if source is not self.dataset and self.clothed_pose_rounds:
+                    driver_betas, driver_pose, driver_translation = self._driver_clothed_poses(source)
+                    pose = driver_pose[part]
+                    own = self.lbs(driver_betas.expand(len(part), -1), expression, pose, driver_translation[part])
+                else:
+                    own = self.lbs(tensor(source.betas[part]), expression, pose, tensor(source.transl[part]))
                 betas = self.subject_betas.expand(len(part), -1)
                 # the least-squares translation of the subject's body onto the fit's
                 transl = (own.vertices - self.lbs(betas, expression, pose).vertices).mean(1)
                 if self.refit_pose:
                     pose, transl = self._fitted_pose(source, part, betas, expression, pose, transl, own.vertices)
+                if source is self.dataset and self._clothed_poses:
+                    pose, transl = pose.clone(), transl.clone()
+                    for i, row in enumerate(part):
+                        if int(row) in self._clothed_poses:
+                            pose[i], transl[i] = self._clothed_poses[int(row)]
                 subject = self.lbs(betas, expression, pose, transl)
                 parts["pose"].append(pose)
+                parts["translation"].append(transl)
                 parts["transforms"].append(subject.transforms)
                 parts["correctives"].append(subject.pose_offsets)
                 parts["v_shaped"].append(subject.v_shaped)
@@ -217,17 +262,54 @@ class AvatarRig:
 
     def _training_frames(self, dataset: AvatarDataset, rows: np.ndarray, own: SubjectFrames | None):
         """The subject's frames `rows` of `dataset` with targets (`_subject_frames`): taken from `own`, this rig's
-        own frames, when it holds every one of them; None when it does not."""
+        own frames (the subject's rows `_own_rows`), when it holds every one of them; None when it does not."""
         if own is None:
             return None
         position = np.full(len(dataset.frames), -1)
-        position[self.rows] = np.arange(len(self.rows))
+        position[self._own_rows] = np.arange(len(self._own_rows))
         at = position[rows]
         if (at < 0).any():
             return None
         return SubjectFrames(
-            own.pose[at], own.transforms[at], own.correctives[at], own.v_shaped[at], own.target[at], own.offsets[at]
+            own.pose[at],
+            own.translation[at],
+            own.transforms[at],
+            own.correctives[at],
+            own.v_shaped[at],
+            own.target[at],
+            own.offsets[at],
         )
+
+    def _driver_clothed_poses(self, driver: AvatarDataset) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """The driver's body (its subject's betas (B_s,)) and every driver frame's pose (F, K, 3) and translation
+        (F, 3) as the driver's own rig poses them with `clothed_pose_rounds` (its clothed template fitted to its
+        Lite-D fits), so that a sequence drives this body in the poses its own avatar is evaluated in; computed once."""
+        if self._driver_poses is None or self._driver_poses[0] is not driver:
+            rig = AvatarRig(
+                self.model,
+                driver,
+                self.device,
+                refit_pose=self.refit_pose,
+                clothed_pose_rounds=self.clothed_pose_rounds,
+            )
+            self._driver_poses = (driver, rig.subject_betas, rig.pose, rig.translation)
+        return self._driver_poses[1:]
+
+    def _fit_clothed_poses(self, dataset: AvatarDataset, rows: np.ndarray) -> None:
+        """One round of `clothed_pose_rounds`: each of `rows` (rows of the subject's own dataset) gets the pose and
+        translation that bring the subject's clothed template, v_shaped + the current template offsets, closest to
+        the frame's posed Lite-D fit (`fit_pose_to_body` with the offsets), from the pose it has now."""
+        fitted = {}
+        for start in range(0, len(rows), 64):
+            part = rows[start : start + 64]
+            frames = self._subject_frames(dataset, part, targets=True)
+            betas = self.subject_betas.expand(len(part), -1)
+            expression = torch.as_tensor(np.asarray(dataset.expression[part], np.float32), device=self.device)
+            poses, translations = fit_pose_to_body(
+                self.lbs, betas, expression, frames.pose, frames.translation, frames.target, self.template_offsets
+            )
+            fitted.update({int(row): (poses[i], translations[i]) for i, row in enumerate(part)})
+        self._clothed_poses.update(fitted)
 
     def _template_offsets(self, dataset: AvatarDataset, train: np.ndarray, own: SubjectFrames | None) -> torch.Tensor:
         """(N, 3) the mean rest-pose offsets of the training frames on the subject's body (`_subject_frames`): the
@@ -362,10 +444,12 @@ def fit_pose_to_body(
     pose: torch.Tensor,
     translation: torch.Tensor,
     body: torch.Tensor,
+    offsets: torch.Tensor | None = None,
     steps: int = POSE_STEPS,
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """The pose (B, K, 3) axis-angle and translation (B, 3) metres of the body `betas` (B, B_s), `expression` (B, E)
-    that bring its vertices closest to `body` (B, N, 3), another body's posed vertices of the same topology (mean
+    that bring its vertices (its rest body plus `offsets` (N, 3), a clothed template, when given) closest to `body`
+    (B, N, 3), another body's posed vertices of the same topology (mean
     squared distance; Adam from `pose`, `translation`, `steps` steps; a frame that the steps did not bring closer keeps
     its start, and so does a frame that starts within POSE_PLACED of `body`, with no steps). Each frame's fit is its
     own: the loss sums the frames, so a frame's steps do not depend on the others in the batch. On the avatar benchmark
@@ -373,7 +457,9 @@ def fit_pose_to_body(
     angles."""
 
     def error(betas, expression, pose, translation, body):
-        return ((lbs(betas, expression, pose, translation).vertices - body) ** 2).sum(-1).mean(-1)
+        output = lbs(betas, expression, pose, translation)
+        posed = output.vertices if offsets is None else lbs.repose(output.v_shaped + offsets, output)
+        return ((posed - body) ** 2).sum(-1).mean(-1)
 
     start_pose, start_translation = pose.detach(), translation.detach()
     with torch.no_grad():

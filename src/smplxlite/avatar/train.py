@@ -216,7 +216,7 @@ def train_avatar(
 
 
 # the settings that change what the rig feeds the network and adds to its output
-RIG_SETTINGS = ("shading", "refit_pose")
+RIG_SETTINGS = ("shading", "refit_pose", "clothed_pose_rounds")
 
 
 def load_network(path, settings: AvatarSettings, num_vertices: int, device: str = "cpu") -> AvatarCVAE:
