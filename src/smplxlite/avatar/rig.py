@@ -148,12 +148,11 @@ class AvatarRig:
         # takes every one of them, fitted in the same batches as the subject's own rig, so that both have the same
         # template and light
         self._own_rows = rows if driver is None else np.arange(len(dataset.frames))
-        own_rows = self._own_rows
-        own = self._subject_frames(dataset, own_rows, targets=True)
+        own = self._subject_frames(dataset, self._own_rows, targets=True)
         self.template_offsets = self._template_offsets(dataset, train, own)
         for _ in range(clothed_pose_rounds):
-            self._fit_clothed_poses(dataset, np.union1d(own_rows, train))
-            own = self._subject_frames(dataset, own_rows, targets=True)
+            self._fit_clothed_poses(dataset, np.union1d(self._own_rows, train))
+            own = self._subject_frames(dataset, self._own_rows, targets=True)
             self.template_offsets = self._template_offsets(dataset, train, own)
         frames = own if driver is None else self._subject_frames(source, rows, targets=False)
         self.pose, self.translation = frames.pose, frames.translation
@@ -176,8 +175,8 @@ class AvatarRig:
         driver: AvatarDataset | None = None,
         rows: np.ndarray | None = None,
     ) -> "AvatarRig":
-        """The rig that `settings` ask for (their `shading` and `refit_pose`), as training, evaluation and driving
-        build it."""
+        """The rig that `settings` ask for (their `shading`, `refit_pose` and `clothed_pose_rounds`), as training,
+        evaluation and driving build it."""
         return cls(
             model,
             dataset,
