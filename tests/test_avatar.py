@@ -292,7 +292,7 @@ def test_the_clothed_template_fit_recovers_the_poses_that_the_body_fits_missed(l
     assert body_error(clothed) < 0.7 * body_error(body), (body_error(clothed), body_error(body))
 
 
-def test_a_driven_rig_fits_each_of_the_subjects_frames_once(lite, monkeypatch):
+def test_a_driven_rig_fits_each_of_the_subjects_frames_once_per_round(lite, monkeypatch):
     # a driven rig needs the subject's training frames on its body twice, for the template and for the light; the
     # pose fits, about half a second per frame, run once per frame and round
     from smplxlite.avatar import rig as rig_module

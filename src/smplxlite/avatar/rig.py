@@ -151,7 +151,7 @@ class AvatarRig:
         own = self._subject_frames(dataset, self._own_rows, targets=True)
         self.template_offsets = self._template_offsets(dataset, train, own)
         for _ in range(clothed_pose_rounds):
-            self._fit_clothed_poses(dataset, np.union1d(self._own_rows, train))
+            self._fit_clothed_poses(dataset, np.union1d(self._own_rows, train), own)
             own = self._subject_frames(dataset, self._own_rows, targets=True)
             self.template_offsets = self._template_offsets(dataset, train, own)
         frames = own if driver is None else self._subject_frames(source, rows, targets=False)
@@ -294,14 +294,15 @@ class AvatarRig:
             self._driver_poses = (driver, rig.subject_betas, rig.pose, rig.translation)
         return self._driver_poses[1:]
 
-    def _fit_clothed_poses(self, dataset: AvatarDataset, rows: np.ndarray) -> None:
+    def _fit_clothed_poses(self, dataset: AvatarDataset, rows: np.ndarray, own: SubjectFrames) -> None:
         """One round of `clothed_pose_rounds`: each of `rows` (rows of the subject's own dataset) gets the pose and
         translation that bring the subject's clothed template, v_shaped + the current template offsets, closest to
-        the frame's posed Lite-D fit (`fit_pose_to_body` with the offsets), from the pose it has now."""
+        the frame's posed Lite-D fit (`fit_pose_to_body` with the offsets), from the pose it has now; the frames are
+        taken from `own`, the rig's own frames in their current poses, where it holds them."""
         fitted = {}
         for start in range(0, len(rows), 64):
             part = rows[start : start + 64]
-            frames = self._subject_frames(dataset, part, targets=True)
+            frames = self._training_frames(dataset, part, own) or self._subject_frames(dataset, part, targets=True)
             betas = self.subject_betas.expand(len(part), -1)
             expression = torch.as_tensor(np.asarray(dataset.expression[part], np.float32), device=self.device)
             poses, translations = fit_pose_to_body(
