@@ -12,6 +12,7 @@ are compared by their files and their tables' rows, columns and text.
 
 from __future__ import annotations
 
+import os
 import re
 import shutil
 import subprocess
@@ -73,7 +74,10 @@ def test_tiny_config_through_slurm_gives_the_outputs_of_a_local_run(tiny_run_inp
         *("--slurm-status-command", "squeue", "--slurm-init-seconds-before-status-checks", "2"),
         "--slurm-no-account",
     ]
-    run = subprocess.run(command, cwd=workdir, capture_output=True, text=True)
+    # the node's jobs run with their rules' threads (2) beside the local run and the other test process on the
+    # machine's 2 cores: OpenMP threads that wait by spinning took the avatar's evaluation from 31 to 140 s of CPU
+    environment = {**os.environ, "OMP_WAIT_POLICY": "PASSIVE"}
+    run = subprocess.run(command, cwd=workdir, capture_output=True, text=True, env=environment)
     log = run.stdout + run.stderr
     assert run.returncode == 0, log[-20000:]
 
