@@ -18,7 +18,7 @@ import torch
 from smplxlite.avatar import AvatarError, AvatarSettings
 from smplxlite.avatar.data import AvatarDataset, UVLayout, save_dataset
 from smplxlite.avatar.model import AvatarCVAE
-from smplxlite.avatar.rig import AvatarRig, fit_pose_to_body
+from smplxlite.avatar.rig import RIG_POSES, AvatarRig, RigPoses, fit_pose_to_body
 from smplxlite.avatar.shading import fit_irradiance, relight_ratio
 from smplxlite.avatar.train import TrainingViews, load_network, train_avatar
 from smplxlite.body.lbs import LBS
@@ -292,16 +292,18 @@ def test_the_clothed_template_fit_recovers_the_poses_that_the_body_fits_missed(l
     assert body_error(clothed) < 0.7 * body_error(body), (body_error(clothed), body_error(body))
 
 
-def test_a_driven_rig_fits_each_of_the_subjects_frames_once_per_round(lite, monkeypatch):
+def test_a_rig_fits_each_frame_once_per_round_and_is_built_again_from_its_saved_poses_without_fitting(
+    lite, monkeypatch, tmp_path
+):
     # a driven rig needs the subject's training frames on its body twice, for the template and for the light; the
-    # pose fits, about half a second per frame, run once per frame and round
+    # pose fits, about half a second per frame, run once per frame and round; the evaluation and the driving take the
+    # poses that the training's rig fitted
     from smplxlite.avatar import rig as rig_module
 
     dataset = toy_dataset(lite)
     dataset.betas[: len(dataset.frames) // 2, 0] = 0.3  # another shape per action: the fits move the poses
-    settings = AvatarSettings()
+    settings = dataclasses.replace(AvatarSettings(), clothed_pose_rounds=1)
     assert settings.shading and settings.refit_pose
-    alone = AvatarRig.from_settings(lite, dataset, settings)
     fitted, fit = [], rig_module.fit_pose_to_body
 
     def counted(lbs, betas, *rest):
@@ -309,17 +311,49 @@ def test_a_driven_rig_fits_each_of_the_subjects_frames_once_per_round(lite, monk
         return fit(lbs, betas, *rest)
 
     monkeypatch.setattr(rig_module, "fit_pose_to_body", counted)
+    rounds, own = settings.clothed_pose_rounds, len(dataset.frames)
+    alone = AvatarRig.from_settings(lite, dataset, settings)
     driver = toy_dataset(lite, frames=3, seed=1)
+    driver_rig = AvatarRig.from_settings(lite, driver, settings)
+    assert fitted == [own] * (1 + rounds) + [len(driver.frames)] * (1 + rounds), fitted
+    fitted.clear()
     driven = AvatarRig.from_settings(lite, dataset, settings, driver=driver, rows=np.array([0, 2]))
     # the subject's frames on its body once, then once per round with its clothed template, in the batches of its
     # own rig; the driver's frames the same way in the driver's rig; then the driver's two frames on this body
-    rounds, own, frames = settings.clothed_pose_rounds, len(dataset.frames), len(driver.frames)
-    assert fitted == [own] * (1 + rounds) + [frames] * (1 + rounds) + [2], fitted
+    assert fitted == [own] * (1 + rounds) + [len(driver.frames)] * (1 + rounds) + [2], fitted
     # the same template and light as the rig of the subject alone, whose frames were fitted in the same batches (in
     # batches of another size, Adam's steps near the optimum, about a learning rate whatever the gradient, carry the
     # batch's rounding into the poses: 1 mm of template after two rounds)
     assert torch.equal(driven.template_offsets, alone.template_offsets)
     assert torch.equal(driven.mean_irradiance, alone.mean_irradiance)
+
+    # the poses as training writes them beside the model, read back: the same rigs, to the bit, without a fit but
+    # the driver's frames on this body
+    alone.saved_poses().save(tmp_path / "subject" / RIG_POSES)
+    driver_rig.saved_poses().save(tmp_path / "driver" / RIG_POSES)
+    poses, driver_poses = RigPoses.of_avatar(tmp_path / "subject"), RigPoses.of_avatar(tmp_path / "driver")
+    assert RigPoses.of_avatar(tmp_path) is None  # a folder without them: the rig fits the poses
+    fitted.clear()
+    again = AvatarRig.from_settings(lite, dataset, settings, poses=poses)
+    driven_again = AvatarRig.from_settings(
+        lite, dataset, settings, driver=driver, rows=np.array([0, 2]), poses=poses, driver_poses=driver_poses
+    )
+    assert fitted == [2], fitted
+    for name in ("pose", "translation", "transforms", "offsets", "target", "template_offsets", "mean_irradiance"):
+        assert torch.equal(getattr(again, name), getattr(alone, name)), name
+    for name in ("pose", "translation", "transforms", "template_offsets", "mean_irradiance"):
+        assert torch.equal(getattr(driven_again, name), getattr(driven, name)), name
+    # poses of other settings or of another dataset are refused with the reason
+    with pytest.raises(AvatarError, match="clothed_pose_rounds 1, the settings ask for True and 2"):
+        AvatarRig(lite, dataset, refit_pose=True, clothed_pose_rounds=2, poses=poses)
+    with pytest.raises(AvatarError, match="another dataset"):
+        AvatarRig.from_settings(lite, driver, settings, poses=poses)
+    with pytest.raises(AvatarError, match=r"body poses have shapes .* not \(R,\), \(R, "):
+        short = dataclasses.replace(poses, body_pose=poses.body_pose[1:])
+        AvatarRig.from_settings(lite, dataset, settings, poses=short)
+    with pytest.raises(AvatarError, match="not a rig's poses, missing"):
+        np.savez(tmp_path / "other.npz", pose=np.zeros(3))
+        RigPoses.load(tmp_path / "other.npz")
 
 
 def test_training_lowers_the_loss_logs_the_latent_and_writes_the_model(lite, tmp_path):

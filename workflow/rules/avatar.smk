@@ -220,6 +220,7 @@ if DRIVE is not None:
             runtime=measured_runtime("avatar_drive"),
         params:
             subjects=avatar_subjects(),
+            driver=DRIVE[0],
             action=DRIVE[1],
             capture=captures.loc[DRIVE].capture,
             camera=lookup(within=config, dpath="avatar/drive_camera"),

@@ -13,4 +13,4 @@ with log_to(snakemake.log[0]):
     name = snakemake.params.camera or read_capture(snakemake.params.capture).rig.cameras_with_role("rgb")[0]
     camera, = select_cameras(read_cameras_json(snakemake.input.cameras), [name], snakemake.input.cameras)
     drive_avatars(snakemake.input.driver, snakemake.params.action, avatars, snakemake.input.lite_model, camera,
-                  settings, snakemake.output.drive)
+                  settings, snakemake.output.drive, driver_model_dir=avatars[snakemake.params.driver][1])

@@ -21,6 +21,8 @@ training frames' offsets on that body into the naive avatar's geometry and the C
 
 from __future__ import annotations
 
+import dataclasses
+import hashlib
 import logging
 from dataclasses import dataclass
 from pathlib import Path
@@ -108,6 +110,14 @@ def folder_with(folders: list, name: str):
     return next((folder for folder in folders if (Path(folder) / name).is_file()), None)
 
 
+def dataset_key(dataset: AvatarDataset) -> str:
+    """A digest of every array of the dataset: a checkpoint or a rig's poses of other data are not taken."""
+    digest = hashlib.sha256()
+    for name in sorted(dataclasses.fields(dataset), key=lambda field: field.name):
+        digest.update(np.ascontiguousarray(getattr(dataset, name.name)).tobytes())
+    return digest.hexdigest()[:16]
+
+
 def save_dataset(path, dataset: AvatarDataset) -> None:
     """Write a dataset file atomically."""
     from smplxlite.io.atomic import atomic_path
@@ -118,17 +128,24 @@ def save_dataset(path, dataset: AvatarDataset) -> None:
 
 def load_dataset(path) -> AvatarDataset:
     """Read a dataset file; a missing key or a file that is not one is an AvatarError naming it."""
+    arrays = read_arrays(path, AvatarDataset.__annotations__, "an avatar dataset", "rerun avatar_dataset")
+    return AvatarDataset(**arrays)
+
+
+def read_arrays(path, names, what: str, remedy: str) -> dict[str, np.ndarray]:
+    """The arrays `names` of the .npz file `path`, read without pickles; a missing one, or a file that is not an
+    .npz, is an AvatarError that names the file, `what` it should be and the `remedy`."""
     path = Path(path)
     try:
         with np.load(path, allow_pickle=False) as data:
-            missing = [name for name in AvatarDataset.__annotations__ if name not in data]
+            missing = [name for name in names if name not in data]
             if missing:
-                raise AvatarError(f"{path}: not an avatar dataset, missing {', '.join(missing)}; rerun avatar_dataset")
-            return AvatarDataset(**{name: data[name] for name in AvatarDataset.__annotations__})
+                raise AvatarError(f"{path}: not {what}, missing {', '.join(missing)}; {remedy}")
+            return {name: data[name] for name in names}
     except (OSError, ValueError) as error:
         if isinstance(error, AvatarError):
             raise
-        raise AvatarError(f"{path}: cannot read the avatar dataset ({error}); rerun avatar_dataset") from error
+        raise AvatarError(f"{path}: cannot read {what} ({error}); {remedy}") from error
 
 
 def build_dataset(

@@ -34,7 +34,7 @@ from smplxlite.avatar.data import (
     load_dataset,
     segmentation_folder,
 )
-from smplxlite.avatar.rig import AvatarRig
+from smplxlite.avatar.rig import AvatarRig, RigPoses
 from smplxlite.avatar.train import load_network
 from smplxlite.evaluation import score_rows, side_by_side
 
@@ -86,7 +86,7 @@ def evaluate_avatar(
     device = settings.torch_device()
     dataset = load_dataset(dataset_path)
     model = load_body_model(lite_model_path)
-    rig = AvatarRig.from_settings(model, dataset, settings, device)
+    rig = AvatarRig.from_settings(model, dataset, settings, device, poses=RigPoses.of_avatar(model_dir))
     check_uv_size(dataset, dataset_path, settings.uv_size)
     network = load_network(Path(model_dir) / "model.pt", settings, model.num_vertices, device)
     mean_full = torch.as_tensor(filled_mean_texture(model, Path(mean_texture_path).parent), device=device)
@@ -202,12 +202,14 @@ def drive_avatars(
     camera,
     settings: AvatarSettings,
     out_dir,
+    driver_model_dir=None,
 ) -> int:
     """Drive every avatar ({subject: (dataset path, model folder, full mean texture path)}) with the poses and face
-    keypoints of `driver_action` in the driver dataset, each on its own body, z = 0 (the prior's mean), rendered
-    unlit from `camera` (`smplxlite.geometry.Camera`). Writes out_dir/contact_sheet.png (a row per subject, up to
-    six frames across), out_dir/drive.gif (every driven frame, subjects side by side) and out_dir/frames.txt.
-    Returns the frame count."""
+    keypoints of `driver_action` in the driver dataset, each on its own body, z = 0 (the prior's mean), rendered unlit
+    from `camera` (`smplxlite.geometry.Camera`). The rigs take the poses that each avatar's training fitted, and the
+    driver's from the avatar folder `driver_model_dir` of the driver's subject (`RigPoses`). Writes
+    out_dir/contact_sheet.png (a row per subject, up to six frames across), out_dir/drive.gif (every driven frame,
+    subjects side by side) and out_dir/frames.txt. Returns the frame count."""
     from PIL import Image
 
     from smplxlite.body.model import load_body_model
@@ -225,10 +227,14 @@ def drive_avatars(
     model = load_body_model(lite_model_path)
     centre = torch.as_tensor(np.asarray(camera.centre)[None], dtype=torch.float32, device=device)
     renders = {}
+    driver_poses = RigPoses.of_avatar(driver_model_dir) if driver_model_dir is not None else None
     for subject, (dataset_path, model_dir, mean_path) in sorted(avatars.items()):
         dataset = load_dataset(dataset_path)
         check_uv_size(dataset, dataset_path, settings.uv_size)
-        rig = AvatarRig.from_settings(model, dataset, settings, device, driver=driver, rows=rows)
+        poses = RigPoses.of_avatar(model_dir)
+        rig = AvatarRig.from_settings(
+            model, dataset, settings, device, driver=driver, rows=rows, poses=poses, driver_poses=driver_poses
+        )
         network = load_network(Path(model_dir) / "model.pt", settings, model.num_vertices, device)
         mean_full = torch.as_tensor(filled_mean_texture(model, Path(mean_path).parent), device=device)
         images = []

@@ -22,18 +22,24 @@ poses and recomputes the template, that many rounds: the pose becomes the articu
 clothed surface, as the scan shows it, and the offsets keep what no articulation explains. A driven rig takes the
 driver's poses as the driver's own rig finds them, and fits the subject's body to the driver's body in them, so that
 a frame driven and the same frame evaluated are posed alike.
+
+The fitted poses are the costly part of a rig (about 0.6 s per frame and round on 2 cores). Training writes them
+beside the model (`RigPoses`, RIG_POSES), and the evaluation and the driving build their rigs from them without
+fitting: the same poses, template and light as the training's rig, to the bit.
 """
 
 from __future__ import annotations
 
 import logging
 from dataclasses import dataclass
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
 
-from smplxlite.avatar.data import AvatarDataset, UVLayout
+from smplxlite.avatar import AvatarError
+from smplxlite.avatar.data import AvatarDataset, UVLayout, dataset_key, read_arrays
 from smplxlite.avatar.model import AvatarCVAE
 from smplxlite.avatar.shading import Irradiance, fit_irradiance, relight_ratio
 from smplxlite.body.lbs import LBS, LBSOutput
@@ -54,6 +60,8 @@ POSE_LEARNING_RATE = 0.01
 # a frame whose body already lies this close (metres RMS per vertex) to the fit's is not refitted: every frame of a
 # subject whose body fits hold the subject's shape (body_fit.subject_shape)
 POSE_PLACED = 1e-4
+# the file of an avatar folder that holds the poses its training's rig fitted (`RigPoses`)
+RIG_POSES = "rig.npz"
 
 
 @dataclass
@@ -73,6 +81,77 @@ class Prediction:
     mu: torch.Tensor | None
     log_variance: torch.Tensor | None
     hidden: torch.Tensor
+
+
+@dataclass
+class RigPoses:
+    """The poses that a rig fitted for its subject's own frames, from which a rig of the same settings and dataset is
+    built again without fitting them (`AvatarRig(poses=...)`). refit_pose, clothed_pose_rounds: the settings of the
+    rig that fitted them; dataset: the digest of its dataset (`dataset_key`); body_rows (R,) dataset rows with
+    body_pose (R, K, 3) axis-angle and body_translation (R, 3) metres, each frame's pose on the subject's body fitted
+    to its body fit (`refit_pose`); clothed_rows (C,), clothed_pose (C, K, 3), clothed_translation (C, 3): the same
+    after the last round with the clothed template (`clothed_pose_rounds`)."""
+
+    refit_pose: bool
+    clothed_pose_rounds: int
+    dataset: str
+    body_rows: np.ndarray
+    body_pose: np.ndarray
+    body_translation: np.ndarray
+    clothed_rows: np.ndarray
+    clothed_pose: np.ndarray
+    clothed_translation: np.ndarray
+
+    def save(self, path) -> None:
+        """Write the poses to `path` (.npz) atomically."""
+        from smplxlite.io.atomic import atomic_path
+
+        with atomic_path(path) as temporary:
+            np.savez(temporary, **{field: np.asarray(getattr(self, field)) for field in self.__annotations__})
+
+    @classmethod
+    def load(cls, path) -> "RigPoses":
+        """The poses in `path`; a file that is not one is an AvatarError naming it."""
+        values = read_arrays(path, cls.__annotations__, "a rig's poses", "rerun the avatar rule")
+        values["refit_pose"] = bool(values["refit_pose"])
+        values["clothed_pose_rounds"] = int(values["clothed_pose_rounds"])
+        values["dataset"] = str(values["dataset"])
+        return cls(**values)
+
+    @classmethod
+    def of_avatar(cls, model_dir) -> "RigPoses | None":
+        """The poses in the avatar folder `model_dir` (RIG_POSES); None when it holds none, and the rig fits them."""
+        path = Path(model_dir) / RIG_POSES
+        if not path.is_file():
+            log.info("%s: no fitted poses; the rig fits them", model_dir)
+            return None
+        return cls.load(path)
+
+    def check(self, dataset: AvatarDataset, refit_pose: bool, clothed_pose_rounds: int, rows: np.ndarray) -> None:
+        """Refuse, with the reason, poses of another dataset, of other settings, of other shapes, or without every row
+        of `rows`."""
+        if self.dataset != dataset_key(dataset):
+            raise AvatarError("the rig's poses were fitted on another dataset; rerun the avatar rule")
+        if (self.refit_pose, self.clothed_pose_rounds) != (refit_pose, clothed_pose_rounds):
+            raise AvatarError(
+                f"the rig's poses were fitted with refit_pose {self.refit_pose} and clothed_pose_rounds "
+                f"{self.clothed_pose_rounds}, the settings ask for {refit_pose} and {clothed_pose_rounds}; rerun the "
+                "avatar rule"
+            )
+        joints = dataset.pose.shape[1]
+        for name, held, wanted in (
+            ("body", self.body_rows, refit_pose),
+            ("clothed", self.clothed_rows, clothed_pose_rounds > 0),
+        ):
+            pose, translation = getattr(self, f"{name}_pose"), getattr(self, f"{name}_translation")
+            if held.ndim != 1 or pose.shape != (len(held), joints, 3) or translation.shape != (len(held), 3):
+                raise AvatarError(
+                    f"the rig's {name} poses have shapes {held.shape}, {pose.shape} and {translation.shape}, not "
+                    f"(R,), (R, {joints}, 3) and (R, 3)"
+                )
+            missing = np.setdiff1d(rows, held) if wanted else []
+            if len(missing):
+                raise AvatarError(f"the rig's poses hold no {name} pose of dataset rows {missing.tolist()}")
 
 
 @dataclass
@@ -99,7 +178,9 @@ class AvatarRig:
     pose of each frame on the subject's body to the frame's body fit (`fit_pose_to_body`); clothed_pose_rounds: then
     fit each of the subject's own frames' pose with the clothed template to its Lite-D fit, that many rounds (and
     take a driver's poses from the driver's own rig); `pose` and `translation` hold the poses used; each of the
-    subject's own frames is fitted once per rig and round, however many of its parts need it."""
+    subject's own frames is fitted once per rig and round, however many of its parts need it. poses: the subject's
+    frames' poses as a rig of the same settings fitted them (`saved_poses`), taken instead of fitting them;
+    driver_poses: the same of the driver's own rig."""
 
     def __init__(
         self,
@@ -111,6 +192,8 @@ class AvatarRig:
         shaded: bool = False,
         refit_pose: bool = False,
         clothed_pose_rounds: int = 0,
+        poses: RigPoses | None = None,
+        driver_poses: RigPoses | None = None,
     ):
         self.device = torch.device(device)
         self.dataset = dataset
@@ -131,6 +214,7 @@ class AvatarRig:
         self._driver_poses: tuple[AvatarDataset, torch.Tensor, torch.Tensor, torch.Tensor] | None = None
         self._fitted_poses: dict[int, tuple[torch.Tensor, torch.Tensor]] = {}  # dataset row -> pose, translation
         self._clothed_poses: dict[int, tuple[torch.Tensor, torch.Tensor]] = {}  # the same, fitted with the template
+        self._driver_rig_poses = driver_poses
         train = dataset.rows("train")
         self.subject_betas = tensor(dataset.betas[train].mean(0))
         if driver is None:
@@ -148,9 +232,12 @@ class AvatarRig:
         # takes every one of them, fitted in the same batches as the subject's own rig, so that both have the same
         # template and light
         self._own_rows = rows if driver is None else np.arange(len(dataset.frames))
+        if poses is not None:  # the clothed poses of the last round: the frames and template of that round
+            poses.check(dataset, refit_pose, clothed_pose_rounds, np.union1d(self._own_rows, train))
+            self._take_poses(poses)
         own = self._subject_frames(dataset, self._own_rows, targets=True)
         self.template_offsets = self._template_offsets(dataset, train, own)
-        for _ in range(clothed_pose_rounds):
+        for _ in range(clothed_pose_rounds if poses is None else 0):
             self._fit_clothed_poses(dataset, np.union1d(self._own_rows, train), own)
             own = self._subject_frames(dataset, self._own_rows, targets=True)
             self.template_offsets = self._template_offsets(dataset, train, own)
@@ -174,6 +261,8 @@ class AvatarRig:
         device: str = "cpu",
         driver: AvatarDataset | None = None,
         rows: np.ndarray | None = None,
+        poses: RigPoses | None = None,
+        driver_poses: RigPoses | None = None,
     ) -> "AvatarRig":
         """The rig that `settings` ask for (their `shading`, `refit_pose` and `clothed_pose_rounds`), as training,
         evaluation and driving build it."""
@@ -186,7 +275,28 @@ class AvatarRig:
             shaded=settings.shading,
             refit_pose=settings.refit_pose,
             clothed_pose_rounds=settings.clothed_pose_rounds,
+            poses=poses,
+            driver_poses=driver_poses,
         )
+
+    def saved_poses(self) -> RigPoses:
+        """The poses this rig fitted for its subject's own frames, to build it again without fitting them."""
+        parts, joints = {}, self.lbs.num_joints
+        for name, fits in (("body", self._fitted_poses), ("clothed", self._clothed_poses)):
+            rows = np.array(sorted(fits), np.int64)
+            parts[f"{name}_rows"] = rows
+            values = [[part.cpu().numpy() for part in fits[row]] for row in rows]
+            parts[f"{name}_pose"] = np.array([pose for pose, _ in values], np.float32).reshape(-1, joints, 3)
+            parts[f"{name}_translation"] = np.array([shift for _, shift in values], np.float32).reshape(-1, 3)
+        return RigPoses(self.refit_pose, self.clothed_pose_rounds, dataset_key(self.dataset), **parts)
+
+    def _take_poses(self, poses: RigPoses) -> None:
+        tensor = lambda array: torch.as_tensor(array, device=self.device)  # noqa: E731
+        for fits, rows, pose, translation in (
+            (self._fitted_poses, poses.body_rows, poses.body_pose, poses.body_translation),
+            (self._clothed_poses, poses.clothed_rows, poses.clothed_pose, poses.clothed_translation),
+        ):
+            fits.update({int(row): (tensor(pose[i]), tensor(translation[i])) for i, row in enumerate(rows)})
 
     def _subject_frames(self, source: AvatarDataset, rows: np.ndarray, targets: bool) -> "SubjectFrames":
         """The subject's body (`subject_betas`) in the poses of `source`'s frames `rows`, in chunks of frames: each
@@ -290,6 +400,7 @@ class AvatarRig:
                 self.device,
                 refit_pose=self.refit_pose,
                 clothed_pose_rounds=self.clothed_pose_rounds,
+                poses=self._driver_rig_poses,
             )
             self._driver_poses = (driver, rig.subject_betas, rig.pose, rig.translation)
         return self._driver_poses[1:]

@@ -19,7 +19,6 @@ Distances are in centimetres so that the appendix's weights balance terms of com
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import json
 import logging
 import math
@@ -32,9 +31,9 @@ import numpy as np
 import torch
 
 from smplxlite.avatar import AvatarError, AvatarSettings
-from smplxlite.avatar.data import check_uv_size, load_dataset, segmentation_folder
+from smplxlite.avatar.data import check_uv_size, dataset_key, load_dataset, segmentation_folder
 from smplxlite.avatar.model import AvatarCVAE, kl_per_dimension
-from smplxlite.avatar.rig import AvatarRig
+from smplxlite.avatar.rig import RIG_POSES, AvatarRig
 from smplxlite.body.model import load_body_model
 from smplxlite.logs import Progress
 
@@ -91,11 +90,12 @@ def train_avatar(
 ) -> dict:
     """Train the CVAE of one subject on the `train` frames of its dataset (`smplxlite.avatar.data`). Writes
     out_dir/model.pt (weights, sizes, settings, template), out_dir/training.tsv (per step: losses, learning rate,
-    seconds) and out_dir/latent.tsv (per epoch and latent dimension: KL in nats, posterior-mean variance, active),
-    atomically as one folder; checkpoints go to checkpoint_dir/last.pt every `checkpoint_every` steps and at each
-    epoch's end, and a rerun resumes from there when the settings and the dataset are those of the checkpoint; the
-    checkpoint is removed once the model is written.
-    A non-finite loss stops training with the step and the last good checkpoint named. Returns the final row."""
+    seconds), out_dir/latent.tsv (per epoch and latent dimension: KL in nats, posterior-mean variance, active) and
+    out_dir/rig.npz (the poses that the rig fitted, `RigPoses`, which the evaluation and the driving read instead of
+    fitting them again), atomically as one folder; checkpoints go to checkpoint_dir/last.pt every `checkpoint_every`
+    steps and at each epoch's end, and a rerun resumes from there when the settings and the dataset are those of the
+    checkpoint; the checkpoint is removed once the model is written. A non-finite loss stops training with the step and
+    the last good checkpoint named. Returns the final row."""
     from smplxlite.io.atomic import atomic_folder, atomic_path
     from smplxlite.io.tables import write_summary
 
@@ -121,7 +121,7 @@ def train_avatar(
     total_steps = steps_per_epoch * settings.epochs
     # through JSON, as the checkpoint keeps it: tuples become lists on both sides of the comparison
     fingerprint = json.loads(
-        json.dumps({"settings": settings.training_fingerprint(), "dataset": _dataset_key(dataset), "cameras": names})
+        json.dumps({"settings": settings.training_fingerprint(), "dataset": dataset_key(dataset), "cameras": names})
     )
     checkpoint_path = Path(checkpoint_dir) / CHECKPOINT
     _set_input_scales(network, rig, train_rows, centres)
@@ -206,6 +206,7 @@ def train_avatar(
                 },
                 temporary,
             )
+        rig.saved_poses().save(staging / RIG_POSES)
         write_summary(staging, "avatar_training", rows)
         write_summary(staging, "avatar_latent", latent_rows)
     # the model is written: a later rerun (changed code, say) trains again instead of returning this run's model
@@ -371,14 +372,6 @@ def _latent_rows(epoch: int, network: AvatarCVAE, rig: AvatarRig, train_rows: np
         }
         for d in range(len(kl))
     ]
-
-
-def _dataset_key(dataset) -> str:
-    """A digest of every array of the dataset: a checkpoint of other data is not resumed."""
-    digest = hashlib.sha256()
-    for name in sorted(dataclasses.fields(dataset), key=lambda field: field.name):
-        digest.update(np.ascontiguousarray(getattr(dataset, name.name)).tobytes())
-    return digest.hexdigest()[:16]
 
 
 def _resume(path: Path, fingerprint: dict, network, optimiser, scheduler) -> dict:
