@@ -16,7 +16,7 @@ Rows:
 - `geometry`: chamfer distance (mm) of each scan to the truth before and after the vertex refinement.
 - `renderer`: one view of a textured scan, forward + backward, split into ray casting, shading and backward.
 
-    python benchmarks/texture.py [--frames 0 1 2 3]
+    python benchmarks/texture.py [--frames 0 1 2 3] [--results runs/x/results --holdout-views rgb00 tele00]
 """
 
 from __future__ import annotations
@@ -52,11 +52,17 @@ def main() -> None:
     parser.add_argument("--actions", nargs="+", default=["greeting", "walking"])
     parser.add_argument("--frames", nargs="+", type=int, default=[0, 1, 2, 3])
     parser.add_argument("--pictures", default=None, help="folder for texture_heldout.png (frame 0, held-out views)")
+    parser.add_argument(
+        "--holdout-views",
+        nargs="+",
+        default=None,
+        help="the held-out cameras of the run that wrote --results (default: texture.holdout_views' default)",
+    )
     arguments = parser.parse_args()
     torch.set_num_threads(2)
     results, demo = Path(arguments.results), Path(arguments.demo)
     settings = TextureSettings()
-    holdout = settings.holdout_views
+    holdout = tuple(arguments.holdout_views) if arguments.holdout_views else settings.holdout_views
     light = rgb_lighting(SyntheticSettings.from_config({}))
     calibrated = read_cameras_json(results / "calibration" / "demo_calibration" / "cameras.json")
     scores, geometry, seconds = [], [], []
