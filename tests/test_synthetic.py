@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import torch
 
-from smplxlite.body import LBS, load_body_model
+from smplxlite.body import LBS, axis_angle_to_matrix, load_body_model
 from smplxlite.body.keypoints import BODY, KEYPOINT_NAMES, NUM_KEYPOINTS
 from smplxlite.geometry import Camera
 from smplxlite.io.cameras import read_cameras_json
@@ -29,7 +29,7 @@ from smplxlite.synthetic.detector import (
     read_annots,
 )
 from smplxlite.synthetic.motion import action_motion
-from smplxlite.synthetic.subjects import BOTTOM, SHOES, TOP, dress, subject
+from smplxlite.synthetic.subjects import BOTTOM, SHOES, TOP, dress, garment_weights, subject
 
 pytestmark = pytest.mark.slow
 FRAMES = [0, 1, 2]
@@ -414,3 +414,43 @@ def test_garments_cover_the_body_outward(anny_model_file):
     high = bottom & (vertices[:, 1] > joints[names.index("upperleg01.L"), 1] - 0.02)
     flare = np.linalg.norm(skirt.offsets, axis=1)
     assert flare[low].mean() > flare[high].mean() + 0.05  # the skirt widens towards its hem
+
+
+def test_loose_garments_move_with_the_pose_by_centimetres_and_stay_joined_to_the_skin(anny_model_file):
+    body = load_body_model(anny_model_file)
+    from smplxlite.mesh import adjacency, vertex_normals
+
+    lbs = LBS(body, dtype=torch.float64)
+    person = subject("s02")  # long sleeves over the elbows
+    betas = torch.as_tensor(person.betas(body.num_shape)[None])
+    vertices = lbs(betas=betas).v_shaped[0].numpy()
+    joints = body.J_regressor @ vertices
+    garments = dress(body, person, vertices, vertex_normals(vertices, body.f), joints)
+    tight = np.asarray(body.weights, dtype=np.float64)
+    assert np.array_equal(garment_weights(body, garments, vertices, 0.0), tight)
+    weights = garment_weights(body, garments, vertices, 0.15)
+    assert np.allclose(weights.sum(1), 1.0) and weights.min() >= 0
+    loose = (garments.labels == TOP) | (garments.labels == BOTTOM)
+    assert np.array_equal(weights[~loose], tight[~loose])
+    assert np.abs(weights[loose] - tight[loose]).sum(1).max() > 0.5  # some cloth is far from its bones' weights
+
+    names = [str(n) for n in body.joint_names]
+    pose = np.zeros((len(names), 3))
+    pose[names.index("lowerarm01.L")] = [np.pi / 2, 0, 0]  # the left elbow bent by a right angle
+    pose[names.index("upperarm01.R")] = [0, 0, np.pi / 3]  # the right arm raised
+    for rotation_vectors, bent in ((np.zeros_like(pose), False), (pose, True)):
+        output = lbs(betas=betas, pose=axis_angle_to_matrix(torch.as_tensor(rotation_vectors))[None])
+        clothed = output.v_shaped + torch.as_tensor(garments.offsets)[None]
+        posed_tight = lbs.repose(clothed, output)[0].numpy()
+        posed_loose = lbs.repose(clothed, output, torch.as_tensor(weights))[0].numpy()
+        moved = np.linalg.norm(posed_loose - posed_tight, axis=1)
+        if not bent:
+            assert moved.max() < 1e-6  # in the rest pose loose and tight clothes are the same surface
+            continue
+        assert moved[~loose].max() < 1e-6
+        assert 0.01 < moved.max() < 0.08, moved.max()  # centimetres at the bends, not a garment flying off
+        edges = adjacency(np.asarray(body.f), len(vertices)).tocoo()
+        length = lambda v: np.linalg.norm(v[edges.row] - v[edges.col], axis=1)  # noqa: E731
+        stretch = length(posed_loose) / length(posed_tight)
+        seam = loose[edges.row] != loose[edges.col]  # the edges between a garment and skin or shoes
+        assert 0.5 < stretch[seam].min() and stretch[seam].max() < 1.5, (stretch[seam].min(), stretch[seam].max())

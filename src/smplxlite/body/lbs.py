@@ -139,11 +139,15 @@ class LBS(torch.nn.Module):
         """Keypoints (B, M, 3) of the model's keypoint order from posed vertices and joints."""
         return torch.einsum("mj,bjc->bmc", self.keypoint_regressor, torch.cat([output.vertices, output.joints], dim=1))
 
-    def repose(self, rest_vertices: torch.Tensor, output: LBSOutput) -> torch.Tensor:
+    def repose(
+        self, rest_vertices: torch.Tensor, output: LBSOutput, weights: torch.Tensor | None = None
+    ) -> torch.Tensor:
         """Pose rest-pose vertices (B, N, 3), e.g. `output.v_shaped + D` with clothing offsets D, like the body of
-        `output`: pose correctives added, then skinned with its transforms (translation included). Returns
+        `output`: pose correctives added, then skinned with its transforms (translation included). weights: (N, K)
+        skinning weights to use instead of the model's (a loose garment's, `smplxlite.synthetic.subjects`). Returns
         (B, N, 3); `repose(output.v_shaped, output)` equals `output.vertices`."""
-        return _skin(self.weights, output.transforms, rest_vertices + output.pose_offsets)
+        weights = self.weights if weights is None else weights.to(self.weights)
+        return _skin(weights, output.transforms, rest_vertices + output.pose_offsets)
 
     def inverse(self, posed_vertices: torch.Tensor, output: LBSOutput) -> torch.Tensor:
         """Un-pose vertices, the inverse of `repose`: posed_vertices (B, N, 3) in the pose of `output`;

@@ -53,7 +53,7 @@ from smplxlite.synthetic.environment import studio
 from smplxlite.synthetic.motion import action_motion
 from smplxlite.synthetic.presets import Preset, preset
 from smplxlite.synthetic.rig import SyntheticRig, build_rig
-from smplxlite.synthetic.subjects import LABEL_NAMES, dress, subject, wrinkles
+from smplxlite.synthetic.subjects import LABEL_NAMES, dress, garment_weights, subject, wrinkles
 from smplxlite.synthetic.textures import subject_texture
 
 log = logging.getLogger(__name__)
@@ -219,6 +219,10 @@ class _Capture:
         self.rest_joints = body.J_regressor @ self.rest_vertices
         self.rest_normals = vertex_normals(self.rest_vertices, body.f)
         self.garments = dress(body, self.person, self.rest_vertices, self.rest_normals, self.rest_joints)
+        slack = settings.preset.garment_slack
+        self.garment_weights = (
+            torch.as_tensor(garment_weights(body, self.garments, self.rest_vertices, slack)) if slack > 0 else None
+        )
         self.lift = -self.rest_vertices[:, 1].min() + 0.005  # stand on the floor
         rest_keypoints = self.lbs.keypoints(rest)[0].numpy()
         texture_rng = np.random.default_rng([settings.seed, 4, *map(ord, subject_name)])
@@ -276,6 +280,7 @@ class _Capture:
             "bottom": self.person.bottom,
             "garment_labels": {name: int(np.sum(self.garments.labels == k)) for k, name in enumerate(LABEL_NAMES)},
             "lift": self.lift,
+            "garment_slack": self.settings.preset.garment_slack,
             "body_model": self.body.meta.get("source", ""),
         }
         write_text_atomic(self.root / "gt" / "subject.json", json.dumps(info, indent=1) + "\n")
@@ -310,9 +315,9 @@ class _Capture:
         folds = wrinkles(
             self.body, self.garments, self.rest_vertices, self.rest_normals, self.rest_joints, motion.rotations[frame]
         )
-        clothed = self.lbs.repose(output.v_shaped + torch.as_tensor(self.garments.offsets + folds)[None], output)[
-            0
-        ].numpy()
+        clothed = self.lbs.repose(
+            output.v_shaped + torch.as_tensor(self.garments.offsets + folds)[None], output, self.garment_weights
+        )[0].numpy()
         keypoints = self.lbs.keypoints(output)[0].numpy()
         aimed = detector_keypoints(keypoints, output.transforms[0].numpy(), self.carriers, self.detector_bias)
         person = TexturedMesh.from_arrays(clothed, self.body.f, self.body.vt, self.body.ft, self.texture)

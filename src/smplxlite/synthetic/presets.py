@@ -29,12 +29,14 @@ class Preset:
     """A synthetic rig and clip. rgb_rings / telephoto_rings / ir_rings: where cameras stand (an IR ring places stereo
     pairs, each with a projector); sizes (width, height) in pixels and horizontal fields of view; baseline: IR pair
     spacing; frames_per_action: clip length that motions are spread over; calibration_views: ChArUco board poses;
-    texture_size: texels per side of each subject's texture; board: ChArUco spec (squares, lengths, dictionary; the
-    markers leave a margin of a fifth of the square on each side, so that the corner refinement of small views does
-    not reach their edges); floor_board: the ChArUco spec of the board that lies on the floor at the studio's origin
-    in one more view of the calibration session: a floor mat of 2.25 x 1.5 m, larger than the hand-held board, since
-    the cameras see the floor at a grazing angle from 2.5 to 4 metres (the tiny rig found at most one corner of the
-    hand-held board lying there, and 7 to 13 per camera of this one)."""
+    texture_size: texels per side of each subject's texture; garment_slack: metres over which shirts, trousers and
+    skirts are loose (their skinning weights averaged along the garment, `smplxlite.synthetic.subjects.garment_weights`;
+    0: skinned as the body, every preset's default); board: ChArUco spec (squares, lengths, dictionary; the markers
+    leave a margin of a fifth of the square on each side, so that the corner refinement of small views does not reach
+    their edges); floor_board: the ChArUco spec of the board that lies on the floor at the studio's origin in one more
+    view of the calibration session: a floor mat of 2.25 x 1.5 m, larger than the hand-held board, since the cameras see
+    the floor at a grazing angle from 2.5 to 4 metres (the tiny rig found at most one corner of the hand-held board
+    lying there, and 7 to 13 per camera of this one)."""
 
     name: str
     rgb_rings: tuple[Ring, ...]
@@ -55,6 +57,7 @@ class Preset:
     calibration_views: int = 12
     texture_size: int = 512
     subjects: int = 1
+    garment_slack: float = 0.0
     board: dict = field(
         default_factory=lambda: {
             "squares_x": 5,

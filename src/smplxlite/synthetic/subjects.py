@@ -1,8 +1,10 @@
-"""Synthetic subjects: body shapes, garments as offsets from the body with pose-dependent wrinkles, and procedural
-textures (skin with face detail, fabric patterns) in the body model's UV layout.
+"""Synthetic subjects: body shapes, garments as offsets from the body with pose-dependent wrinkles and, when loose,
+their own skinning weights, and procedural textures (skin with face detail, fabric patterns) in the body model's UV
+layout.
 
 Garments follow the Lite-D idea of the paper: the clothed surface is the body's rest mesh plus per-vertex offsets D,
-posed by the body's skinning, so the ground truth of a clothed fit is known exactly.
+posed by the body's skinning, or by a loose garment's own weights (`garment_weights`), so the posed clothed surface
+of every frame is known exactly.
 """
 
 from __future__ import annotations
@@ -10,15 +12,19 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.sparse as sparse
+from scipy.spatial import cKDTree
 
 from smplxlite.body.anny import PHENOTYPES, phenotypes_to_betas
 from smplxlite.body.model import BodyModel
+from smplxlite.mesh import adjacency
 
 SKIN, TOP, BOTTOM, SHOES = 0, 1, 2, 3
 LABEL_NAMES = ("skin", "top", "bottom", "shoes")
 _TORSO = ("spine", "clavicle", "shoulder01", "pelvis", "root", "upperarm")
 _LEGS = ("pelvis", "root", "upperleg", "lowerleg")
 _FEET = ("foot", "toe")
+_OPENING_BAND = 0.04  # metres over which a loose garment's collar, cuffs, waistband and hems hold to the body
 
 
 @dataclass(frozen=True)
@@ -183,6 +189,41 @@ def wrinkles(
                 normals * (amplitude * bend * near * (0.5 + 0.5 * np.sin(2 * np.pi * along / wavelength)))[:, None]
             )
     return offsets
+
+
+def garment_weights(body: BodyModel, garments: Garments, vertices: np.ndarray, slack: float) -> np.ndarray:
+    """Skinning weights (N, K) of a loose garment: the body's weights averaged over about `slack` metres along each
+    garment's surface, so that its cloth is not bound to the nearest bone but bridges the joints it spans, as a shirt
+    over a bent elbow or a raised arm does. At its openings (collar, cuffs, waistband, hems: where another label begins)
+    a garment holds to the body and loosens over 4 cm from there, so the clothed surface stays continuous. Skin and
+    shoes keep the body's weights; slack 0 gives the body's weights (garments skinned as the body is). vertices: the
+    shaped rest mesh (N, 3). Rows stay convex combinations of the body's rows."""
+    weights = np.asarray(body.weights, dtype=np.float64)
+    if slack <= 0:
+        return weights.copy()
+    labels = garments.labels
+    loose = (labels == TOP) | (labels == BOTTOM)
+    edges = adjacency(np.asarray(body.f), len(vertices)).tocoo()
+    within = loose[edges.row] & (labels[edges.row] == labels[edges.col])
+    rows, cols = edges.row[within], edges.col[within]
+    degree = np.bincount(rows, minlength=len(vertices)).astype(np.float64)
+    step = sparse.csr_matrix((0.5 / degree[rows], (rows, cols)), shape=(len(vertices), len(vertices))) + sparse.diags(
+        np.where(degree > 0, 0.5, 1.0)
+    )
+    mean_edge = float(np.linalg.norm(vertices[rows] - vertices[cols], axis=1).mean())
+    # a lazy random walk (stay, or step to a neighbour on the same garment, at even odds) spreads by about
+    # mean_edge * sqrt(steps / 2)
+    averaged = weights.copy()
+    for _ in range(int(np.ceil(2 * (slack / mean_edge) ** 2))):
+        averaged = step @ averaged
+    opening = np.zeros(len(vertices))
+    for label in (TOP, BOTTOM):
+        inside = labels == label
+        if inside.any() and (~inside).any():
+            opening[inside] = cKDTree(vertices[~inside]).query(vertices[inside])[0]
+    # the ring next to an opening is bound, and the cloth loosens over the band beyond it
+    hold = (np.clip((opening - mean_edge) / _OPENING_BAND, 0, 1) * loose)[:, None]
+    return (1 - hold) * weights + hold * averaged
 
 
 def _bones(names: list[str], prefixes: tuple[str, ...]) -> list[int]:
