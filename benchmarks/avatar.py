@@ -23,9 +23,10 @@ Rows:
   the frame's own texture on the naive geometry: what perfect geometry alone, or a perfect texture alone, would
   score.
 - `truth` (with `--truth`; reads the synthetic world's gt/, as a benchmark may): the RMS per vertex (mm) of the
-  world's own pose-dependent rest-pose offsets (the generator's folds) of the test frames about the training frames'
-  mean, beside the fits' (what the naive geometry misses); and the chamfer distance (mm) of the naive avatar and of
-  each frame's Lite-D fit to the true clothed surface, test and training frames.
+  world's own pose-dependent rest-pose offsets (each frame's true surface un-posed by the body's skinning: the
+  generator's folds, and the loose garments' own skinning) of the test frames about the training frames' mean,
+  beside the fits' (what the naive geometry misses); and the chamfer distance (mm) of the naive avatar and of each
+  frame's Lite-D fit to the true clothed surface, test and training frames.
 
     python benchmarks/avatar.py [--subject s01] [--sizes 64 128 256] [--channels 16 32] [--relit-naive] [--headroom]
         [--truth] [--anny resources/body_models/anny/model.npz]
@@ -124,12 +125,13 @@ def main() -> None:
 def _truth_headroom(
     results: Path, subject_name: str, actions: list[dict], model, dataset: AvatarDataset, anny_path: str
 ) -> list[tuple[str, str, float]]:
-    """[(what, frames, mm)] against the synthetic world's truth (`--truth`; reads gt/, as a benchmark may): the RMS
-    per vertex of the world's own pose-dependent rest-pose offsets (the generator's folds from each frame's true pose
-    on the subject's true body) of the test frames about the training frames' mean, the most that any geometry
-    driven by the pose can learn; the same for the naive avatar's miss, the fits' rest-pose offsets on the rig's
-    body (`_offset_headroom`), for comparison; and the chamfer distance (mm) to the true clothed surface of the naive
-    avatar's posed mesh and of each frame's Lite-D fit, the truth moved into the calibrated world by the rigid
+    """[(what, frames, mm)] against the synthetic world's truth (`--truth`; reads gt/, as a benchmark may): the RMS per
+    vertex of the world's own pose-dependent rest-pose offsets (each frame's true clothed surface un-posed by the body's
+    skinning in its true pose, less the garments' rest offsets: the generator's folds, and the loose garments' own
+    skinning where `garment_slack` is set) of the test frames about the training frames' mean, the most that any
+    geometry driven by the pose can learn; the same for the naive avatar's miss, the fits' rest-pose offsets on the
+    rig's body (`_offset_headroom`), for comparison; and the chamfer distance (mm) to the true clothed surface of the
+    naive avatar's posed mesh and of each frame's Lite-D fit, the truth moved into the calibrated world by the rigid
     alignment of the camera centres, on the test and on the training frames."""
     from smplxlite.body.lbs import LBS, axis_angle_to_matrix
     from smplxlite.io.cameras import read_cameras_json
@@ -137,11 +139,13 @@ def _truth_headroom(
     from smplxlite.mesh import vertex_normals
     from smplxlite.metrics import chamfer
     from smplxlite.scoring import world_alignment
-    from smplxlite.synthetic.subjects import dress, subject, wrinkles
+    from smplxlite.synthetic.subjects import dress, subject
 
     body = load_body_model(anny_path)
     person = subject(subject_name)
-    rest = LBS(body, dtype=torch.float64)(betas=torch.as_tensor(person.betas(body.num_shape)[None]))
+    lbs = LBS(body, dtype=torch.float64)
+    betas = torch.as_tensor(person.betas(body.num_shape)[None])
+    rest = lbs(betas=betas)
     vertices = rest.v_shaped[0].numpy()
     joints, normals = body.J_regressor @ vertices, vertex_normals(vertices, body.f)
     garments = dress(body, person, vertices, normals, joints)
@@ -151,13 +155,19 @@ def _truth_headroom(
     for row in range(len(dataset.frames)):
         action, frame = by_action[str(dataset.actions[row])], int(dataset.frames[row])
         capture = Path(action["capture"])
-        pose = json.loads((capture / "gt" / "body" / f"{frame:06d}.json").read_text())[0]["pose"]
-        rotations = axis_angle_to_matrix(torch.as_tensor(pose, dtype=torch.float64)).numpy()
-        folds.append(wrinkles(body, garments, vertices, normals, joints, rotations))
+        true_body = json.loads((capture / "gt" / "body" / f"{frame:06d}.json").read_text())[0]
+        truth = read_mesh(capture / "gt" / "meshes" / f"{frame:06d}.ply")
+        output = lbs(
+            betas=betas,
+            expression=torch.as_tensor(true_body["expression"], dtype=torch.float64),
+            pose=axis_angle_to_matrix(torch.as_tensor(true_body["pose"], dtype=torch.float64))[None],
+            translation=torch.as_tensor(true_body["translation"], dtype=torch.float64)[None],
+        )
+        unposed = lbs.inverse(torch.as_tensor(truth.vertices, dtype=torch.float64)[None], output)[0].numpy()
+        folds.append(unposed - output.v_shaped[0].numpy() - garments.offsets)  # v_shaped holds the expression
         alignment = world_alignment(
             read_cameras_json(action["cameras"]), read_cameras_json(capture / "gt" / "cameras.json")
         )
-        truth = read_mesh(capture / "gt" / "meshes" / f"{frame:06d}.ply")
         truth.vertices = alignment.to_calibrated(truth.vertices)
         with torch.no_grad():
             naive = rig.posed(rig.template([row]), [row])[0].numpy()
