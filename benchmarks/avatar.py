@@ -29,7 +29,7 @@ Rows:
   frame's Lite-D fit to the true clothed surface, test and training frames.
 
     python benchmarks/avatar.py [--subject s01] [--sizes 64 128 256] [--channels 16 32] [--relit-naive] [--headroom]
-        [--truth] [--anny resources/body_models/anny/model.npz]
+        [--truth] [--anny resources/body_models/anny/model.npz] [--captures captures.tsv]
 """
 
 from __future__ import annotations
@@ -67,6 +67,7 @@ def main() -> None:
     parser.add_argument("--headroom", action="store_true", help="also measure what the data leaves to learn")
     parser.add_argument("--truth", action="store_true", help="also measure the avatar against the world's truth")
     parser.add_argument("--anny", default="resources/body_models/anny/model.npz")
+    parser.add_argument("--captures", help="the run's captures sheet (default: the demo's and the avatar benchmark's)")
     arguments = parser.parse_args()
     torch.set_num_threads(2)
     results = Path(arguments.results)
@@ -78,7 +79,7 @@ def main() -> None:
             settings = AvatarSettings(uv_size=size, channels=channels)
             ms, parameters = _step_time(model, _resized(dataset, size), settings, arguments.steps)
             print(f"step\t{size}\t{channels}\ttexture\t{ms:.1f}\t{parameters}\t{size * size}\t{size * size * 33}")
-    actions = _actions(results, arguments.subject)
+    actions = _actions(results, arguments.subject, arguments.captures)
     if actions:
         settings = AvatarSettings().for_supervision("image")
         views = training_views(actions, TextureSettings().holdout_views)
@@ -359,12 +360,16 @@ def _resized(dataset: AvatarDataset, size: int) -> AvatarDataset:
     )
 
 
-def _actions(results: Path, subject: str) -> list[dict]:
-    """The per-action dicts of the avatar rules for the subject's actions that have results, from captures.tsv."""
-    sheet = pd.read_csv("config/captures.tsv", sep="\t", dtype=str)
-    for candidate in ("config/avatar_benchmark/captures.tsv",):
-        if Path(candidate).is_file():
-            sheet = pd.concat([sheet, pd.read_csv(candidate, sep="\t", dtype=str)])
+def _actions(results: Path, subject: str, captures: str | None = None) -> list[dict]:
+    """The per-action dicts of the avatar rules for the subject's actions that have results, from the run's captures
+    sheet `captures`, or by default from the demo's and the avatar benchmark's."""
+    if captures:
+        sheet = pd.read_csv(captures, sep="\t", dtype=str)
+    else:
+        sheet = pd.read_csv("config/captures.tsv", sep="\t", dtype=str)
+        for candidate in ("config/avatar_benchmark/captures.tsv",):
+            if Path(candidate).is_file():
+                sheet = pd.concat([sheet, pd.read_csv(candidate, sep="\t", dtype=str)])
     actions = []
     for row in sheet[sheet.subject == subject].itertuples():
         folder = results / subject / row.action
