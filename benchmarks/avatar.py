@@ -24,8 +24,9 @@ Rows:
   score.
 - `truth` (with `--truth`; reads the synthetic world's gt/, as a benchmark may): the RMS per vertex (mm) of the
   world's own pose-dependent rest-pose offsets (each frame's true surface un-posed by the body's skinning: the
-  generator's folds, and the loose garments' own skinning) of the test frames about the training frames' mean,
-  beside the fits' (what the naive geometry misses); and the chamfer distance (mm) of the naive avatar and of each
+  generator's folds, and the loose garments' own skinning) of the test frames about the training frames' mean, and
+  after the best linear map from the true pose (as `headroom`'s, fitted on the training frames), beside the fits'
+  (what the naive geometry misses); and the chamfer distance (mm) of the naive avatar and of each
   frame's Lite-D fit to the true clothed surface, test and training frames.
 
     python benchmarks/avatar.py [--subject s01] [--sizes 64 128 256] [--channels 16 32] [--relit-naive] [--headroom]
@@ -152,7 +153,7 @@ def _truth_headroom(
     garments = dress(body, person, vertices, normals, joints)
     by_action = {a["action"]: a for a in actions}
     rig = AvatarRig.from_settings(model, dataset, AvatarSettings())
-    folds, distances = [], {"naive": [], "Lite-D fit": []}
+    folds, true_rotations, distances = [], [], {"naive": [], "Lite-D fit": []}
     for row in range(len(dataset.frames)):
         action, frame = by_action[str(dataset.actions[row])], int(dataset.frames[row])
         capture = Path(action["capture"])
@@ -165,6 +166,7 @@ def _truth_headroom(
             translation=torch.as_tensor(true_body["translation"], dtype=torch.float64)[None],
         )
         unposed = lbs.inverse(torch.as_tensor(truth.vertices, dtype=torch.float64)[None], output)[0].numpy()
+        true_rotations.append(axis_angle_to_matrix(torch.as_tensor(true_body["pose"], dtype=torch.float64)).numpy())
         folds.append(unposed - output.v_shaped[0].numpy() - garments.offsets)  # v_shaped holds the expression
         alignment = world_alignment(
             read_cameras_json(action["cameras"]), read_cameras_json(capture / "gt" / "cameras.json")
@@ -181,6 +183,9 @@ def _truth_headroom(
     rows = [
         ("the world's pose-dependent offsets about the training mean", "test", rms(folds[test] - folds[train].mean(0)))
     ]
+    flat = folds.reshape(len(folds), -1)
+    for ridge, mm in _linear_map_rms(flat, np.stack(true_rotations), train, test, (0.01, 0.1, 1.0, 10.0)):
+        rows.append((f"the same after the true pose's linear map, ridge {ridge:g}", "test", mm))
     rows += [(part, "test", mm) for part, ridge, mm in _offset_headroom(rig, dataset)[:1]]
     for name, values in distances.items():
         for split, selected in (("test", test), ("train", train)):
@@ -214,18 +219,29 @@ def _offset_headroom(rig: AvatarRig, dataset: AvatarDataset) -> list[tuple[str, 
         ("every frame, between actions", "-", rms(between)),
         ("every frame, within actions", "-", rms(within)),
     ]
-    features = (axis_angle_to_matrix(rig.pose).numpy()[:, 1:] - np.eye(3)).reshape(len(offsets), -1)
-    centred = features[train] - features[train].mean(0)
-    for ridge in (1.0, 10.0, 100.0):
-        weights = np.linalg.solve(
-            centred.T @ centred + ridge * np.eye(centred.shape[1]), centred.T @ (offsets[train] - mean)
-        )
-        predicted = (features[test] - features[train].mean(0)) @ weights + mean
-        rows.append(("test after the pose's linear map", f"{ridge:g}", rms(offsets[test] - predicted)))
+    for ridge, mm in _linear_map_rms(offsets, axis_angle_to_matrix(rig.pose).numpy(), train, test, (1.0, 10.0, 100.0)):
+        rows.append(("test after the pose's linear map", f"{ridge:g}", mm))
     # the best any encoder linear in the offsets could pass on: the test offsets projected on the training span
     _, _, directions = np.linalg.svd(offsets[train] - mean, full_matrices=False)
     projected = (offsets[test] - mean) @ directions.T @ directions + mean
     rows.append(("test after projection on the training frames' span", "-", rms(offsets[test] - projected)))
+    return rows
+
+
+def _linear_map_rms(
+    offsets: np.ndarray, rotations: np.ndarray, train: np.ndarray, test: np.ndarray, ridges: tuple[float, ...]
+) -> list[tuple[float, float]]:
+    """[(ridge weight, RMS mm)] of the test frames' offsets (F, 3V) after the best linear map from the pose, a ridge
+    regression on every joint's R - I but the root's (rotations (F, K, 3, 3)) fitted on the training frames."""
+    features = (rotations[:, 1:] - np.eye(3)).reshape(len(offsets), -1)
+    centred, mean = features[train] - features[train].mean(0), offsets[train].mean(0)
+    rows = []
+    for ridge in ridges:
+        weights = np.linalg.solve(
+            centred.T @ centred + ridge * np.eye(centred.shape[1]), centred.T @ (offsets[train] - mean)
+        )
+        error = offsets[test] - (features[test] - features[train].mean(0)) @ weights - mean
+        rows.append((ridge, 1000 * float(np.sqrt((error.reshape(len(error), -1, 3) ** 2).sum(-1).mean()))))
     return rows
 
 
