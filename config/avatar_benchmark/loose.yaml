@@ -5,8 +5,9 @@
 # (7 mm RMS, 29 mm at the 99th percentile on these frames) instead of following the bones. It tests what the
 # avatar learns of pose-dependent clothing, which the demo's world, whose garments are skinned as the body, barely
 # has. Its captures go to resources/captures/loose; the calibration session is the demo's rig's, generated again
-# there. `snakemake --configfile config/avatar_benchmark/loose.yaml` runs every stage for it (about an hour on 2
-# cores).
+# there. `snakemake --configfile config/avatar_benchmark/loose.yaml` runs every stage for it (about 35 minutes on 2
+# cores). With `--config captures=config/avatar_benchmark/loose_four_poses.tsv` it takes frames 0 to 3 of each action
+# instead, four poses a quarter of the action apart (about 40 minutes).
 captures: config/avatar_benchmark/loose_captures.tsv
 frames_per_job: 2
 synthetic:
