@@ -159,14 +159,15 @@ def _truth_headroom(
         capture = Path(action["capture"])
         true_body = json.loads((capture / "gt" / "body" / f"{frame:06d}.json").read_text())[0]
         truth = read_mesh(capture / "gt" / "meshes" / f"{frame:06d}.ply")
+        rotations = axis_angle_to_matrix(torch.as_tensor(true_body["pose"], dtype=torch.float64))
         output = lbs(
             betas=betas,
             expression=torch.as_tensor(true_body["expression"], dtype=torch.float64),
-            pose=axis_angle_to_matrix(torch.as_tensor(true_body["pose"], dtype=torch.float64))[None],
+            pose=rotations[None],
             translation=torch.as_tensor(true_body["translation"], dtype=torch.float64)[None],
         )
         unposed = lbs.inverse(torch.as_tensor(truth.vertices, dtype=torch.float64)[None], output)[0].numpy()
-        true_rotations.append(axis_angle_to_matrix(torch.as_tensor(true_body["pose"], dtype=torch.float64)).numpy())
+        true_rotations.append(rotations.numpy())
         folds.append(unposed - output.v_shaped[0].numpy() - garments.offsets)  # v_shaped holds the expression
         alignment = world_alignment(
             read_cameras_json(action["cameras"]), read_cameras_json(capture / "gt" / "cameras.json")

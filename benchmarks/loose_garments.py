@@ -23,7 +23,7 @@ import torch
 from smplxlite.body import LBS, load_body_model
 from smplxlite.mesh import adjacency, vertex_normals
 from smplxlite.synthetic import SyntheticSettings
-from smplxlite.synthetic.generate import capture_motion
+from smplxlite.synthetic.generate import capture_motion, clip_length
 from smplxlite.synthetic.subjects import SKIN, dress, garment_weights, subject
 
 
@@ -51,11 +51,14 @@ def main() -> None:
     frames = []  # (action, frame, split, LBS output)
     for row in sheet.itertuples():
         wanted = list(range(int(row.first_frame), int(row.last_frame) + 1))
-        clip = max(settings.preset.frames_per_action, wanted[-1] + 1)
-        motion = capture_motion(settings, body, arguments.subject, row.action, clip, joints)
+        motion = capture_motion(settings, body, arguments.subject, row.action, clip_length(settings, wanted), joints)
         for frame in wanted:
             output = lbs(betas=betas, pose=torch.as_tensor(motion.rotations[frame][None]))
             frames.append((row.action, frame, row.split, output))
+    # the cloth skinned as the body, and its edge lengths, do not depend on the slack
+    clothed = [output.v_shaped + torch.as_tensor(garments.offsets)[None] for _, _, _, output in frames]
+    tight = [lbs.repose(rest, output)[0].numpy() for rest, (_, _, _, output) in zip(clothed, frames)]
+    tight_lengths = [_edge_lengths(points, edges) for points in tight]
     train = np.array([split == "train" for _, _, split, _ in frames])
     print(
         "slack_m\tframes\tweights_s\tmove_rms_mm\tmove_p99_mm\tmove_max_mm\tstretch_p0.1\tstretch_p99.9\toffsets_test_mm"
@@ -65,16 +68,13 @@ def main() -> None:
         weights = torch.as_tensor(garment_weights(body, garments, vertices, slack))
         seconds = time.perf_counter() - start
         moves, stretches, offsets, posed = [], [], [], []
-        for _, _, _, output in frames:
-            clothed = output.v_shaped + torch.as_tensor(garments.offsets)[None]
-            loose, tight = lbs.repose(clothed, output, weights), lbs.repose(clothed, output)
-            moves.append(np.linalg.norm((loose - tight)[0].numpy(), axis=1))
-            lengths = [
-                np.linalg.norm(v[0].numpy()[edges.row] - v[0].numpy()[edges.col], axis=1) for v in (loose, tight)
-            ]
-            stretches.append(lengths[0] / lengths[1])
-            offsets.append((lbs.inverse(loose, output) - clothed)[0].numpy())
-            posed.append(loose[0].numpy())
+        for k, (_, _, _, output) in enumerate(frames):
+            loose = lbs.repose(clothed[k], output, weights)
+            points = loose[0].numpy()
+            moves.append(np.linalg.norm(points - tight[k], axis=1))
+            stretches.append(_edge_lengths(points, edges) / tight_lengths[k])
+            offsets.append((lbs.inverse(loose, output) - clothed[k])[0].numpy())
+            posed.append(points)
         move = np.concatenate([m[dressed] for m in moves])
         stretch = np.concatenate(stretches)
         offsets = np.stack(offsets)
@@ -86,6 +86,11 @@ def main() -> None:
         )
     if arguments.picture:
         _picture(arguments.picture, frames, moves, posed, slack)
+
+
+def _edge_lengths(points: np.ndarray, edges) -> np.ndarray:
+    """Lengths of the mesh edges (a COO adjacency) of vertices points (N, 3)."""
+    return np.linalg.norm(points[edges.row] - points[edges.col], axis=1)
 
 
 def _picture(path: str, frames: list, moves: list, posed: list, slack: float) -> None:

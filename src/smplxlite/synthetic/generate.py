@@ -140,6 +140,12 @@ def capture_motion(
     )
 
 
+def clip_length(settings: SyntheticSettings, frames: list[int]) -> int:
+    """Frames that an action's motion is spread over in a capture of `frames`: the preset's clip, or longer to reach
+    the last frame asked for."""
+    return max(settings.preset.frames_per_action, max(frames) + 1)
+
+
 def generate_calibration(settings: SyntheticSettings, out_dir: str | os.PathLike) -> None:
     """Render a ChArUco calibration session of the rig into out_dir (replaced atomically): the hand-held board's
     poses as views 0 to calibration_views - 1, then one view of the floor board lying at the studio's origin,
@@ -244,8 +250,9 @@ class _Capture:
         self.tolerance = _keypoint_tolerance(body, self.rest_vertices + self.garments.offsets)
         self.carriers = keypoint_carriers(np.asarray(body.keypoint_regressor), np.asarray(body.weights))
         self.detector_bias = detector_bias(settings.detector, np.random.default_rng([settings.seed, 9]))
-        clip = max(settings.preset.frames_per_action, max(self.frames) + 1)
-        self.motion = capture_motion(settings, body, subject_name, action, clip, self.rest_joints)
+        self.motion = capture_motion(
+            settings, body, subject_name, action, clip_length(settings, self.frames), self.rest_joints
+        )
 
     def run(self) -> None:
         self._write_static()
