@@ -329,8 +329,8 @@ def test_a_rig_fits_each_frame_once_per_round_and_is_built_again_from_its_saved_
 
     # the poses as training writes them beside the model, read back: the same rigs, to the bit, without a fit but
     # the driver's frames on this body
-    alone.saved_poses().save(tmp_path / "subject" / RIG_POSES)
-    driver_rig.saved_poses().save(tmp_path / "driver" / RIG_POSES)
+    alone.saved_poses().write(tmp_path / "subject" / RIG_POSES)
+    driver_rig.saved_poses().write(tmp_path / "driver" / RIG_POSES)
     poses, driver_poses = RigPoses.of_avatar(tmp_path / "subject"), RigPoses.of_avatar(tmp_path / "driver")
     assert RigPoses.of_avatar(tmp_path) is None  # a folder without them: the rig fits the poses
     fitted.clear()
@@ -369,6 +369,48 @@ def test_training_lowers_the_loss_logs_the_latent_and_writes_the_model(lite, tmp
     assert len(latent) == 30 * settings.latent_size and {"kl", "mu_variance", "active"} <= set(latent.columns)
     network = load_network(tmp_path / "out" / "model.pt", settings, lite.num_vertices)
     assert network.latent_size == settings.latent_size
+
+
+def test_training_takes_the_poses_that_the_rig_rule_fitted_and_refuses_those_of_other_settings(
+    lite, tmp_path, monkeypatch
+):
+    from smplxlite.avatar import rig as rig_module
+    from smplxlite.avatar.rig import fit_rig_poses
+
+    dataset = toy_dataset(lite)
+    dataset.betas[: len(dataset.frames) // 2, 0] = 0.3  # another shape per action: the fits move the poses
+    save_dataset(tmp_path / "dataset.npz", dataset)
+    settings = dataclasses.replace(SMALL, epochs=1, clothed_pose_rounds=1)
+    poses = fit_rig_poses(tmp_path / "dataset.npz", _lite_path(lite, tmp_path), settings, tmp_path / "rig.npz")
+    assert len(poses.body_rows) == len(poses.clothed_rows) == len(dataset.frames)
+    fitted = []
+    monkeypatch.setattr(rig_module, "fit_pose_to_body", lambda *args, **kwargs: fitted.append(args))
+    train_avatar(
+        tmp_path / "dataset.npz",
+        tmp_path / "lite.npz",
+        views(),
+        settings,
+        tmp_path / "out",
+        tmp_path / "checkpoints",
+        rig_poses_path=tmp_path / "rig.npz",
+    )
+    assert fitted == []  # built from the file, no pose fitted
+    kept = RigPoses.of_avatar(tmp_path / "out")
+    for name in ("body_rows", "body_pose", "body_translation", "clothed_rows", "clothed_pose", "clothed_translation"):
+        assert np.array_equal(getattr(kept, name), getattr(poses, name)), name
+    with pytest.raises(
+        AvatarError, match="clothed_pose_rounds 1, the settings ask for True and 2; rerun the avatar_rig"
+    ):
+        train_avatar(
+            tmp_path / "dataset.npz",
+            tmp_path / "lite.npz",
+            views(),
+            dataclasses.replace(settings, clothed_pose_rounds=2),
+            tmp_path / "other",
+            tmp_path / "checkpoints",
+            rig_poses_path=tmp_path / "rig.npz",
+        )
+    assert not (tmp_path / "other").exists()
 
 
 def test_image_supervision_renders_the_captured_views_and_logs_both_image_terms(lite, tmp_path):

@@ -17,7 +17,7 @@ from tests.workflow_runs import snakemake
 
 TINY = "--configfile=config/tiny/config.yaml"
 # what follows any change to a subject's data: its avatar, the run's tables and the run summary
-AVATAR_AND_TABLES = {"avatar_dataset", "avatar", "avatar_evaluation", "avatar_tables", "avatar_drive"}
+AVATAR_AND_TABLES = {"avatar_dataset", "avatar_rig", "avatar", "avatar_evaluation", "avatar_tables", "avatar_drive"}
 RUN = {"dataset_evaluation", "run_summary", "all"}
 
 
@@ -83,6 +83,21 @@ def test_the_subjects_shape_turned_on_fits_it_and_refits_every_action_with_it(ru
     assert [wildcards for rule, wildcards in jobs if rule == "body_shape"] == [{"subject": "s01"}]
     refit = Counter({"body_fit": 2, "lited": 2, "lited_texture": 2, "evaluation": 2})
     assert rules_of(jobs) == once({"body_shape", "mean_texture"} | AVATAR_AND_TABLES | RUN) + refit
+
+
+@pytest.mark.slow
+def test_a_training_setting_retrains_the_avatar_without_fitting_its_rig_again(run_copy):
+    config = yaml.safe_load((run_copy / "config" / "tiny" / "config.yaml").read_text())
+    changed = run_copy / "config" / "changed.yaml"
+    trained = {"avatar", "avatar_evaluation", "avatar_tables", "avatar_drive", "run_summary", "all"}
+    config["avatar"]["epochs"] = 6
+    changed.write_text(yaml.safe_dump(config))
+    assert rules_of(planned_jobs(run_copy, f"--configfile={changed}")) == once(trained)
+    # a setting of the rig's pose fit fits the poses again, and trains on them
+    config["avatar"]["epochs"] = 5
+    config["avatar"]["clothed_pose_rounds"] = 1
+    changed.write_text(yaml.safe_dump(config))
+    assert rules_of(planned_jobs(run_copy, f"--configfile={changed}")) == once(trained | {"avatar_rig"})
 
 
 @pytest.mark.slow

@@ -85,11 +85,11 @@ def test_tiny_config_through_slurm_gives_the_outputs_of_a_local_run(tiny_run_inp
     submitted = re.findall(r"has been submitted with SLURM jobid (\d+)", log)
     jobs = int(re.search(r"^total\s+(\d+)$", log, flags=re.MULTILINE).group(1))
     # the per-chunk chains go as group jobs (both actions' 14 capture jobs in one, their 4 Lite-D jobs in another),
-    # the table rules and the run summary run on the submitting side: 32 jobs, 12 submissions (the calibration, 2
-    # body fits, 2 evaluations, the mean texture, the avatar's dataset, training and evaluation, the driving, and
-    # the 2 groups)
+    # the table rules and the run summary run on the submitting side: 33 jobs, 13 submissions (the calibration, 2
+    # body fits, 2 evaluations, the mean texture, the avatar's dataset, its rig's poses, training and evaluation, the
+    # driving, and the 2 groups)
     assert "Group job capture" in log and "Group job fit" in log
-    assert (jobs, len(submitted)) == (32, 12), log[-20000:]
+    assert (jobs, len(submitted)) == (33, 13), log[-20000:]
     assert re.search(r"localrule avatar_tables:", log)
     # avatar training asked for the GPU partition and a GPU; SLURM gave it one, the job saw no CUDA device
     avatar = log[log.index("rule avatar:") :]

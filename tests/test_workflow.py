@@ -9,6 +9,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 import yaml
@@ -82,7 +83,7 @@ def test_paper_preset_dry_run_builds_the_full_job_graph(workdir):
     assert counts["capture_check"] == str(75 * 200 // 20)
     assert counts["scan_texture"] == counts["lited_texture"] == str(75 * 200 // 20)
     assert counts["evaluation"] == "75" and counts["mean_texture"] == "5" and counts["dataset_evaluation"] == "1"
-    assert counts["avatar_dataset"] == counts["avatar"] == counts["avatar_evaluation"] == "5"
+    assert counts["avatar_dataset"] == counts["avatar_rig"] == counts["avatar"] == counts["avatar_evaluation"] == "5"
     assert counts["avatar_tables"] == counts["avatar_drive"] == "1" and "avatar_ablation" not in counts
 
 
@@ -140,6 +141,10 @@ def test_tiny_config_runs_from_captures_to_avatars_and_evaluation_then_reruns_no
     avatar = read_summary(workdir / "results" / "s01" / "avatar", "avatar_training")
     assert len(avatar) == 5 * 3 * 3 and avatar.loss.notna().all()  # epochs x training frames x training cameras
     assert (workdir / "results" / "s01" / "avatar" / "model.pt").is_file()
+    # training took the poses that avatar_rig fitted, and wrote them beside the model for the evaluation
+    fitted = np.load(workdir / "results" / "s01" / "avatar_data" / "rig.npz")
+    kept = np.load(workdir / "results" / "s01" / "avatar" / "rig.npz")
+    assert sorted(fitted.files) == sorted(kept.files) and all(np.array_equal(fitted[k], kept[k]) for k in fitted.files)
     assert not (workdir / "results" / "s01" / "avatar_checkpoints" / "last.pt").exists()  # removed once trained
     avatar_views = read_summary(workdir / "results" / "s01" / "avatar_evaluation", "avatar_views")
     assert len(avatar_views) == 2 * 3 * 4 * 4  # actions x frames x modes x RGB cameras

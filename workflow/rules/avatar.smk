@@ -1,6 +1,6 @@
-# Stage 13 (docs/avatar.md): the CVAE drivable avatar per subject: its dataset from the pipeline's own outputs,
-# training, evaluation against the oracle and the naive avatar, the run's tables, every avatar driven by one sequence,
-# and the supervision ablation of the appendix when avatar.ablation is set.
+# Stage 13 (docs/avatar.md): the CVAE drivable avatar per subject: its dataset from the pipeline's own outputs, the
+# poses of its rig, training, evaluation against the oracle and the naive avatar, the run's tables, every avatar driven
+# by one sequence, and the supervision ablation of the appendix when avatar.ablation is set.
 
 
 rule avatar_dataset:
@@ -33,9 +33,35 @@ rule avatar_dataset:
         "../scripts/avatar_dataset.py"
 
 
+# the rig's fitted poses apart from training: they depend on the dataset and the rig's settings only, so a change of
+# the losses, the epochs or the supervision (and the ablation's three trainings) does not fit them again
+rule avatar_rig:
+    input:
+        dataset="results/{subject}/avatar_data/dataset.npz",
+        lite_model=lite_model_file(),
+    output:
+        poses="results/{subject}/avatar_data/rig.npz",
+    log:
+        "logs/{subject}/avatar_rig.log",
+    benchmark:
+        "results/benchmarks/{subject}/avatar_rig.tsv"
+    conda:
+        "../../envs/smplxlite.yaml"
+    threads: 2
+    resources:
+        mem_mb=measured_mem_mb("avatar_rig"),
+        runtime=measured_runtime("avatar_rig"),
+    params:
+        settings=avatar_rig_settings,
+        device=lookup(within=config, dpath="device"),
+    script:
+        "../scripts/avatar_rig.py"
+
+
 rule avatar:
     input:
         dataset="results/{subject}/avatar_data/dataset.npz",
+        rig="results/{subject}/avatar_data/rig.npz",
         lite_model=lite_model_file(),
         cameras=subject_calibrations,
         segmentation=subject_chunks("results/{subject}/{action}/segmentation/{chunk}"),

@@ -531,6 +531,15 @@ def avatar_training_settings(wildcards):
     }
 
 
+# smplxlite.avatar.train's RIG_SETTINGS that the rig's fitted poses depend on (the shading does not change them)
+RIG_POSE_KEYS = ("refit_pose", "clothed_pose_rounds")
+
+
+def avatar_rig_settings(wildcards):
+    """The avatar settings that the rig's fitted poses depend on: changing any other reruns training, not the fit."""
+    return {key: config["avatar"][key] for key in RIG_POSE_KEYS}
+
+
 def drive_calibration(sequence):
     """cameras.json of the calibration of the driving sequence (subject, action)."""
     return calibration_file(SimpleNamespace(subject=sequence[0], action=sequence[1]))

@@ -9,4 +9,4 @@ with log_to(snakemake.log[0]):
         settings = settings.for_supervision(snakemake.params.supervision)
     views = training_views(snakemake.params.actions, tuple(snakemake.params.holdout_views))
     train_avatar(snakemake.input.dataset, snakemake.input.lite_model, views, settings, snakemake.output.avatar,
-                 snakemake.params.checkpoints)
+                 snakemake.params.checkpoints, rig_poses_path=snakemake.input.rig)

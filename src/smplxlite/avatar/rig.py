@@ -23,14 +23,18 @@ clothed surface, as the scan shows it, and the offsets keep what no articulation
 driver's poses as the driver's own rig finds them, and fits the subject's body to the driver's body in them, so that
 a frame driven and the same frame evaluated are posed alike.
 
-The fitted poses are the costly part of a rig (about 0.6 s per frame and round on 2 cores). Training writes them
-beside the model (`RigPoses`, RIG_POSES), and the evaluation and the driving build their rigs from them without
-fitting: the same poses, template and light as the training's rig, to the bit.
+The fitted poses are the costly part of a rig (about 0.6 s per frame and round on 2 cores). The rule avatar_rig fits
+them once per subject (`fit_rig_poses`), for every frame of its dataset, and writes them (`RigPoses`); training builds
+its rig from that file, so that a training rerun with other losses, epochs or supervision, and the ablation's three
+trainings, do not fit them again. Training writes them beside the model (RIG_POSES), and the evaluation and the
+driving build their rigs from them without fitting: the same poses, template and light as the training's rig, to the
+bit.
 """
 
 from __future__ import annotations
 
 import logging
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -44,6 +48,7 @@ from smplxlite.avatar.model import AvatarCVAE
 from smplxlite.avatar.shading import Irradiance, fit_irradiance, relight_ratio
 from smplxlite.body.lbs import LBS, LBSOutput
 from smplxlite.body.model import BodyModel
+from smplxlite.logs import Progress
 from smplxlite.mesh import adjacency, uniform_laplacian, vertex_normals
 
 if TYPE_CHECKING:
@@ -62,6 +67,8 @@ POSE_LEARNING_RATE = 0.01
 POSE_PLACED = 1e-4
 # the file of an avatar folder that holds the poses its training's rig fitted (`RigPoses`)
 RIG_POSES = "rig.npz"
+# what makes poses of the subject's current dataset and settings: the rule that fits them, then the training
+RERUN_RIG = "rerun the avatar_rig and avatar rules"
 
 
 @dataclass
@@ -102,7 +109,7 @@ class RigPoses:
     clothed_pose: np.ndarray
     clothed_translation: np.ndarray
 
-    def save(self, path) -> None:
+    def write(self, path) -> None:
         """Write the poses to `path` (.npz) atomically."""
         from smplxlite.io.atomic import atomic_path
 
@@ -112,7 +119,7 @@ class RigPoses:
     @classmethod
     def load(cls, path) -> "RigPoses":
         """The poses in `path`; a file that is not one is an AvatarError naming it."""
-        values = read_arrays(path, cls.__annotations__, "a rig's poses", "rerun the avatar rule")
+        values = read_arrays(path, cls.__annotations__, "a rig's poses", RERUN_RIG)
         values["refit_pose"] = bool(values["refit_pose"])
         values["clothed_pose_rounds"] = int(values["clothed_pose_rounds"])
         values["dataset"] = str(values["dataset"])
@@ -131,12 +138,11 @@ class RigPoses:
         """Refuse, with the reason, poses of another dataset, of other settings, of other shapes, or without every row
         of `rows`."""
         if self.dataset != dataset_key(dataset):
-            raise AvatarError("the rig's poses were fitted on another dataset; rerun the avatar rule")
+            raise AvatarError(f"the rig's poses were fitted on another dataset; {RERUN_RIG}")
         if (self.refit_pose, self.clothed_pose_rounds) != (refit_pose, clothed_pose_rounds):
             raise AvatarError(
                 f"the rig's poses were fitted with refit_pose {self.refit_pose} and clothed_pose_rounds "
-                f"{self.clothed_pose_rounds}, the settings ask for {refit_pose} and {clothed_pose_rounds}; rerun the "
-                "avatar rule"
+                f"{self.clothed_pose_rounds}, the settings ask for {refit_pose} and {clothed_pose_rounds}; {RERUN_RIG}"
             )
         joints = dataset.pose.shape[1]
         for name, held, wanted in (
@@ -411,6 +417,7 @@ class AvatarRig:
         the frame's posed Lite-D fit (`fit_pose_to_body` with the offsets), from the pose it has now; the frames are
         taken from `own`, the rig's own frames in their current poses, where it holds them."""
         fitted = {}
+        progress = Progress("the rig's poses with the clothed template, frames", len(rows), log)
         for start in range(0, len(rows), 64):
             part = rows[start : start + 64]
             frames = self._training_frames(dataset, part, own) or self._subject_frames(dataset, part, targets=True)
@@ -420,6 +427,7 @@ class AvatarRig:
                 self.lbs, betas, expression, frames.pose, frames.translation, frames.target, self.template_offsets
             )
             fitted.update({int(row): (poses[i], translations[i]) for i, row in enumerate(part)})
+            progress.step(len(part))
         self._clothed_poses.update(fitted)
 
     def _template_offsets(self, dataset: AvatarDataset, train: np.ndarray, own: SubjectFrames | None) -> torch.Tensor:
@@ -546,6 +554,40 @@ class AvatarRig:
     def residual_for(self, network: AvatarCVAE, prediction: Prediction, index, centres: torch.Tensor) -> torch.Tensor:
         """The texture residual (B, 3, S, S) of an already decoded batch seen from other camera centres (B, 3)."""
         return network.texture(prediction.hidden, self.view(np.atleast_1d(index), centres))
+
+
+def fit_rig_poses(dataset_path, lite_model_path, settings: "AvatarSettings", out_path) -> RigPoses:
+    """Fit the poses of the subject's rig (its `refit_pose` and `clothed_pose_rounds`; `AvatarRig`) for every frame of
+    the dataset at `dataset_path` on the Lite model at `lite_model_path`, and write them to `out_path` (.npz,
+    atomically): the rule avatar_rig, whose file training takes. The rig's light is not fitted here: it depends on
+    the shading setting, not on the poses' fit, and training recomputes it from the poses. Returns the poses."""
+    from smplxlite.avatar.data import load_dataset
+    from smplxlite.body.model import load_body_model
+
+    dataset = load_dataset(dataset_path)
+    started = time.perf_counter()
+    log.info(
+        "fitting the rig's poses of %d frames (refit_pose %s, clothed_pose_rounds %d)",
+        len(dataset.frames),
+        settings.refit_pose,
+        settings.clothed_pose_rounds,
+    )
+    rig = AvatarRig(
+        load_body_model(lite_model_path),
+        dataset,
+        settings.torch_device(),
+        refit_pose=settings.refit_pose,
+        clothed_pose_rounds=settings.clothed_pose_rounds,
+    )
+    poses = rig.saved_poses()
+    poses.write(out_path)
+    log.info(
+        "fitted in %.1f s: %d body poses, %d clothed poses",
+        time.perf_counter() - started,
+        len(poses.body_rows),
+        len(poses.clothed_rows),
+    )
+    return poses
 
 
 def fit_pose_to_body(

@@ -33,7 +33,7 @@ import torch
 from smplxlite.avatar import AvatarError, AvatarSettings
 from smplxlite.avatar.data import check_uv_size, dataset_key, load_dataset, segmentation_folder
 from smplxlite.avatar.model import AvatarCVAE, kl_per_dimension
-from smplxlite.avatar.rig import RIG_POSES, AvatarRig
+from smplxlite.avatar.rig import RIG_POSES, AvatarRig, RigPoses
 from smplxlite.body.model import load_body_model
 from smplxlite.logs import Progress
 
@@ -86,16 +86,23 @@ def training_views(actions: list[dict], holdout_views: tuple[str, ...]) -> Train
 
 
 def train_avatar(
-    dataset_path, lite_model_path, training: TrainingViews, settings: AvatarSettings, out_dir, checkpoint_dir
+    dataset_path,
+    lite_model_path,
+    training: TrainingViews,
+    settings: AvatarSettings,
+    out_dir,
+    checkpoint_dir,
+    rig_poses_path=None,
 ) -> dict:
-    """Train the CVAE of one subject on the `train` frames of its dataset (`smplxlite.avatar.data`). Writes
-    out_dir/model.pt (weights, sizes, settings, template), out_dir/training.tsv (per step: losses, learning rate,
-    seconds), out_dir/latent.tsv (per epoch and latent dimension: KL in nats, posterior-mean variance, active) and
-    out_dir/rig.npz (the poses that the rig fitted, `RigPoses`, which the evaluation and the driving read instead of
-    fitting them again), atomically as one folder; checkpoints go to checkpoint_dir/last.pt every `checkpoint_every`
-    steps and at each epoch's end, and a rerun resumes from there when the settings and the dataset are those of the
-    checkpoint; the checkpoint is removed once the model is written. A non-finite loss stops training with the step and
-    the last good checkpoint named. Returns the final row."""
+    """Train the CVAE of one subject on the `train` frames of its dataset (`smplxlite.avatar.data`), its rig built from
+    the poses in `rig_poses_path` (`RigPoses`, as the rule avatar_rig writes them; refused when they are of another
+    dataset or other settings) or, when None, fitted here. Writes out_dir/model.pt (weights, sizes, settings, template),
+    out_dir/training.tsv (per step: losses, learning rate, seconds), out_dir/latent.tsv (per epoch and latent dimension:
+    KL in nats, posterior-mean variance, active) and out_dir/rig.npz (the poses that the rig fitted, `RigPoses`, which
+    the evaluation and the driving read instead of fitting them again), atomically as one folder; checkpoints go to
+    checkpoint_dir/last.pt every `checkpoint_every` steps and at each epoch's end, and a rerun resumes from there when
+    the settings and the dataset are those of the checkpoint; the checkpoint is removed once the model is written. A
+    non-finite loss stops training with the step and the last good checkpoint named. Returns the final row."""
     from smplxlite.io.atomic import atomic_folder, atomic_path
     from smplxlite.io.tables import write_summary
 
@@ -104,7 +111,8 @@ def train_avatar(
     dataset = load_dataset(dataset_path)
     check_uv_size(dataset, dataset_path, settings.uv_size)
     model = load_body_model(lite_model_path)
-    rig = AvatarRig.from_settings(model, dataset, settings, device)
+    poses = None if rig_poses_path is None else RigPoses.load(rig_poses_path)
+    rig = AvatarRig.from_settings(model, dataset, settings, device, poses=poses)
     train_rows = dataset.rows("train")
     names = sorted(training.cameras)
     if not names:
@@ -206,7 +214,7 @@ def train_avatar(
                 },
                 temporary,
             )
-        rig.saved_poses().save(staging / RIG_POSES)
+        rig.saved_poses().write(staging / RIG_POSES)
         write_summary(staging, "avatar_training", rows)
         write_summary(staging, "avatar_latent", latent_rows)
     # the model is written: a later rerun (changed code, say) trains again instead of returning this run's model
