@@ -132,9 +132,10 @@ def _truth_headroom(
     skinning in its true pose, less the garments' rest offsets: the generator's folds, and the loose garments' own
     skinning where `garment_slack` is set) of the test frames about the training frames' mean, the most that any
     geometry driven by the pose can learn; the same for the naive avatar's miss, the fits' rest-pose offsets on the
-    rig's body (`_offset_headroom`), for comparison; and the chamfer distance (mm) to the true clothed surface of the
-    naive avatar's posed mesh and of each frame's Lite-D fit, the truth moved into the calibrated world by the rigid
-    alignment of the camera centres, on the test and on the training frames."""
+    rig's body (`_offset_headroom`), for comparison, and the same after the true pose's linear map; and the chamfer
+    distance (mm) to the true clothed surface of the naive avatar's posed mesh and of each frame's Lite-D fit, the truth
+    moved into the calibrated world by the rigid alignment of the camera centres, on the test and on the training
+    frames."""
     from smplxlite.body.lbs import LBS, axis_angle_to_matrix
     from smplxlite.io.cameras import read_cameras_json
     from smplxlite.io.meshes import Mesh, read_mesh
@@ -188,6 +189,12 @@ def _truth_headroom(
     for ridge, mm in _linear_map_rms(flat, np.stack(true_rotations), train, test, (0.01, 0.1, 1.0, 10.0)):
         rows.append((f"the same after the true pose's linear map, ridge {ridge:g}", "test", mm))
     rows += [(part, "test", mm) for part, ridge, mm in _offset_headroom(rig, dataset)[:1]]
+    # whether the true pose, where the rig's fitted poses do not, predicts the fits' offsets in the rig's poses
+    fitted = rig.offsets.numpy().reshape(len(dataset.frames), -1)
+    for ridge, mm in _linear_map_rms(fitted, np.stack(true_rotations), train, test, (1.0, 10.0, 100.0)):
+        rows.append(
+            (f"the fits' offsets in the rig's poses after the true pose's linear map, ridge {ridge:g}", "test", mm)
+        )
     for name, values in distances.items():
         for split, selected in (("test", test), ("train", train)):
             rows.append(
