@@ -142,7 +142,7 @@ def _truth_headroom(
     from smplxlite.mesh import vertex_normals
     from smplxlite.metrics import chamfer
     from smplxlite.scoring import world_alignment
-    from smplxlite.synthetic.subjects import dress, subject
+    from smplxlite.synthetic.subjects import BOTTOM, TOP, dress, subject
 
     body = load_body_model(anny_path)
     person = subject(subject_name)
@@ -155,6 +155,7 @@ def _truth_headroom(
     by_action = {a["action"]: a for a in actions}
     rig = AvatarRig.from_settings(model, dataset, AvatarSettings())
     folds, true_rotations, distances = [], [], {"naive": [], "Lite-D fit": []}
+    materials = {"the dataset's Lite-D vertices": [], "the naive avatar's vertices": []}
     for row in range(len(dataset.frames)):
         action, frame = by_action[str(dataset.actions[row])], int(dataset.frames[row])
         capture = Path(action["capture"])
@@ -179,6 +180,9 @@ def _truth_headroom(
         fit = read_mesh(next((results / subject_name / action["action"] / "lited_textured").glob(f"*/{frame:06d}.obj")))
         for name, mesh in (("naive", Mesh(naive, np.asarray(model.f))), ("Lite-D fit", fit)):
             distances[name].append(chamfer(mesh, truth, samples=20000)["chamfer_mm"])
+        rest_truth = vertices + garments.offsets
+        for name, points in zip(materials, (rig.target[row].numpy(), naive)):
+            materials[name].append(_material_points(points, truth.vertices, truth.faces, rest_truth, garments.labels))
     folds = np.stack(folds)
     train, test = dataset.rows("train"), dataset.rows("test")
     rms = lambda error: 1000 * float(np.sqrt((error**2).sum(-1).mean()))  # noqa: E731
@@ -195,6 +199,14 @@ def _truth_headroom(
         rows.append(
             (f"the fits' offsets in the rig's poses after the true pose's linear map, ridge {ridge:g}", "test", mm)
         )
+    # where on the true cloth each vertex lies, frame by frame: its spread over the training frames is the slide
+    for name, values in materials.items():
+        points, labels = np.stack([v[0] for v in values])[train], values[0][1]
+        slide = 1000 * np.linalg.norm(points - np.median(points, 0), axis=-1)
+        for part, label in (("shirt", TOP), ("trousers", BOTTOM)):
+            for statistic in (50, 90):
+                value = float(np.percentile(slide[:, labels == label], statistic))
+                rows.append((f"slide of {name} over the true {part}, percentile {statistic}", "train", value))
     for name, values in distances.items():
         for split, selected in (("test", test), ("train", train)):
             rows.append(
@@ -205,6 +217,24 @@ def _truth_headroom(
                 )
             )
     return rows
+
+
+def _material_points(points, truth_vertices, truth_faces, truth_rest, labels) -> tuple[np.ndarray, np.ndarray]:
+    """((P, 3), (P,)) the material point of each of `points` (P, 3): its closest point on the true clothed mesh
+    (vertices, faces) carried to the true mesh's rest pose (`truth_rest`, the dressed rest vertices), metres; and the
+    garment label (`labels`, per true vertex) of the nearest corner."""
+    import open3d as o3d
+
+    scene = o3d.t.geometry.RaycastingScene()
+    scene.add_triangles(
+        o3d.core.Tensor(np.asarray(truth_vertices, np.float32)), o3d.core.Tensor(np.asarray(truth_faces, np.uint32))
+    )
+    closest = scene.compute_closest_points(o3d.core.Tensor(np.asarray(points, np.float32)))
+    corners = np.asarray(truth_faces)[closest["primitive_ids"].numpy()]
+    u, v = closest["primitive_uvs"].numpy().T
+    weights = np.stack([1 - u - v, u, v], 1)
+    nearest = corners[np.arange(len(corners)), weights.argmax(1)]
+    return (truth_rest[corners] * weights[..., None]).sum(1), np.asarray(labels)[nearest]
 
 
 def _offset_headroom(rig: AvatarRig, dataset: AvatarDataset) -> list[tuple[str, str, float]]:
@@ -308,7 +338,6 @@ def _relit_naive(results: Path, subject: str, lite_path: str, actions: list[dict
             lite_path,
             evaluation_actions,
             tuple(TextureSettings().holdout_views),
-            data / "mean_texture.png",
             settings,
             Path(temporary) / "evaluation",
         )

@@ -81,6 +81,7 @@ def toy_dataset(model, frames: int = 4, seed: int = 0) -> AvatarDataset:
         seen=np.ones((frames, SIZE, SIZE), bool),
         mean_texture=(textures[:-1].mean(0) / 255).astype(np.float32),
         uv_mask=np.ones((SIZE, SIZE), bool),
+        mean_texture_full=(textures[:-1].mean(0) / 255).astype(np.float32),
         skipped=np.array([], dtype=str),
     )
 
@@ -564,6 +565,14 @@ def test_a_frame_without_a_texture_is_skipped_and_counted(lite, tmp_path):
     assert list(dataset.frames) == [0, 2] and list(dataset.skipped) == ["greeting/1"]
     assert load_dataset(tmp_path / "dataset.npz").texture.shape == (2, SIZE, SIZE, 3)
     assert not dataset.face_valid.any()  # no triangulation folder: no face keypoints, not a failure
+    assert dataset.mean_texture_full.shape == (64, 64, 3)
+    # textures without a feature to align: the alignment moves neither texels nor vertices
+    aligned = build_dataset(
+        "s01", [action], lite, tmp_path / "mean", SIZE, tmp_path / "aligned.npz", alignment_rounds=2
+    )
+    np.testing.assert_allclose(aligned.offsets, dataset.offsets, atol=1e-7)
+    np.testing.assert_array_equal(aligned.texture, dataset.texture)
+    np.testing.assert_allclose(aligned.mean_texture_full, dataset.mean_texture_full, atol=1e-6)
 
 
 def test_the_workflow_lists_the_avatar_keys_and_supervisions_of_the_library():

@@ -29,6 +29,7 @@ rule avatar_dataset:
         actions=avatar_actions,
         mean_texture_dir=subpath(input.mean_texture, parent=True),
         uv_size=lookup(within=config, dpath="avatar/uv_size"),
+        alignment_rounds=lookup(within=config, dpath="avatar/texture_alignment"),
     script:
         "../scripts/avatar_dataset.py"
 
@@ -94,8 +95,6 @@ rule avatar_evaluation:
     input:
         dataset="results/{subject}/avatar_data/dataset.npz",
         avatar="results/{subject}/avatar",
-        mean_texture="results/{subject}/avatar_data/mean_texture.png",
-        uv_mask="results/{subject}/avatar_data/uv_mask.png",
         lite_model=lite_model_file(),
         cameras=subject_calibrations,
         segmentation=subject_chunks("results/{subject}/{action}/segmentation/{chunk}"),
@@ -155,8 +154,6 @@ use rule avatar_evaluation as avatar_ablation_evaluation with:
     input:
         dataset="results/{subject}/avatar_data/dataset.npz",
         avatar="results/{subject}/avatar_ablation/{supervision}/avatar",
-        mean_texture="results/{subject}/avatar_data/mean_texture.png",
-        uv_mask="results/{subject}/avatar_data/uv_mask.png",
         lite_model=lite_model_file(),
         cameras=subject_calibrations,
         segmentation=subject_chunks("results/{subject}/{action}/segmentation/{chunk}"),
@@ -218,13 +215,6 @@ if DRIVE is not None:
                 "results/{subject}/avatar_data/dataset.npz", subject=avatar_subjects()
             ),
             avatars=expand("results/{subject}/avatar", subject=avatar_subjects()),
-            mean_textures=expand(
-                "results/{subject}/avatar_data/mean_texture.png",
-                subject=avatar_subjects(),
-            ),
-            uv_masks=expand(
-                "results/{subject}/avatar_data/uv_mask.png", subject=avatar_subjects()
-            ),
             cameras=drive_calibration(DRIVE),
             lite_model=lite_model_file(),
         output:

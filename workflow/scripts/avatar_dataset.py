@@ -9,4 +9,5 @@ with log_to(snakemake.log[0]):
         for a in snakemake.params.actions
     ]
     build_dataset(snakemake.wildcards.subject, actions, load_body_model(snakemake.input.lite_model),
-                  snakemake.params.mean_texture_dir, snakemake.params.uv_size, snakemake.output.dataset)
+                  snakemake.params.mean_texture_dir, snakemake.params.uv_size, snakemake.output.dataset,
+                  alignment_rounds=snakemake.params.alignment_rounds)

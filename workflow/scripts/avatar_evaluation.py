@@ -8,5 +8,5 @@ with log_to(snakemake.log[0]):
     actions = [EvaluationAction(a["action"], a["split"], a["capture"], a["cameras"], a["segmentation"],
                                 a["lited_textured"]) for a in snakemake.params.actions]
     evaluate_avatar(snakemake.input.dataset, snakemake.input.avatar, snakemake.input.lite_model, actions,
-                    tuple(snakemake.params.holdout_views), snakemake.input.mean_texture, settings,
+                    tuple(snakemake.params.holdout_views), settings,
                     snakemake.output.evaluation)

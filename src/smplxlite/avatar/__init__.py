@@ -65,7 +65,8 @@ class AvatarSettings:
     shading: whether the mean texture is re-lit per pose by the subject's light (`smplxlite.avatar.shading`);
     refit_pose: whether each frame's pose is fitted on the subject's one body (`smplxlite.avatar.rig`);
     clothed_pose_rounds: rounds of fitting each of the subject's frames' pose with its clothed template to the frame's
-    Lite-D fit, the template recomputed after each (0: the body fit's pose);
+    Lite-D fit, the template recomputed after each (0: the body fit's pose); texture_alignment: rounds of aligning
+    each frame's texture and offsets to the mean texture when the dataset is built (`smplxlite.avatar.align`, 0: off);
     checkpoint_every: steps between checkpoints; drive_subject, drive_action, drive_camera, drive_frames: the
     sequence that drives every avatar ('' : the first test action, the first camera; 0: all frames); ablation:
     whether the run trains the supervision ablation; device: 'auto', 'cpu' or 'cuda'; seed."""
@@ -91,6 +92,7 @@ class AvatarSettings:
     shading: bool
     refit_pose: bool
     clothed_pose_rounds: int
+    texture_alignment: int
     checkpoint_every: int
     drive_subject: str
     drive_action: str

@@ -6,17 +6,23 @@ vertices, K joints, S = `avatar.uv_size`:
 
     actions (F,) text, split (F,) text ('train'/'test'), frames (F,) int32      which frame each row is
     v_shaped (F, N, 3) float32       the rest-pose body of the frame's action (its body fit's betas), metres
-    offsets (F, N, 3) float32        D of Eq. 4 (written by Lite-D): G_i = v_shaped + offsets
+    offsets (F, N, 3) float32        D of Eq. 4 (written by Lite-D; aligned, below): G_i = v_shaped + offsets
     betas (F, B), expression (F, E), pose (F, K, 3) axis-angle, transl (F, 3)    the body fit of the frame
     face (F, 51, 3) float32, face_valid (F, 51) bool   triangulated face keypoints in the head joint's rest frame
     texture (F, S, S, 3) uint8, seen (F, S, S) bool    the Lite-D texture at S and the texels its views saw
     mean_texture (S, S, 3) float32, uv_mask (S, S) bool     the subject's mean texture (unseen texels filled,
-                                     `filled_mean_texture`) and M_T at S
+                                     `filled_texture`) and M_T at S
+    mean_texture_full (H, W, 3) float32    the same mean texture at the Lite-D textures' resolution, which the
+                                     naive avatar and the network's texture render with
     skipped (A,) text                frames without a Lite-D texture, '<action>/<frame>', counted and left out
 
 The avatar's rig (`smplxlite.avatar.rig`) puts every frame on the subject's one body, the mean of its training frames'
 betas (the subject's shape that every body fit holds, or their mean where each action fits its own), and averages the
 training frames' offsets on that body into the naive avatar's geometry and the CVAE's template.
+
+With `avatar.texture_alignment` rounds (`smplxlite.avatar.align`) each frame's texture, seen texels and offsets are
+aligned to the subject's mean texture before they are stored: the same surface showing the same colours, with each
+vertex and texel where the mean shows the same material, and the mean texture is that of the aligned training frames.
 """
 
 from __future__ import annotations
@@ -31,6 +37,7 @@ import numpy as np
 import torch
 
 from smplxlite.avatar import AvatarError
+from smplxlite.avatar.align import UVFlowAligner
 from smplxlite.body.keypoints import FACE
 from smplxlite.body.lbs import LBS, axis_angle_to_matrix
 from smplxlite.body.model import BodyModel
@@ -76,6 +83,7 @@ class AvatarDataset:
     seen: np.ndarray
     mean_texture: np.ndarray
     uv_mask: np.ndarray
+    mean_texture_full: np.ndarray
     skipped: np.ndarray
 
     @property
@@ -149,11 +157,20 @@ def read_arrays(path, names, what: str, remedy: str) -> dict[str, np.ndarray]:
 
 
 def build_dataset(
-    subject: str, actions: list[ActionInputs], model: BodyModel, mean_texture_dir, uv_size: int, out_path
+    subject: str,
+    actions: list[ActionInputs],
+    model: BodyModel,
+    mean_texture_dir,
+    uv_size: int,
+    out_path,
+    alignment_rounds: int = 0,
 ) -> AvatarDataset:
     """The dataset of `subject` from the pipeline's own outputs (stages 7, 8, 10, 11; never gt/): every frame of
-    `actions` that has a Lite-D fit and texture, at UV size `uv_size`. A frame without a texture is skipped and
-    counted; a subject with no training frame left is an AvatarError naming it. Writes `out_path`."""
+    `actions` that has a Lite-D fit and texture, at UV size `uv_size`. With `alignment_rounds` > 0 each frame's
+    texture and offsets are aligned to the subject's mean texture (`smplxlite.avatar.align`), the mean taken again
+    from the aligned training frames after each round, and the dataset's mean texture is the aligned one. A frame
+    without a texture is skipped and counted; a subject with no training frame left is an AvatarError naming it.
+    Writes `out_path`."""
     import cv2
 
     from smplxlite.io.body_fit import read_body_fit
@@ -162,9 +179,21 @@ def build_dataset(
 
     if not any(action.split == "train" for action in actions):
         raise AvatarError(f"subject {subject}: no action with split 'train' in captures.tsv; its avatar needs one")
+    mean = read_image(Path(mean_texture_dir) / "mean_texture.png")[:, :, :3]
+    mean_seen = read_image(Path(mean_texture_dir) / "uv_mask.png")[:, :, 0] > 0.5
+    aligner = None
+    if alignment_rounds > 0:
+        size = mean.shape[0]
+        aligner = UVFlowAligner(model.vt, model.ft, model.f, size, max_shift=size / 32)
+        for round_ in range(alignment_rounds - 1):  # the earlier rounds only sharpen the mean that frames align to
+            mean, mean_seen = _aligned_mean(aligner, mean, _training_textures(actions))
+            log.info("subject %s: texture alignment round %d of %d", subject, round_ + 1, alignment_rounds)
+        reference, aligned_total, aligned_count = mean, np.zeros(mean.shape), np.zeros(mean.shape[:2])
+        flow_lengths = []
     lbs = LBS(model, torch.float64)
     head = _joint_index(model, HEAD_JOINT)
-    columns = {name: [] for name in AvatarDataset.__annotations__ if name not in ("mean_texture", "uv_mask", "skipped")}
+    kept = ("mean_texture", "uv_mask", "mean_texture_full", "skipped")
+    columns = {name: [] for name in AvatarDataset.__annotations__ if name not in kept}
     skipped = []
     for action in actions:
         fit = read_body_fit(Path(action.body_fit) / "fit.npz")
@@ -192,7 +221,16 @@ def build_dataset(
                 as_tensor(fit.betas), as_tensor(fit.expression[at]), as_tensor(fit.pose[at]), as_tensor(fit.transl[at])
             )
             texture = read_image(Path(textured_dir) / f"{frame:06d}.png")[:, :, :3]
-            seen = read_image(Path(textured_dir) / f"{frame:06d}_seen.png")[:, :, 0]
+            seen = read_image(Path(textured_dir) / f"{frame:06d}_seen.png")[:, :, 0] > 0.5
+            if aligner is not None:
+                flow = aligner.flow(reference, texture)
+                texture, seen = aligner.warp(texture, seen, flow)
+                rest = posed.v_shaped[0].numpy() + offsets
+                offsets = (aligner.move_vertices(rest, flow) - posed.v_shaped[0].numpy()).astype(np.float32)
+                flow_lengths.append(float(np.sqrt((flow[aligner.covered] ** 2).sum(-1).mean())))
+                if action.split == "train":
+                    aligned_total += texture * seen[..., None]
+                    aligned_count += seen
             columns["actions"].append(action.action)
             columns["split"].append(action.split)
             columns["frames"].append(frame)
@@ -208,11 +246,19 @@ def build_dataset(
             columns["face"].append(face)
             columns["face_valid"].append(valid)
             columns["texture"].append(_resize(texture, uv_size, cv2.INTER_AREA))
-            columns["seen"].append(_resize(seen, uv_size, cv2.INTER_AREA) > 0.99)
+            columns["seen"].append(_resize(seen.astype(np.float32), uv_size, cv2.INTER_AREA) > 0.99)
     if not any(split == "train" for split in columns["split"]):
         raise AvatarError(f"subject {subject}: none of its training frames has a Lite-D texture; no avatar")
-    mean = filled_mean_texture(model, mean_texture_dir)
-    uv_mask = read_image(Path(mean_texture_dir) / "uv_mask.png")[:, :, 0]
+    if aligner is not None:
+        mean_seen = aligned_count > 0
+        mean = np.where(mean_seen[..., None], aligned_total / np.maximum(aligned_count, 1)[..., None], 0.0)
+        log.info(
+            "subject %s: textures aligned to the mean, %d round(s), flow %.2f texels RMS per frame (median)",
+            subject,
+            alignment_rounds,
+            float(np.median(flow_lengths)),
+        )
+    mean_full = filled_texture(model, mean, mean_seen, mean_texture_dir)
     arrays = {name: np.asarray(values) for name, values in columns.items()}
     arrays["texture"] = np.rint(np.clip(arrays["texture"], 0, 1) * 255).astype(np.uint8)
     for name in ("v_shaped", "offsets", "betas", "expression", "pose", "transl", "face"):
@@ -220,8 +266,9 @@ def build_dataset(
     arrays["frames"] = arrays["frames"].astype(np.int32)
     dataset = AvatarDataset(
         **arrays,
-        mean_texture=_resize(mean, uv_size, cv2.INTER_AREA).astype(np.float32),
-        uv_mask=_resize(uv_mask, uv_size, cv2.INTER_AREA) > 0.5,
+        mean_texture=_resize(mean_full, uv_size, cv2.INTER_AREA).astype(np.float32),
+        uv_mask=_resize(mean_seen.astype(np.float32), uv_size, cv2.INTER_AREA) > 0.5,
+        mean_texture_full=mean_full,
         skipped=np.asarray(skipped, dtype=str),
     )
     save_dataset(out_path, dataset)
@@ -236,20 +283,44 @@ def build_dataset(
     return dataset
 
 
-def filled_mean_texture(model: BodyModel, mean_texture_dir) -> np.ndarray:
-    """The subject's mean texture (H, W, 3) (stage 11's mean_texture.png) with the texels that no training view saw
-    (outside uv_mask.png) filled from the seen texels of their island, and seams padded: what the naive avatar and the
-    CVAE's texture start from, so that a part the training views missed renders as its surroundings, not black."""
-    from smplxlite.io.images import read_image
+def filled_texture(model: BodyModel, texture: np.ndarray, seen: np.ndarray, source) -> np.ndarray:
+    """The texture (H, W, 3) with the texels that no training view saw (not `seen`, (H, W) bool) filled from the
+    seen texels of their island, and seams padded: what the naive avatar and the CVAE's texture start from, so that a
+    part the training views missed renders as its surroundings, not black. No seen texel is an AvatarError naming
+    `source`."""
     from smplxlite.mesh import fill_holes, pad_islands
 
-    mean = read_image(Path(mean_texture_dir) / "mean_texture.png")[:, :, :3]
-    seen = read_image(Path(mean_texture_dir) / "uv_mask.png")[:, :, 0] > 0.5
     if not seen.any():
-        raise AvatarError(f"{mean_texture_dir}: the mean texture has no valid texel (uv_mask.png is empty)")
-    covered = rasterize_uv(np.asarray(model.vt), np.asarray(model.ft), mean.shape[0]).covered
-    filled = fill_holes(mean, seen & covered, covered)
+        raise AvatarError(f"{source}: the mean texture has no valid texel (uv_mask.png is empty)")
+    covered = rasterize_uv(np.asarray(model.vt), np.asarray(model.ft), texture.shape[0]).covered
+    filled = fill_holes(texture, seen & covered, covered)
     return pad_islands(filled, covered, 4).astype(np.float32)
+
+
+def _training_textures(actions: list[ActionInputs]):
+    """(texture (S, S, 3), seen (S, S) bool) of every frame of the training actions that has a Lite-D texture."""
+    from smplxlite.io.images import read_image
+
+    for action in actions:
+        if action.split != "train":
+            continue
+        for frame in action.frames:
+            folder = folder_with(action.lited_textured, f"{frame:06d}_seen.png")
+            if folder is not None:
+                seen = read_image(Path(folder) / f"{frame:06d}_seen.png")[:, :, 0] > 0.5
+                yield read_image(Path(folder) / f"{frame:06d}.png")[:, :, :3], seen
+
+
+def _aligned_mean(aligner: UVFlowAligner, reference: np.ndarray, textures) -> tuple[np.ndarray, np.ndarray]:
+    """The seen-weighted mean (S, S, 3) and its mask (S, S) of `textures` ((texture, seen) pairs) each aligned to
+    `reference`."""
+    total, count = np.zeros(reference.shape), np.zeros(reference.shape[:2])
+    for texture, seen in textures:
+        warped, warped_seen = aligner.warp(texture, seen, aligner.flow(reference, texture))
+        total += warped * warped_seen[..., None]
+        count += warped_seen
+    mask = count > 0
+    return np.where(mask[..., None], total / np.maximum(count, 1)[..., None], 0.0), mask
 
 
 class UVLayout(torch.nn.Module):

@@ -9,9 +9,9 @@ the union of the masks with the render over the background plate, SSIM on their 
     naive           no network: the mean training offsets and the mean texture, posed by LBS
     oracle          the frame's own textured Lite-D (stages 10 and 11): the ceiling
 
-The naive avatar's texture and the base of the network's is the subject's full-resolution mean texture with the
-texels no training view saw filled from their island (`filled_mean_texture`); the network adds its residual,
-upsampled from UV size S.
+The naive avatar's texture and the base of the network's is the subject's full-resolution mean texture of its
+dataset (`mean_texture_full`: aligned where the dataset's textures are, the texels no training view saw filled from
+their island); the network adds its residual, upsampled from UV size S.
 CD is the chamfer distance of the posed avatar to the frame's Lite-D fit (mm); the oracle's is 0 by construction and
 left empty. LPIPS needs pretrained backbone weights that no package ships offline: the column is empty ("n/a").
 """
@@ -29,7 +29,6 @@ import torch
 from smplxlite.avatar import MODES, AvatarError, AvatarSettings
 from smplxlite.avatar.data import (
     check_uv_size,
-    filled_mean_texture,
     folder_with,
     load_dataset,
     segmentation_folder,
@@ -63,7 +62,6 @@ def evaluate_avatar(
     lite_model_path,
     actions: list[EvaluationAction],
     holdout_views: tuple[str, ...],
-    mean_texture_path,
     settings: AvatarSettings,
     out_dir,
 ) -> tuple["pandas.DataFrame", "pandas.DataFrame"]:
@@ -89,7 +87,7 @@ def evaluate_avatar(
     rig = AvatarRig.from_settings(model, dataset, settings, device, poses=RigPoses.of_avatar(model_dir))
     check_uv_size(dataset, dataset_path, settings.uv_size)
     network = load_network(Path(model_dir) / "model.pt", settings, model.num_vertices, device)
-    mean_full = torch.as_tensor(filled_mean_texture(model, Path(mean_texture_path).parent), device=device)
+    mean_full = torch.as_tensor(dataset.mean_texture_full, device=device)
     calibrations = {action.cameras: read_cameras_json(action.cameras) for action in actions}
     by_action = {action.action: action for action in actions}
     faces = np.asarray(model.f)
@@ -204,7 +202,7 @@ def drive_avatars(
     out_dir,
     driver_model_dir=None,
 ) -> int:
-    """Drive every avatar ({subject: (dataset path, model folder, full mean texture path)}) with the poses and face
+    """Drive every avatar ({subject: (dataset path, model folder)}) with the poses and face
     keypoints of `driver_action` in the driver dataset, each on its own body, z = 0 (the prior's mean), rendered unlit
     from `camera` (`smplxlite.geometry.Camera`). The rigs take the poses that each avatar's training fitted, and the
     driver's from the avatar folder `driver_model_dir` of the driver's subject (`RigPoses`). Writes
@@ -228,7 +226,7 @@ def drive_avatars(
     centre = torch.as_tensor(np.asarray(camera.centre)[None], dtype=torch.float32, device=device)
     renders = {}
     driver_poses = RigPoses.of_avatar(driver_model_dir) if driver_model_dir is not None else None
-    for subject, (dataset_path, model_dir, mean_path) in sorted(avatars.items()):
+    for subject, (dataset_path, model_dir) in sorted(avatars.items()):
         dataset = load_dataset(dataset_path)
         check_uv_size(dataset, dataset_path, settings.uv_size)
         poses = RigPoses.of_avatar(model_dir)
@@ -236,7 +234,7 @@ def drive_avatars(
             model, dataset, settings, device, driver=driver, rows=rows, poses=poses, driver_poses=driver_poses
         )
         network = load_network(Path(model_dir) / "model.pt", settings, model.num_vertices, device)
-        mean_full = torch.as_tensor(filled_mean_texture(model, Path(mean_path).parent), device=device)
+        mean_full = torch.as_tensor(dataset.mean_texture_full, device=device)
         images = []
         with torch.no_grad():
             for k in range(rig.count):
