@@ -156,6 +156,7 @@ def _truth_headroom(
     rig = AvatarRig.from_settings(model, dataset, AvatarSettings())
     folds, true_rotations, distances = [], [], {"naive": [], "Lite-D fit": []}
     materials = {"the dataset's Lite-D vertices": [], "the naive avatar's vertices": []}
+    dressed = vertices + garments.offsets  # the true clothed mesh in the rest pose, where material points are taken
     for row in range(len(dataset.frames)):
         action, frame = by_action[str(dataset.actions[row])], int(dataset.frames[row])
         capture = Path(action["capture"])
@@ -180,9 +181,8 @@ def _truth_headroom(
         fit = read_mesh(next((results / subject_name / action["action"] / "lited_textured").glob(f"*/{frame:06d}.obj")))
         for name, mesh in (("naive", Mesh(naive, np.asarray(model.f))), ("Lite-D fit", fit)):
             distances[name].append(chamfer(mesh, truth, samples=20000)["chamfer_mm"])
-        rest_truth = vertices + garments.offsets
         for name, points in zip(materials, (rig.target[row].numpy(), naive)):
-            materials[name].append(_material_points(points, truth.vertices, truth.faces, rest_truth, garments.labels))
+            materials[name].append(_material_points(points, truth.vertices, truth.faces, dressed, garments.labels))
     folds = np.stack(folds)
     train, test = dataset.rows("train"), dataset.rows("test")
     rms = lambda error: 1000 * float(np.sqrt((error**2).sum(-1).mean()))  # noqa: E731

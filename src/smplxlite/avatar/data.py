@@ -250,8 +250,7 @@ def build_dataset(
     if not any(split == "train" for split in columns["split"]):
         raise AvatarError(f"subject {subject}: none of its training frames has a Lite-D texture; no avatar")
     if aligner is not None:
-        mean_seen = aligned_count > 0
-        mean = np.where(mean_seen[..., None], aligned_total / np.maximum(aligned_count, 1)[..., None], 0.0)
+        mean, mean_seen = _seen_mean(aligned_total, aligned_count)
         log.info(
             "subject %s: textures aligned to the mean, %d round(s), flow %.2f texels RMS per frame (median)",
             subject,
@@ -319,6 +318,12 @@ def _aligned_mean(aligner: UVFlowAligner, reference: np.ndarray, textures) -> tu
         warped, warped_seen = aligner.warp(texture, seen, aligner.flow(reference, texture))
         total += warped * warped_seen[..., None]
         count += warped_seen
+    return _seen_mean(total, count)
+
+
+def _seen_mean(total: np.ndarray, count: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The mean texture (S, S, 3) of colour sums `total` over `count` (S, S) frames that saw each texel, 0 where none
+    did, and the mask of the seen texels."""
     mask = count > 0
     return np.where(mask[..., None], total / np.maximum(count, 1)[..., None], 0.0), mask
 
