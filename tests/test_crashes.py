@@ -39,13 +39,15 @@ LONG_JOBS = [
 # KILL_GAP, of the time that the unfaulted run took from that line to the next one written at least MIN_GAP s later,
 # or as soon as that next line is written, whichever comes first (the rerun may run several times faster than the
 # unfaulted run did, beside other jobs). k is drawn from the lines whose next line was followed by at least
-# MIN_WORK_AFTER s more of logged work, so that the job is still working when the kill lands. Counting lines rather
+# MIN_WORK_AFTER s more of logged work, so that the job is still working when the kill lands (the kill follows that
+# line within the 20 ms poll, so a second is margin enough on a machine several times faster; 2 s left the tiny scan
+# job, three frames of 1.5 s on a quiet machine, no point at all). Counting lines rather
 # than seconds keeps the point inside the job however busy the machine was when either run ran. Progress lines
 # ('k of n, ... s elapsed') are not counted: they are written at most every 10 s, so how many a run writes depends
 # on its speed.
 KILL_GAP = 0.5
 MIN_GAP = 0.5
-MIN_WORK_AFTER = 2.0
+MIN_WORK_AFTER = 1.0
 _STAMP = re.compile(r"^(\d{4}-\d\d-\d\d \d\d:\d\d:\d\d,\d{3}) ")
 _PROGRESS = re.compile(r": \d+ of \d+, [\d.]+ s elapsed, ")
 

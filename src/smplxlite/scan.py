@@ -141,6 +141,7 @@ def scan_chunk(depth_dir, frames: list[int], settings: ScanSettings, out_dir) ->
     cameras = read_rectified_cameras(depth_dir)
     rows = []
     out_dir.mkdir(parents=True, exist_ok=True)
+    log.info("scanning %d frames from the depth of %d rectified IR pairs", len(frames), len(cameras))
     progress = Progress("scan frames", len(frames), log)
     for frame in frames:
         views = [(read_depth(depth_dir, name, frame)[0], camera) for name, camera in cameras.items()]
