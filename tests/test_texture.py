@@ -12,7 +12,16 @@ import torch
 
 from smplxlite.geometry import camera_rays
 from smplxlite.io.meshes import Mesh, read_mesh, write_mesh
-from smplxlite.mesh import fill_holes, pad_islands, per_triangle_atlas, rasterize_uv
+from smplxlite.mesh import (
+    fill_holes,
+    island_taps,
+    pad_islands,
+    per_triangle_atlas,
+    rasterize_uv,
+    texel_islands,
+    uv_islands,
+    uv_pixels,
+)
 from smplxlite.metrics import masked_psnr, masked_ssim
 from smplxlite.render import RayScene, TexturedMesh
 from smplxlite.testing import camera_ring
@@ -78,6 +87,31 @@ def test_uv_raster_covers_a_layout_and_its_barycentrics_give_back_the_texel_cent
     rows, columns = np.nonzero(raster.covered)
     np.testing.assert_allclose(points[:, 0], (columns + 0.5) / 16, atol=1e-6)
     np.testing.assert_allclose(points[:, 1], 1 - (rows + 0.5) / 16, atol=1e-6)  # row 0 at the top, v = 1
+
+
+def test_island_taps_read_their_own_island_only_even_where_another_touches_it_in_uv():
+    # two squares side by side in UV, a hundredth of a texel apart: one island each, though their texels touch
+    gap = 0.5 + 1e-3 / 16
+    uvs = np.array([[0, 0], [0.5, 0], [0.5, 1], [0, 1], [gap, 0], [1, 0], [1, 1], [gap, 1]], float)
+    uv_faces = np.array([[0, 1, 2], [0, 2, 3], [4, 5, 6], [4, 6, 7]])
+    islands = uv_islands(uv_faces)
+    assert len(set(islands[:4])) == 1 and len(set(islands[4:])) == 1 and islands[0] != islands[4]
+    raster = rasterize_uv(uvs, uv_faces, 16)
+    texel_island = texel_islands(raster, uv_faces, islands)
+    assert (texel_island[:, :8] == islands[0]).all() and (texel_island[:, 8:] == islands[4]).all()
+    # a map that is 0 on the left island and 1 on the right one, read at both islands' shared border
+    value = (texel_island == islands[4]).astype(float).ravel()
+    pixels = uv_pixels(np.array([[0.5, 0.3], [0.5, 0.3], [0.2, 0.4]]), 16)
+    index, weight = island_taps(pixels, np.array([islands[0], islands[4], islands[0]]), texel_island)
+    np.testing.assert_allclose(weight.sum(1), 1.0)
+    np.testing.assert_allclose((value[index] * weight).sum(1), [0.0, 1.0, 0.0])
+    # inside an island the taps are plain bilinear interpolation: a linear map is read back exactly
+    columns = np.tile(np.arange(16.0), 16)
+    index, weight = island_taps(uv_pixels(np.array([[0.2, 0.4]]), 16), islands[:1], texel_island)
+    np.testing.assert_allclose((columns[index] * weight).sum(1), 0.2 * 16 - 0.5)
+    # a point whose taps all lie on another island reads nothing
+    _, weight = island_taps(uv_pixels(np.array([[0.9, 0.5]]), 16), islands[:1], texel_island)
+    assert not weight.any()
 
 
 def test_seam_padding_fills_rings_around_islands_and_stops_at_its_width():

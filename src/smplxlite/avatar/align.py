@@ -15,7 +15,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from smplxlite.mesh.uv import rasterize_uv
+from smplxlite.mesh import island_taps, rasterize_uv, texel_islands, uv_islands, uv_pixels, vertex_uv_pairs
 
 _LUMA = np.array([0.299, 0.587, 0.114], np.float32)
 
@@ -23,22 +23,19 @@ _LUMA = np.array([0.299, 0.587, 0.114], np.float32)
 class UVFlowAligner:
     """Optical flow between textures of one UV layout (uvs (T, 2), uv_faces (F, 3), faces (F, 3)) at size x size,
     and what it moves: textures, their seen masks and the mesh's vertices. `max_shift` bounds a flow vector, in
-    texels; a flow that leaves its texel's UV island is dropped (the island next to it in UV lies elsewhere on the
-    body)."""
+    texels; a flow that leaves its texel's UV island (`smplxlite.mesh.uv_islands`) is dropped (the island next to it
+    in UV lies elsewhere on the body)."""
 
     def __init__(self, uvs: np.ndarray, uv_faces: np.ndarray, faces: np.ndarray, size: int, max_shift: float):
         self.size, self.max_shift = size, max_shift
         self.faces = np.asarray(faces, np.int64)
         raster = rasterize_uv(np.asarray(uvs), np.asarray(uv_faces), size)
         self.face, self.barycentrics, self.covered = raster.face, raster.barycentrics, raster.covered
-        _, self.island = cv2.connectedComponents(self.covered.astype(np.uint8), connectivity=8)
-        self.island[~self.covered] = -1
-        pairs = np.unique(np.c_[self.faces.ravel(), np.asarray(uv_faces, np.int64).ravel()], axis=0)
-        uv = np.asarray(uvs, np.float64)[pairs[:, 1]]
-        self.pair_vertex = pairs[:, 0]
-        self.pair_pixel = np.c_[uv[:, 0] * size - 0.5, (1 - uv[:, 1]) * size - 0.5].astype(np.float32)
-        nearest = np.clip(np.rint(self.pair_pixel).astype(np.int64), 0, size - 1)
-        self.pair_island = self.island[nearest[:, 1], nearest[:, 0]]
+        islands = uv_islands(uv_faces)
+        self.island = texel_islands(raster, uv_faces, islands)
+        pairs = vertex_uv_pairs(self.faces, uv_faces)
+        self.pair_vertex, self.pair_island = pairs[:, 0], islands[pairs[:, 1]]
+        self.pair_pixel = uv_pixels(np.asarray(uvs)[pairs[:, 1]], size).astype(np.float32)
         self._grid = np.meshgrid(np.arange(size, dtype=np.float32), np.arange(size, dtype=np.float32))
         self._dis = cv2.DISOpticalFlow_create(cv2.DISOPTICAL_FLOW_PRESET_MEDIUM)
 
@@ -81,20 +78,10 @@ class UVFlowAligner:
 
     def _island_bilinear(self, points: np.ndarray, pixels: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """((P, 3), (P,) bool) `points` (S, S, 3) read bilinearly at `pixels` (P, 2) from the texels of each pair's
-        island, the taps renormalised; False where no tap is in it."""
-        base = np.floor(pixels).astype(np.int64)
-        total, weight = np.zeros((len(pixels), 3)), np.zeros(len(pixels))
-        for dx in (0, 1):
-            for dy in (0, 1):
-                tx, ty = base[:, 0] + dx, base[:, 1] + dy
-                inside = (tx >= 0) & (tx < self.size) & (ty >= 0) & (ty < self.size)
-                tx, ty = np.clip(tx, 0, self.size - 1), np.clip(ty, 0, self.size - 1)
-                tap = (1 - np.abs(pixels[:, 0] - tx)) * (1 - np.abs(pixels[:, 1] - ty))
-                tap *= inside & (self.island[ty, tx] == self.pair_island) & (self.pair_island >= 0)
-                total += tap[:, None] * points[ty, tx]
-                weight += tap
-        reached = weight > 1e-6
-        return total / np.maximum(weight, 1e-6)[:, None], reached
+        island (`smplxlite.mesh.island_taps`); False where no tap is in it."""
+        index, weight = island_taps(pixels, self.pair_island, self.island)
+        values = (points.reshape(-1, 3)[index] * weight[..., None]).sum(1)
+        return values, weight.sum(1) > 0
 
     def raster_points(self, vertices: np.ndarray) -> np.ndarray:
         """(S, S, 3) each covered texel's point on the mesh `vertices` (N, 3); 0 elsewhere."""

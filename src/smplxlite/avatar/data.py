@@ -41,7 +41,7 @@ from smplxlite.avatar.align import UVFlowAligner
 from smplxlite.body.keypoints import FACE
 from smplxlite.body.lbs import LBS, axis_angle_to_matrix
 from smplxlite.body.model import BodyModel
-from smplxlite.mesh import rasterize_uv
+from smplxlite.mesh import island_taps, rasterize_uv, texel_islands, uv_islands, uv_pixels, vertex_uv_pairs
 
 log = logging.getLogger(__name__)
 
@@ -353,14 +353,14 @@ class UVLayout(torch.nn.Module):
         distance = np.linalg.norm(rest_texels[:, :, None] - anchors[None, None], axis=-1)
         nearest = distance.argmin(-1)
         falloff = np.exp(-0.5 * (distance.min(-1) / (FACE_RADIUS / 2)) ** 2) * (distance.min(-1) < FACE_RADIUS)
-        pairs = np.unique(np.c_[faces.ravel(), np.asarray(model.ft, np.int64).ravel()], axis=0)
-        uv = np.asarray(model.vt, np.float32)[pairs[:, 1]]
-        grid = np.c_[uv[:, 0] * 2 - 1, (1 - uv[:, 1]) * 2 - 1]  # v = 1 is row 0, grid_sample's y = -1
-        # each (vertex, uv) pair reads the map bilinearly from the texels of its own UV island only (taps of other
-        # islands, UV-adjacent but elsewhere on the body, or outside every island, get no weight); a pair with no
+        uv_faces = np.asarray(model.ft, np.int64)
+        pairs = vertex_uv_pairs(faces, uv_faces)
+        # each (vertex, uv) pair reads the map bilinearly from the texels of its own UV island only; a pair with no
         # such tap (an island too small to hold a texel centre) is dropped, and a vertex left without any pair takes
         # the harmonic interpolation of its mesh neighbours
-        tap_index, tap_weight = _island_taps(grid, pairs[:, 1], np.asarray(model.ft, np.int64), raster)
+        islands = uv_islands(uv_faces)
+        pixels = uv_pixels(np.asarray(model.vt, np.float32)[pairs[:, 1]], size)
+        tap_index, tap_weight = island_taps(pixels, islands[pairs[:, 1]], texel_islands(raster, uv_faces, islands))
         tap_weight = _near_taps(tap_index, tap_weight, pairs, rest_texels, rest_vertices, model, size)
         reached = tap_weight.sum(1) > 0
         pairs, tap_index, tap_weight = pairs[reached], tap_index[reached], tap_weight[reached]
@@ -454,37 +454,6 @@ class UVLayout(torch.nn.Module):
         )
         weight = scale(covered)
         return torch.where(weight > 1e-3, scale(uv_map * covered) / weight.clamp(min=1e-3), scale(uv_map))
-
-
-def _island_taps(grid: np.ndarray, uv_ids: np.ndarray, uv_faces: np.ndarray, raster) -> tuple[np.ndarray, np.ndarray]:
-    """The bilinear taps of sample points grid (P, 2) (grid_sample's [-1, 1], align_corners=False) of uvs `uv_ids`
-    (P,) on the S x S raster of the layout (`UVRaster`; uv_faces (F, 3)): (P, 4) flat texel indices and (P, 4)
-    weights, each tap weighted only if its texel lies on the uv's own island (a connected part of the UV layout),
-    renormalised to sum to 1 (0 where no tap qualifies)."""
-    from scipy import sparse
-    from scipy.sparse.csgraph import connected_components
-
-    count = int(uv_faces.max()) + 1
-    edges = np.r_[uv_faces[:, [0, 1]], uv_faces[:, [1, 2]], uv_faces[:, [2, 0]]]
-    graph = sparse.coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(count, count))
-    _, island = connected_components(graph, directed=False)
-    size = raster.face.shape[0]
-    texel_island = np.where(raster.covered, island[uv_faces[np.maximum(raster.face, 0), 0]], -1)
-    pixel = (grid + 1) * size / 2 - 0.5  # (column, row), texel centres at integers
-    low = np.floor(pixel).astype(int)
-    fraction = pixel - low
-    index, weight = [], []
-    for dx, dy in ((0, 0), (1, 0), (0, 1), (1, 1)):
-        column, row = low[:, 0] + dx, low[:, 1] + dy
-        inside = (column >= 0) & (column < size) & (row >= 0) & (row < size)
-        column, row = np.clip(column, 0, size - 1), np.clip(row, 0, size - 1)
-        tap = np.where(dx, fraction[:, 0], 1 - fraction[:, 0]) * np.where(dy, fraction[:, 1], 1 - fraction[:, 1])
-        same = inside & (texel_island[row, column] == island[uv_ids])
-        index.append(row * size + column)
-        weight.append(tap * same)
-    index, weight = np.stack(index, 1), np.stack(weight, 1)
-    total = weight.sum(1, keepdims=True)
-    return index, np.where(total > 1e-6, weight / np.maximum(total, 1e-6), 0.0).astype(np.float32)
 
 
 def _near_taps(tap_index, tap_weight, pairs, rest_texels, rest_vertices, model: BodyModel, size: int) -> np.ndarray:

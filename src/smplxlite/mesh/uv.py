@@ -49,6 +49,59 @@ def rasterize_uv(uvs: np.ndarray, uv_faces: np.ndarray, size: int) -> UVRaster:
     return UVRaster(hits.triangle.reshape(size, size), hits.barycentrics.reshape(size, size, 3))
 
 
+def uv_islands(uv_faces: np.ndarray) -> np.ndarray:
+    """(T,) the island of each uv of a layout (uv_faces (F, 3), T = the uvs it indexes): the connected parts of its
+    UV triangles. Two islands that lie side by side in UV are two, however close; texels are not asked."""
+    from scipy import sparse
+    from scipy.sparse.csgraph import connected_components
+
+    uv_faces = np.asarray(uv_faces, np.int64)
+    count = int(uv_faces.max()) + 1
+    edges = np.r_[uv_faces[:, [0, 1]], uv_faces[:, [1, 2]], uv_faces[:, [2, 0]]]
+    graph = sparse.coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(count, count))
+    return connected_components(graph, directed=False)[1]
+
+
+def texel_islands(raster: UVRaster, uv_faces: np.ndarray, islands: np.ndarray) -> np.ndarray:
+    """(S, S) the island (`uv_islands`) of each texel of `raster`, -1 outside every island."""
+    corner = np.asarray(uv_faces, np.int64)[np.maximum(raster.face, 0), 0]
+    return np.where(raster.covered, islands[corner], -1)
+
+
+def vertex_uv_pairs(faces: np.ndarray, uv_faces: np.ndarray) -> np.ndarray:
+    """(P, 2) the distinct (vertex, uv) pairs of a mesh (faces (F, 3)) and its layout (uv_faces (F, 3)): one per
+    vertex, several for a vertex on a seam."""
+    return np.unique(np.c_[np.asarray(faces, np.int64).ravel(), np.asarray(uv_faces, np.int64).ravel()], axis=0)
+
+
+def uv_pixels(uv: np.ndarray, size: int) -> np.ndarray:
+    """(P, 2) float: uv (P, 2) as (column, row) on a size x size map, texel centres at integers."""
+    uv = np.asarray(uv, np.float64)
+    return np.c_[uv[:, 0] * size - 0.5, (1 - uv[:, 1]) * size - 0.5]
+
+
+def island_taps(pixels: np.ndarray, island: np.ndarray, texel_island: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Bilinear taps of a (S, S) map at `pixels` (P, 2) (column, row, `uv_pixels`) that read only the texels of
+    each point's own `island` (P,) in `texel_island` (S, S, `texel_islands`): a point on an island's border then
+    reads neither the map outside it nor the island next to it in UV, which lies elsewhere on the body. Returns
+    (P, 4) flat texel indices and (P, 4) weights renormalised to sum to 1, 0 where no tap is on the island."""
+    size = texel_island.shape[0]
+    pixels = np.asarray(pixels, np.float64)
+    low = np.floor(pixels).astype(np.int64)
+    fraction = pixels - low
+    index, weight = [], []
+    for dx, dy in ((0, 0), (1, 0), (0, 1), (1, 1)):
+        column, row = low[:, 0] + dx, low[:, 1] + dy
+        inside = (column >= 0) & (column < size) & (row >= 0) & (row < size)
+        column, row = np.clip(column, 0, size - 1), np.clip(row, 0, size - 1)
+        tap = np.where(dx, fraction[:, 0], 1 - fraction[:, 0]) * np.where(dy, fraction[:, 1], 1 - fraction[:, 1])
+        index.append(row * size + column)
+        weight.append(tap * (inside & (texel_island[row, column] == island) & (island >= 0)))
+    index, weight = np.stack(index, 1), np.stack(weight, 1)
+    total = weight.sum(1, keepdims=True)
+    return index, np.where(total > 1e-6, weight / np.maximum(total, 1e-6), 0.0)
+
+
 def pad_islands(texture: np.ndarray, valid: np.ndarray, texels: int, within: np.ndarray | None = None) -> np.ndarray:
     """Seam padding: texture (H, W, C) with the texels outside `valid` (H, W) bool, up to `texels` rings away from
     it, filled ring by ring with the mean of their valid 8-neighbours, so that bilinear lookups and mip-maps near an
