@@ -19,9 +19,17 @@ Rows:
   and within actions over every frame; and that RMS after the best linear map from the pose (ridge regression of the
   offsets on every joint's `R - I`, fitted on the training frames, at a few ridge weights), and after the test
   offsets' projection on the span of the training frames' (what any encoder linear in them could pass on).
-  `ceiling`: the evaluation with each frame's own Lite-D fit as the geometry and the mean texture re-lit, and with
-  the frame's own texture on the naive geometry: what perfect geometry alone, or a perfect texture alone, would
-  score.
+  `uv_floor`: that RMS about the template per frame, and what the best UV map of 128 and 256 texels leaves of it
+  (least squares through the layout's taps, as the network's geometry is read back): what the UV representation
+  alone cannot hold. `texture_residual`: the PSNR in UV space of the re-lit mean texture to each frame's texture
+  inside M_T, and the share of that error finer than 3 texels. `ceiling`: the evaluation with each frame's own
+  Lite-D fit as the geometry (the dataset's offsets, aligned to the mean texture when `texture_alignment` is on) and
+  the mean texture re-lit, and with the frame's own texture on the naive geometry: what perfect geometry alone, or a
+  perfect texture alone, would score.
+- `latent` (with `--latent-variants`): the settings of VARIANTS (the KL term off, more latent dimensions, KL
+  annealing) trained on the pipeline's dataset and rig poses, and the RMS per vertex (mm) of the posed avatar to the
+  frames' targets on the test and the training frames, naive (untrained), driving (z = 0) and reconstruction (z = mu),
+  with the count of active latent dimensions: whether a freer code carries a frame's own geometry.
 - `truth` (with `--truth`; reads the synthetic world's gt/, as a benchmark may): the RMS per vertex (mm) of the
   world's own pose-dependent rest-pose offsets (each frame's true surface un-posed by the body's skinning: the
   generator's folds, and the loose garments' own skinning) of the test frames about the training frames' mean, and
@@ -30,7 +38,7 @@ Rows:
   frame's Lite-D fit to the true clothed surface, test and training frames.
 
     python benchmarks/avatar.py [--subject s01] [--sizes 64 128 256] [--channels 16 32] [--relit-naive] [--headroom]
-        [--truth] [--anny resources/body_models/anny/model.npz] [--captures captures.tsv]
+        [--truth] [--latent-variants] [--anny resources/body_models/anny/model.npz] [--captures captures.tsv]
 """
 
 from __future__ import annotations
@@ -55,6 +63,14 @@ from smplxlite.io.tables import read_summary
 from smplxlite.render import UNLIT, TexturedMesh, render
 from smplxlite.texture import TextureSettings
 
+# `--latent-variants`: avatar settings that free the latent code, against the posterior collapse
+VARIANTS = {
+    "default": {},
+    "KL annealing, 20 epochs": {"epochs": 20, "kl_warmup_steps": 1440},
+    "no KL term": {"kl_weight": 0.0, "free_bits": 0.0},
+    "no KL term, 128 dimensions": {"kl_weight": 0.0, "free_bits": 0.0, "latent_size": 128},
+}
+
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -67,6 +83,11 @@ def main() -> None:
     parser.add_argument("--relit-naive", action="store_true", help="also evaluate the re-lit naive avatar")
     parser.add_argument("--headroom", action="store_true", help="also measure what the data leaves to learn")
     parser.add_argument("--truth", action="store_true", help="also measure the avatar against the world's truth")
+    parser.add_argument(
+        "--latent-variants",
+        action="store_true",
+        help="also train the latent code's variants (VARIANTS) and score their geometry",
+    )
     parser.add_argument("--anny", default="resources/body_models/anny/model.npz")
     parser.add_argument("--captures", help="the run's captures sheet (default: the demo's and the avatar benchmark's)")
     arguments = parser.parse_args()
@@ -112,9 +133,17 @@ def main() -> None:
         print("row\tpose\tpart\tridge\trms_mm")
         rounds = AvatarSettings().clothed_pose_rounds
         for name, refit, clothed in (("clothed", True, rounds), ("fitted", True, 0), ("angles", False, 0)):
-            rig = AvatarRig(model, dataset, refit_pose=refit, clothed_pose_rounds=clothed)
+            rig = AvatarRig(model, dataset, shaded=name == "clothed", refit_pose=refit, clothed_pose_rounds=clothed)
             for part, ridge, rms in _offset_headroom(rig, dataset):
                 print(f"headroom\t{name}\t{part}\t{ridge}\t{rms:.2f}")
+            if name == "clothed":  # the default rig's: what a UV map can hold, and what the texture leaves
+                clothed_rig = rig
+        print("row\tuv_size\tframes\trms_mm\tleft_mm")
+        for size, frames, rms, left in _uv_floor(clothed_rig, model, dataset):
+            print(f"uv_floor\t{size}\t{frames}\t{rms:.2f}\t{left:.2f}")
+        print("row\tframes\tpsnr_uv\tfine_share")
+        for frames, psnr, fine in _texture_residual(clothed_rig, dataset):
+            print(f"texture_residual\t{frames}\t{psnr:.2f}\t{fine:.3f}")
         print("row\tframes\tmode\tpsnr\tssim\tchamfer_mm")
         views, geometry = _relit_naive(results, arguments.subject, arguments.lite, actions, model, ceiling=True)
         for name, (view_rows, geometry_rows) in _subsets(views, geometry).items():
@@ -122,6 +151,13 @@ def main() -> None:
                 v = views[view_rows & (views["mode"] == mode)]
                 g = geometry[geometry_rows & (geometry["mode"] == mode)]
                 print(f"ceiling\t{name}\t{mode}\t{v.psnr.mean():.2f}\t{v.ssim.mean():.4f}\t{g.chamfer_mm.mean():.3f}")
+    if arguments.latent_variants:
+        print("row\tvariant\tmode\ttest_mm\ttrain_mm\tactive")
+        views = training_views(actions, TextureSettings().holdout_views)
+        for variant, overrides in VARIANTS.items():
+            scored = _latent_variant(model, arguments.lite, dataset, results, arguments.subject, views, overrides)
+            for mode, test_mm, train_mm, active in scored:
+                print(f"latent\t{variant}\t{mode}\t{test_mm:.2f}\t{train_mm:.2f}\t{active}")
 
 
 def _truth_headroom(
@@ -263,6 +299,92 @@ def _offset_headroom(rig: AvatarRig, dataset: AvatarDataset) -> list[tuple[str, 
     _, _, directions = np.linalg.svd(offsets[train] - mean, full_matrices=False)
     projected = (offsets[test] - mean) @ directions.T @ directions + mean
     rows.append(("test after projection on the training frames' span", "-", rms(offsets[test] - projected)))
+    return rows
+
+
+def _uv_floor(rig: AvatarRig, model, dataset: AvatarDataset, sizes=(128, 256), steps: int = 300):
+    """[(UV size, frames, RMS mm, RMS mm left)] of each frame's rest-pose offsets about the template (`rig`'s poses),
+    and what the best UV map of that size leaves of them: a least-squares fit (Adam, `steps`) through the layout's
+    taps, as the network's geometry head is read back at the vertices (`--headroom`)."""
+    from smplxlite.avatar.data import UVLayout
+
+    rest = (rig.lbs(rig.subject_betas[None]).v_shaped[0] + rig.template_offsets).numpy()
+    rows = []
+    for size in sizes:
+        layout = UVLayout(model, size, rest)
+        for frames in ("test", "train"):
+            before, after = [], []
+            for row in dataset.rows(frames):
+                target = (rig.v_shaped[row] + rig.offsets[row] - rig.template(np.array([row]))[0]).detach() * 1000
+                uv_map = torch.zeros(1, 3, size, size, requires_grad=True)
+                optimiser = torch.optim.Adam([uv_map], lr=1.0)
+                for _ in range(steps):
+                    optimiser.zero_grad()
+                    loss = ((layout.to_vertices(uv_map)[0] - target) ** 2).sum(-1).mean()
+                    loss.backward()
+                    optimiser.step()
+                before.append(float((target**2).sum(-1).mean()))
+                after.append(float(loss.detach()))
+            rows.append((size, frames, float(np.sqrt(np.mean(before))), float(np.sqrt(np.mean(after)))))
+    return rows
+
+
+def _texture_residual(rig: AvatarRig, dataset: AvatarDataset, sigma: float = 3.0):
+    """[(frames, PSNR dB, fine share)] of the re-lit mean texture (`rig` shaded) against each frame's texture inside
+    its M_T, at the dataset's UV size, and the share of the residual's energy that a Gaussian of `sigma` texels
+    (normalised within M_T) does not keep: detail finer than that (`--headroom`)."""
+    from scipy.ndimage import gaussian_filter
+
+    relight = rig.relight(np.arange(rig.count)).numpy()
+    mean, textures, masks = rig.mean_texture.numpy(), rig.texture.numpy(), rig.texture_mask.numpy()
+    rows = []
+    for frames in ("test", "train"):
+        squared = count = total = coarse = 0.0
+        for row in dataset.rows(frames):
+            mask = masks[row].astype(np.float64)
+            residual = (textures[row] - np.clip(mean * relight[row], 0, 1)) * mask[None]
+            weight = np.maximum(gaussian_filter(mask, sigma), 1e-3)
+            low = np.stack([gaussian_filter(channel, sigma) for channel in residual]) / weight[None] * mask[None]
+            squared, count = squared + (residual**2).sum(), count + 3 * mask.sum()
+            total, coarse = total + (residual**2).sum(), coarse + (low**2).sum()
+        rows.append((frames, float(10 * np.log10(count / squared)), float(1 - coarse / total)))
+    return rows
+
+
+def _latent_variant(model, lite_path, dataset: AvatarDataset, results: Path, subject: str, views, overrides: dict):
+    """[(mode, test mm, train mm, active dimensions)]: the default settings with `overrides` trained on the subject's
+    dataset and rig poses (the pipeline's files, in a temporary folder), then the RMS per vertex of the posed avatar
+    to each frame's target (the Lite-D fit, aligned when `texture_alignment` is on) for the untrained network (the
+    naive geometry), driving (z = 0) and reconstruction (z = mu)."""
+    import tempfile
+
+    from smplxlite.avatar.rig import RIG_POSES, RigPoses
+    from smplxlite.avatar.train import load_network, train_avatar
+
+    settings = dataclasses.replace(AvatarSettings(), **overrides)
+    poses_path = results / subject / "avatar" / RIG_POSES
+    with tempfile.TemporaryDirectory() as folder:
+        out = Path(folder)
+        dataset_path = results / subject / "avatar_data" / "dataset.npz"
+        train_avatar(dataset_path, lite_path, views, settings, out / "avatar", out / "checkpoints", poses_path)
+        rig = AvatarRig.from_settings(model, dataset, settings, poses=RigPoses.load(poses_path))
+        network = load_network(out / "avatar" / "model.pt", settings, rig.lbs.v_template.shape[0])
+        latent = read_summary(out / "avatar", "avatar_latent")
+    active = int(latent[latent.epoch == latent.epoch.max()].active.sum())
+    untrained = AvatarCVAE(settings.uv_size, settings.channels, settings.latent_size, settings.condition).eval()
+    centre = torch.tensor([[0.0, 1.5, 3.0]])
+    rows = []
+    for mode, net, z in (("naive", untrained, "zero"), ("driving", network, "zero"), ("reconstruction", network, None)):
+        rms = {}
+        for frames in ("test", "train"):
+            squared = []
+            with torch.no_grad():
+                for row in dataset.rows(frames):
+                    code = torch.zeros(1, settings.latent_size) if z == "zero" else None
+                    prediction = rig.predict(net, np.array([row]), centre, z=code)
+                    squared.append(float(((prediction.posed - rig.target[[row]]) ** 2).sum(-1).mean()))
+            rms[frames] = 1000 * float(np.sqrt(np.mean(squared)))
+        rows.append((mode, rms["test"], rms["train"], active if net is network else 0))
     return rows
 
 
