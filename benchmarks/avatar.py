@@ -63,6 +63,9 @@ from smplxlite.io.tables import read_summary
 from smplxlite.render import UNLIT, TexturedMesh, render
 from smplxlite.texture import TextureSettings
 
+# a camera centre (1, 3), metres, for what the view does not change: the geometry scored, the cost of a step timed
+ANY_CAMERA_CENTRE = torch.tensor([[0.0, 1.5, 3.0]])
+
 # `--latent-variants`: avatar settings that free the latent code, against the posterior collapse
 VARIANTS = {
     "default": {},
@@ -132,17 +135,20 @@ def main() -> None:
     if arguments.headroom:
         print("row\tpose\tpart\tridge\trms_mm")
         rounds = AvatarSettings().clothed_pose_rounds
-        for name, refit, clothed in (("clothed", True, rounds), ("fitted", True, 0), ("angles", False, 0)):
-            rig = AvatarRig(model, dataset, shaded=name == "clothed", refit_pose=refit, clothed_pose_rounds=clothed)
+        # the default rig (clothed poses, shaded) also gives what a UV map can hold and what the texture leaves
+        rigs = {
+            "clothed": AvatarRig(model, dataset, shaded=True, refit_pose=True, clothed_pose_rounds=rounds),
+            "fitted": AvatarRig(model, dataset, refit_pose=True),
+            "angles": AvatarRig(model, dataset),
+        }
+        for name, rig in rigs.items():
             for part, ridge, rms in _offset_headroom(rig, dataset):
                 print(f"headroom\t{name}\t{part}\t{ridge}\t{rms:.2f}")
-            if name == "clothed":  # the default rig's: what a UV map can hold, and what the texture leaves
-                clothed_rig = rig
         print("row\tuv_size\tframes\trms_mm\tleft_mm")
-        for size, frames, rms, left in _uv_floor(clothed_rig, model, dataset):
+        for size, frames, rms, left in _uv_floor(rigs["clothed"], model, dataset):
             print(f"uv_floor\t{size}\t{frames}\t{rms:.2f}\t{left:.2f}")
         print("row\tframes\tpsnr_uv\tfine_share")
-        for frames, psnr, fine in _texture_residual(clothed_rig, dataset):
+        for frames, psnr, fine in _texture_residual(rigs["clothed"], dataset):
             print(f"texture_residual\t{frames}\t{psnr:.2f}\t{fine:.3f}")
         print("row\tframes\tmode\tpsnr\tssim\tchamfer_mm")
         views, geometry = _relit_naive(results, arguments.subject, arguments.lite, actions, model, ceiling=True)
@@ -339,15 +345,14 @@ def _texture_residual(rig: AvatarRig, dataset: AvatarDataset, sigma: float = 3.0
     mean, textures, masks = rig.mean_texture.numpy(), rig.texture.numpy(), rig.texture_mask.numpy()
     rows = []
     for frames in ("test", "train"):
-        squared = count = total = coarse = 0.0
+        squared = count = coarse = 0.0
         for row in dataset.rows(frames):
             mask = masks[row].astype(np.float64)
             residual = (textures[row] - np.clip(mean * relight[row], 0, 1)) * mask[None]
             weight = np.maximum(gaussian_filter(mask, sigma), 1e-3)
             low = np.stack([gaussian_filter(channel, sigma) for channel in residual]) / weight[None] * mask[None]
-            squared, count = squared + (residual**2).sum(), count + 3 * mask.sum()
-            total, coarse = total + (residual**2).sum(), coarse + (low**2).sum()
-        rows.append((frames, float(10 * np.log10(count / squared)), float(1 - coarse / total)))
+            squared, count, coarse = squared + (residual**2).sum(), count + 3 * mask.sum(), coarse + (low**2).sum()
+        rows.append((frames, float(10 * np.log10(count / squared)), float(1 - coarse / squared)))
     return rows
 
 
@@ -372,16 +377,19 @@ def _latent_variant(model, lite_path, dataset: AvatarDataset, results: Path, sub
         latent = read_summary(out / "avatar", "avatar_latent")
     active = int(latent[latent.epoch == latent.epoch.max()].active.sum())
     untrained = AvatarCVAE(settings.uv_size, settings.channels, settings.latent_size, settings.condition).eval()
-    centre = torch.tensor([[0.0, 1.5, 3.0]])
     rows = []
-    for mode, net, z in (("naive", untrained, "zero"), ("driving", network, "zero"), ("reconstruction", network, None)):
+    for mode, net, encode in (
+        ("naive", untrained, False),
+        ("driving", network, False),
+        ("reconstruction", network, True),
+    ):
         rms = {}
         for frames in ("test", "train"):
             squared = []
             with torch.no_grad():
                 for row in dataset.rows(frames):
-                    code = torch.zeros(1, settings.latent_size) if z == "zero" else None
-                    prediction = rig.predict(net, np.array([row]), centre, z=code)
+                    code = None if encode else torch.zeros(1, settings.latent_size)
+                    prediction = rig.predict(net, np.array([row]), ANY_CAMERA_CENTRE, z=code)
                     squared.append(float(((prediction.posed - rig.target[[row]]) ** 2).sum(-1).mean()))
             rms[frames] = 1000 * float(np.sqrt(np.mean(squared)))
         rows.append((mode, rms["test"], rms["train"], active if net is network else 0))
@@ -471,13 +479,14 @@ def _step_time(model, dataset: AvatarDataset, settings: AvatarSettings, steps: i
     optimiser = torch.optim.AdamW(network.parameters(), lr=settings.learning_rate)
     image_terms = ImageTerms(rig, views, sorted(views.cameras)) if views is not None else None
     train = dataset.rows("train")
-    centre = torch.tensor([[0.0, 1.5, 3.0]])
     times = []
     for step in range(steps + 3):
         started = time.perf_counter()
         index = train[step % len(train) : step % len(train) + 1]
         generator = torch.Generator().manual_seed(step)
-        loss, _ = step_loss(rig, network, settings, step, index, np.array([0]), centre, generator, image_terms)
+        loss, _ = step_loss(
+            rig, network, settings, step, index, np.array([0]), ANY_CAMERA_CENTRE, generator, image_terms
+        )
         optimiser.zero_grad()
         loss.backward()
         optimiser.step()
