@@ -445,6 +445,39 @@ def test_a_model_of_another_size_is_refused_with_the_sizes_named(lite, tmp_path,
     assert f"refit_pose {SMALL.refit_pose}, used with {not SMALL.refit_pose}" in caplog.text
 
 
+def test_the_decoder_drives_a_signal_beyond_the_training_frames_as_the_nearest_one_they_showed(lite, tmp_path, caplog):
+    dataset = toy_dataset(lite)
+    save_dataset(tmp_path / "dataset.npz", dataset)
+    _train(lite, tmp_path, dataclasses.replace(SMALL, epochs=1))
+    network = load_network(tmp_path / "out" / "model.pt", SMALL, lite.num_vertices)
+    rig = AvatarRig(lite, dataset)
+    train = dataset.rows("train")
+    with torch.no_grad():
+        maps = rig.condition(train)
+    # the range is the training frames' own, texel by texel
+    assert torch.equal(network.condition_low, maps.amin(0)) and torch.equal(network.condition_high, maps.amax(0))
+    unbounded = load_network(tmp_path / "out" / "model.pt", SMALL, lite.num_vertices)
+    unbounded.condition_low.fill_(-torch.inf)
+    unbounded.condition_high.fill_(torch.inf)
+    z = torch.zeros(len(train), SMALL.latent_size)
+    far = maps * 10.0  # ten times the training frames' rotations and face displacements
+    with torch.no_grad():
+        # a training frame is decoded as it was trained
+        assert torch.equal(network.decode(z, maps)[0], unbounded.decode(z, maps)[0])
+        # a signal beyond the range as the one clamped into it, which differs from extrapolating it
+        clamped = torch.maximum(torch.minimum(far, network.condition_high), network.condition_low)
+        assert torch.equal(network.decode(z, far)[0], unbounded.decode(z, clamped)[0])
+        assert not torch.allclose(unbounded.decode(z, far)[0], unbounded.decode(z, clamped)[0])
+    # a model saved before the range was kept loads unbounded, with a warning
+    saved = torch.load(tmp_path / "out" / "model.pt", weights_only=True)
+    for key in ("condition_low", "condition_high"):
+        del saved["network"][key]
+    torch.save(saved, tmp_path / "old.pt")
+    with caplog.at_level("WARNING", logger="smplxlite.avatar.train"):
+        old = load_network(tmp_path / "old.pt", SMALL, lite.num_vertices)
+    assert "not clamped" in caplog.text and torch.isinf(old.condition_high).all()
+
+
 def test_a_nan_loss_stops_training_with_the_step_and_the_last_checkpoint_named(lite, tmp_path, monkeypatch):
     import re
 

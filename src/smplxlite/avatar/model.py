@@ -10,7 +10,9 @@ the conditioning W(F) pooled to its resolution (W: a 1x1 convolution of the 33 f
 channels); two 3x3 heads: T-pose offsets (3 channels, centimetres) and a texture residual (3 channels) added to
 the subject's mean texture. The view map's part of W joins at the texture head only, so that a frame's geometry is
 the same from every camera and the trunk is decoded once per frame, not once per view. Both heads and the latent's
-projection start at zero, so an untrained avatar is the naive avatar exactly.
+projection start at zero, so an untrained avatar is the naive avatar exactly. The pose and face maps are clamped,
+texel by texel, into the range the training frames span: a pose or a face that no training frame showed is driven
+as the nearest one it did, not extrapolated (docs/avatar.md, Network).
 """
 
 from __future__ import annotations
@@ -62,6 +64,10 @@ class AvatarCVAE(nn.Module):
         self.register_buffer("condition_scale", torch.ones(POSE_FACE_CHANNELS))
         self.register_buffer("view_scale", torch.ones(VIEW_CHANNELS))
         self.register_buffer("position_scale", torch.ones(3))
+        # the range of the pose and face maps over the training frames, per texel and channel (`set_condition_range`):
+        # the decoder sees a driving signal clamped into it, so that it never extrapolates beyond what it was trained on
+        self.register_buffer("condition_low", torch.full((POSE_FACE_CHANNELS, uv_size, uv_size), -torch.inf))
+        self.register_buffer("condition_high", torch.full((POSE_FACE_CHANNELS, uv_size, uv_size), torch.inf))
 
     def sizes(self) -> dict:
         """What a checkpoint must match to load into this model."""
@@ -84,6 +90,12 @@ class AvatarCVAE(nn.Module):
             rms = maps.detach().pow(2).mean(dim=(0, 2, 3)).sqrt()
             buffer.copy_(torch.where(rms > 1e-6, rms, torch.ones_like(rms)))
 
+    def set_condition_range(self, low: torch.Tensor, high: torch.Tensor) -> None:
+        """Set the range of the decoder's driving signal: low, high (30, S, S), the least and greatest value of each
+        channel of the pose and face maps at each texel over the training frames. Saved with the weights."""
+        self.condition_low.copy_(low)
+        self.condition_high.copy_(high)
+
     def encode(self, mean_texture: torch.Tensor, position: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """mean_texture (B, 3, S, S) in [0, 1], position (B, 3, S, S) centimetres -> mu, log_variance (B, L)."""
         position = position / self.position_scale[:, None, None]
@@ -94,7 +106,9 @@ class AvatarCVAE(nn.Module):
     def decode(self, z: torch.Tensor, features: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """z (B, L), features (B, 30, S, S) pose and face maps -> (T-pose offsets (B, 3, S, S) in centimetres, the
         last hidden map with the conditioning map for `texture`). The view map does not enter here: the geometry of
-        a frame is the same from every camera."""
+        a frame is the same from every camera. The features are clamped into the training frames' range
+        (`set_condition_range`), which leaves a training frame's as they are."""
+        features = torch.clamp(features, self.condition_low, self.condition_high)
         condition = self.condition_conv(features / self.condition_scale[:, None, None])
         bottom = self.uv_size // 16
         hidden = self.from_latent(z).reshape(z.shape[0], -1, bottom, bottom)

@@ -133,6 +133,7 @@ def train_avatar(
     )
     checkpoint_path = Path(checkpoint_dir) / CHECKPOINT
     _set_input_scales(network, rig, train_rows, centres)
+    _set_condition_range(network, rig, train_rows)
     state = _resume(checkpoint_path, fingerprint, network, optimiser, scheduler)
     rows, latent_rows, step = state["rows"], state["latent_rows"], state["step"]
     image_terms = ImageTerms(rig, training, names) if settings.uses_images else None
@@ -248,7 +249,11 @@ def load_network(path, settings: AvatarSettings, num_vertices: int, device: str 
     for key in RIG_SETTINGS:  # what the rig does to the network's inputs: a model trained otherwise still loads
         if key in trained and trained[key] != getattr(settings, key):
             log.warning("%s: trained with %s %s, used with %s", path, key, trained[key], getattr(settings, key))
-    network.load_state_dict(saved["network"])
+    state = saved["network"]
+    if "condition_low" not in state:  # trained before the driving signal's range was kept: it drives unclamped
+        log.warning("%s: trained without the range of its pose and face maps; they are not clamped", path)
+        state = state | {"condition_low": network.condition_low, "condition_high": network.condition_high}
+    network.load_state_dict(state)
     return network.to(device).eval()
 
 
@@ -346,6 +351,18 @@ def _set_input_scales(network: AvatarCVAE, rig: AvatarRig, train_rows: np.ndarra
     cameras = centres[torch.arange(len(rows)) % len(centres)]
     with torch.no_grad():
         network.set_input_scales(rig.condition(rows), rig.view(rows, cameras), rig.position_residual(rows))
+
+
+def _set_condition_range(network: AvatarCVAE, rig: AvatarRig, train_rows: np.ndarray, chunk: int = 16) -> None:
+    """The range of the pose and face maps over every training frame, per texel and channel (`AvatarCVAE.decode`
+    clamps into it), taken `chunk` frames at a time."""
+    low = high = None
+    with torch.no_grad():
+        for start in range(0, len(train_rows), chunk):
+            maps = rig.condition(train_rows[start : start + chunk])
+            low = maps.amin(dim=0) if low is None else torch.minimum(low, maps.amin(dim=0))
+            high = maps.amax(dim=0) if high is None else torch.maximum(high, maps.amax(dim=0))
+    network.set_condition_range(low, high)
 
 
 def _epoch_samples(train_rows: np.ndarray, cameras: int, per_frame: int, seed: int, epoch: int) -> np.ndarray:
