@@ -19,13 +19,14 @@ Rows:
   and within actions over every frame; and that RMS after the best linear map from the pose (ridge regression of the
   offsets on every joint's `R - I`, fitted on the training frames, at a few ridge weights), and after the test
   offsets' projection on the span of the training frames' (what any encoder linear in them could pass on).
-  `uv_floor`: that RMS about the template per frame, and what the best UV map of 128 and 256 texels leaves of it
+  `uv_floor`: that RMS about the template per frame, and what the best UV map of 16 to 256 texels leaves of it
   (least squares through the layout's taps, as the network's geometry is read back): what the UV representation
-  alone cannot hold. `texture_residual`: the PSNR in UV space of the re-lit mean texture to each frame's texture
-  inside M_T, and the share of that error finer than 3 texels. `ceiling`: the evaluation with each frame's own
-  Lite-D fit as the geometry (the dataset's offsets, aligned to the mean texture when `texture_alignment` is on) and
-  the mean texture re-lit, and with the frame's own texture on the naive geometry: what perfect geometry alone, or a
-  perfect texture alone, would score.
+  alone cannot hold, and how fine the detail is that sets a frame apart. `texture_residual`: the PSNR in UV space of
+  the re-lit mean texture to each frame's texture inside M_T, and the share of that error finer than 3 texels.
+  `ceiling`: the evaluation with each frame's own Lite-D fit as the geometry (the dataset's offsets, aligned to the
+  mean texture when `texture_alignment` is on) and the mean texture re-lit, the same with that geometry low-passed
+  through the best UV map of 16, 32 and 64 texels, and with the frame's own texture on the naive geometry: what
+  perfect geometry alone, its coarse part alone, or a perfect texture alone, would score.
 - `latent` (with `--latent-variants`): the settings of VARIANTS (the KL term off, more latent dimensions, KL
   annealing) trained on the pipeline's dataset and rig poses, and the RMS per vertex (mm) of the posed avatar to the
   frames' targets on the test and the training frames, naive (untrained), driving (z = 0) and reconstruction (z = mu),
@@ -153,7 +154,9 @@ def main() -> None:
         print("row\tframes\tmode\tpsnr\tssim\tchamfer_mm")
         views, geometry = _relit_naive(results, arguments.subject, arguments.lite, actions, model, ceiling=True)
         for name, (view_rows, geometry_rows) in _subsets(views, geometry).items():
-            for mode in ("naive", "fit geometry, mean texture re-lit", "naive geometry, own texture", "oracle"):
+            low_passed = [f"fit geometry at {size}, mean texture re-lit" for size in LOW_PASS_SIZES]
+            own = ("fit geometry, mean texture re-lit", "naive geometry, own texture")
+            for mode in ("naive", *low_passed, *own, "oracle"):
                 v = views[view_rows & (views["mode"] == mode)]
                 g = geometry[geometry_rows & (geometry["mode"] == mode)]
                 print(f"ceiling\t{name}\t{mode}\t{v.psnr.mean():.2f}\t{v.ssim.mean():.4f}\t{g.chamfer_mm.mean():.3f}")
@@ -308,10 +311,12 @@ def _offset_headroom(rig: AvatarRig, dataset: AvatarDataset) -> list[tuple[str, 
     return rows
 
 
-def _uv_floor(rig: AvatarRig, model, dataset: AvatarDataset, sizes=(128, 256), steps: int = 300):
+LOW_PASS_SIZES = (16, 32, 64)  # the UV maps through which `ceiling` low-passes each frame's own geometry
+
+
+def _uv_floor(rig: AvatarRig, model, dataset: AvatarDataset, sizes=(16, 32, 64, 128, 256)):
     """[(UV size, frames, RMS mm, RMS mm left)] of each frame's rest-pose offsets about the template (`rig`'s poses),
-    and what the best UV map of that size leaves of them: a least-squares fit (Adam, `steps`) through the layout's
-    taps, as the network's geometry head is read back at the vertices (`--headroom`)."""
+    and what the best UV map of that size leaves of them (`_best_uv_offsets`, `--headroom`)."""
     from smplxlite.avatar.data import UVLayout
 
     rest = (rig.lbs(rig.subject_betas[None]).v_shaped[0] + rig.template_offsets).numpy()
@@ -321,18 +326,32 @@ def _uv_floor(rig: AvatarRig, model, dataset: AvatarDataset, sizes=(128, 256), s
         for frames in ("test", "train"):
             before, after = [], []
             for row in dataset.rows(frames):
-                target = (rig.v_shaped[row] + rig.offsets[row] - rig.template(np.array([row]))[0]).detach() * 1000
-                uv_map = torch.zeros(1, 3, size, size, requires_grad=True)
-                optimiser = torch.optim.Adam([uv_map], lr=1.0)
-                for _ in range(steps):
-                    optimiser.zero_grad()
-                    loss = ((layout.to_vertices(uv_map)[0] - target) ** 2).sum(-1).mean()
-                    loss.backward()
-                    optimiser.step()
+                target = _frame_offsets(rig, row)
                 before.append(float((target**2).sum(-1).mean()))
-                after.append(float(loss.detach()))
-            rows.append((size, frames, float(np.sqrt(np.mean(before))), float(np.sqrt(np.mean(after)))))
+                after.append(float(((_best_uv_offsets(layout, target) - target) ** 2).sum(-1).mean()))
+            rows.append((size, frames, 1000 * float(np.sqrt(np.mean(before))), 1000 * float(np.sqrt(np.mean(after)))))
     return rows
+
+
+def _frame_offsets(rig: AvatarRig, row: int) -> torch.Tensor:
+    """(N, 3) metres: frame `row`'s rest-pose geometry less the template, what the naive geometry misses of it."""
+    return (rig.v_shaped[row] + rig.offsets[row] - rig.template(np.array([row]))[0]).detach()
+
+
+def _best_uv_offsets(layout, target: torch.Tensor, steps: int = 300) -> torch.Tensor:
+    """(N, 3) metres: the vertex offsets read back from the UV map of `layout`'s size that comes nearest `target`
+    (N, 3) metres, by least squares (Adam, `steps`, in millimetres) through the layout's taps, as the network's
+    geometry head is read back at the vertices."""
+    target_mm = target * 1000
+    uv_map = torch.zeros(1, 3, layout.size, layout.size, requires_grad=True)
+    optimiser = torch.optim.Adam([uv_map], lr=1.0)
+    with torch.enable_grad():
+        for _ in range(steps):
+            optimiser.zero_grad()
+            loss = ((layout.to_vertices(uv_map)[0] - target_mm) ** 2).sum(-1).mean()
+            loss.backward()
+            optimiser.step()
+    return layout.to_vertices(uv_map.detach())[0] / 1000
 
 
 def _texture_residual(rig: AvatarRig, dataset: AvatarDataset, sigma: float = 3.0):
@@ -434,11 +453,23 @@ def _relit_naive(results: Path, subject: str, lite_path: str, actions: list[dict
 
     modes = evaluation._mode_meshes
 
+    layouts = {}
+
     def with_ceiling(rig, network, row, centres, mean_full, oracle, seed):
+        from smplxlite.avatar.data import UVLayout
+
         meshes = modes(rig, network, row, centres, mean_full, oracle, seed)
         relit, own = meshes["reconstruction"][1], meshes["oracle"][1]
         meshes["fit geometry, mean texture re-lit"] = (rig.target[row].cpu().numpy(), relit)
         meshes["naive geometry, own texture"] = (meshes["naive"][0], own)
+        template, target = rig.template([row])[0], _frame_offsets(rig, row)
+        for size in LOW_PASS_SIZES:
+            if size not in layouts:
+                rest = (rig.lbs(rig.subject_betas[None]).v_shaped[0] + rig.template_offsets).numpy()
+                layouts[size] = UVLayout(model, size, rest)
+            with torch.no_grad():
+                posed = rig.posed((template + _best_uv_offsets(layouts[size], target))[None], [row])[0]
+            meshes[f"fit geometry at {size}, mean texture re-lit"] = (posed.cpu().numpy(), relit)
         return meshes
 
     settings = AvatarSettings(shading=True)
