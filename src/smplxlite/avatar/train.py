@@ -355,13 +355,17 @@ def _set_input_scales(network: AvatarCVAE, rig: AvatarRig, train_rows: np.ndarra
 
 def _set_condition_range(network: AvatarCVAE, rig: AvatarRig, train_rows: np.ndarray, chunk: int = 16) -> None:
     """The range of the pose and face maps over every training frame, per texel and channel (`AvatarCVAE.decode`
-    clamps into it), taken `chunk` frames at a time."""
+    clamps into it), taken `chunk` frames at a time. Values that are not numbers are left out, so that such a frame
+    stops training at its own step, named, and not every frame at the first."""
     low = high = None
     with torch.no_grad():
         for start in range(0, len(train_rows), chunk):
             maps = rig.condition(train_rows[start : start + chunk])
-            low = maps.amin(dim=0) if low is None else torch.minimum(low, maps.amin(dim=0))
-            high = maps.amax(dim=0) if high is None else torch.maximum(high, maps.amax(dim=0))
+            valid = ~maps.isnan()
+            chunk_low = torch.where(valid, maps, torch.inf).amin(dim=0)
+            chunk_high = torch.where(valid, maps, -torch.inf).amax(dim=0)
+            low = chunk_low if low is None else torch.minimum(low, chunk_low)
+            high = chunk_high if high is None else torch.maximum(high, chunk_high)
     network.set_condition_range(low, high)
 
 
