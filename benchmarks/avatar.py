@@ -317,12 +317,9 @@ LOW_PASS_SIZES = (16, 32, 64)  # the UV maps through which `ceiling` low-passes 
 def _uv_floor(rig: AvatarRig, model, dataset: AvatarDataset, sizes=(16, 32, 64, 128, 256)):
     """[(UV size, frames, RMS mm, RMS mm left)] of each frame's rest-pose offsets about the template (`rig`'s poses),
     and what the best UV map of that size leaves of them (`_best_uv_offsets`, `--headroom`)."""
-    from smplxlite.avatar.data import UVLayout
-
-    rest = (rig.lbs(rig.subject_betas[None]).v_shaped[0] + rig.template_offsets).numpy()
     rows = []
     for size in sizes:
-        layout = UVLayout(model, size, rest)
+        layout = _layout_at(rig, model, size)
         for frames in ("test", "train"):
             before, after = [], []
             for row in dataset.rows(frames):
@@ -331,6 +328,13 @@ def _uv_floor(rig: AvatarRig, model, dataset: AvatarDataset, sizes=(16, 32, 64, 
                 after.append(float(((_best_uv_offsets(layout, target) - target) ** 2).sum(-1).mean()))
             rows.append((size, frames, 1000 * float(np.sqrt(np.mean(before))), 1000 * float(np.sqrt(np.mean(after)))))
     return rows
+
+
+def _layout_at(rig: AvatarRig, model, size: int):
+    """The UV layout of `size` texels on the rig's rest template, as the rig builds its own at the dataset's size."""
+    from smplxlite.avatar.data import UVLayout
+
+    return UVLayout(model, size, (rig.lbs(rig.subject_betas[None]).v_shaped[0] + rig.template_offsets).numpy())
 
 
 def _frame_offsets(rig: AvatarRig, row: int) -> torch.Tensor:
@@ -456,8 +460,6 @@ def _relit_naive(results: Path, subject: str, lite_path: str, actions: list[dict
     layouts = {}
 
     def with_ceiling(rig, network, row, centres, mean_full, oracle, seed):
-        from smplxlite.avatar.data import UVLayout
-
         meshes = modes(rig, network, row, centres, mean_full, oracle, seed)
         relit, own = meshes["reconstruction"][1], meshes["oracle"][1]
         meshes["fit geometry, mean texture re-lit"] = (rig.target[row].cpu().numpy(), relit)
@@ -465,8 +467,7 @@ def _relit_naive(results: Path, subject: str, lite_path: str, actions: list[dict
         template, target = rig.template([row])[0], _frame_offsets(rig, row)
         for size in LOW_PASS_SIZES:
             if size not in layouts:
-                rest = (rig.lbs(rig.subject_betas[None]).v_shaped[0] + rig.template_offsets).numpy()
-                layouts[size] = UVLayout(model, size, rest)
+                layouts[size] = _layout_at(rig, model, size)
             with torch.no_grad():
                 posed = rig.posed((template + _best_uv_offsets(layouts[size], target))[None], [row])[0]
             meshes[f"fit geometry at {size}, mean texture re-lit"] = (posed.cpu().numpy(), relit)
