@@ -28,9 +28,10 @@ Rows:
   through the best UV map of 16, 32 and 64 texels, and with the frame's own texture on the naive geometry: what
   perfect geometry alone, its coarse part alone, or a perfect texture alone, would score.
 - `latent` (with `--latent-variants`): the settings of VARIANTS (the KL term off, more latent dimensions, KL
-  annealing) trained on the pipeline's dataset and rig poses, and the RMS per vertex (mm) of the posed avatar to the
-  frames' targets on the test and the training frames, naive (untrained), driving (z = 0) and reconstruction (z = mu),
-  with the count of active latent dimensions: whether a freer code carries a frame's own geometry.
+  annealing, a local code of 4 numbers per 4 x 4 texels) trained on the pipeline's dataset and rig poses, and the RMS
+  per vertex (mm) of the posed avatar to the frames' targets on the test and the training frames, naive (untrained),
+  driving (z = 0) and reconstruction (z = mu), with the count of active latent dimensions: whether a freer code
+  carries a frame's own geometry.
 - `truth` (with `--truth`; reads the synthetic world's gt/, as a benchmark may): the RMS per vertex (mm) of the
   world's own pose-dependent rest-pose offsets (each frame's true surface un-posed by the body's skinning: the
   generator's folds, and the loose garments' own skinning) of the test frames about the training frames' mean, and
@@ -399,7 +400,7 @@ def _latent_variant(model, lite_path, dataset: AvatarDataset, results: Path, sub
         network = load_network(out / "avatar" / "model.pt", settings, rig.lbs.v_template.shape[0])
         latent = read_summary(out / "avatar", "avatar_latent")
     active = int(latent[latent.epoch == latent.epoch.max()].active.sum())
-    untrained = AvatarCVAE(settings.uv_size, settings.channels, settings.latent_size, settings.condition).eval()
+    untrained = AvatarCVAE.from_settings(settings).eval()
     rows = []
     for mode, net, encode in (
         ("naive", untrained, False),
@@ -411,7 +412,7 @@ def _latent_variant(model, lite_path, dataset: AvatarDataset, results: Path, sub
             squared = []
             with torch.no_grad():
                 for row in dataset.rows(frames):
-                    code = None if encode else torch.zeros(1, settings.latent_size)
+                    code = None if encode else torch.zeros(1, net.code_size)
                     prediction = rig.predict(net, np.array([row]), ANY_CAMERA_CENTRE, z=code)
                     squared.append(float(((prediction.posed - rig.target[[row]]) ** 2).sum(-1).mean()))
             rms[frames] = 1000 * float(np.sqrt(np.mean(squared)))
@@ -474,7 +475,7 @@ def _relit_naive(results: Path, subject: str, lite_path: str, actions: list[dict
         return meshes
 
     settings = AvatarSettings(shading=True)
-    network = AvatarCVAE(settings.uv_size, settings.channels, settings.latent_size, settings.condition)
+    network = AvatarCVAE.from_settings(settings)
     data = results / subject / "avatar_data"
     evaluation_actions = [
         EvaluationAction(
@@ -507,7 +508,7 @@ def _relit_naive(results: Path, subject: str, lite_path: str, actions: list[dict
 
 def _step_time(model, dataset: AvatarDataset, settings: AvatarSettings, steps: int, views=None) -> tuple[float, int]:
     rig = AvatarRig.from_settings(model, dataset, settings)
-    network = AvatarCVAE(settings.uv_size, settings.channels, settings.latent_size, settings.condition)
+    network = AvatarCVAE.from_settings(settings)
     optimiser = torch.optim.AdamW(network.parameters(), lr=settings.learning_rate)
     image_terms = ImageTerms(rig, views, sorted(views.cameras)) if views is not None else None
     train = dataset.rows("train")
@@ -531,7 +532,7 @@ def _drive_time(model, dataset: AvatarDataset, actions) -> None:
 
     settings = AvatarSettings()
     rig = AvatarRig.from_settings(model, dataset, settings)
-    network = AvatarCVAE(settings.uv_size, settings.channels, settings.latent_size, settings.condition).eval()
+    network = AvatarCVAE.from_settings(settings).eval()
     cameras = read_cameras_json(actions[0]["cameras"]) if actions else None
     name = next(iter(cameras)) if cameras else None
     camera = cameras[name]
@@ -541,7 +542,7 @@ def _drive_time(model, dataset: AvatarDataset, actions) -> None:
     for _ in range(5):
         with torch.no_grad():
             started = time.perf_counter()
-            z = torch.zeros(1, settings.latent_size)
+            z = torch.zeros(1, network.code_size)
             geometry, hidden = network.decode(z, rig.condition([row]))
             residual = network.texture(hidden, rig.view([row], centre))
             decoded = time.perf_counter()

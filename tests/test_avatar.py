@@ -130,6 +130,37 @@ def test_an_untrained_cvae_is_the_naive_avatar(lite):
     assert torch.allclose(prediction.posed, rig.posed(rig.template([1]), [1]))
 
 
+def test_a_local_codes_cell_encodes_and_decodes_its_own_part_of_the_uv_map_only():
+    # 4 numbers per 4 x 4 texels: an 8 x 8 grid at 32 texels. Both sides are convolutional, so a cell reaches only
+    # the texels within the decoder's receptive field after the code joins at 8 x 8 (under 3 cells, 12 texels);
+    # a global code, through its linear layers, reaches every texel
+    torch.manual_seed(0)
+    local, global_ = AvatarCVAE(SIZE, 8, 4, 4, latent_texels=4).eval(), AvatarCVAE(SIZE, 8, 4, 4).eval()
+    assert local.code_size == 4 * 8 * 8 and global_.code_size == 4
+    for network in (local, global_):
+        for layer in (network.from_latent, network.geometry_head):  # zero at the start: give the code an effect
+            torch.nn.init.normal_(layer.weight, std=0.1)
+    features, texture = torch.rand(1, 30, SIZE, SIZE), torch.rand(1, 3, SIZE, SIZE)
+    position = torch.rand(1, 3, SIZE, SIZE)
+    with torch.no_grad():
+        code = torch.zeros(1, local.code_size)
+        corner = code.reshape(1, 4, 8, 8).clone()
+        corner[:, :, 0, 0] = 1.0  # the cell of texels 0 to 3 in both directions
+        change = local.decode(corner.flatten(1), features)[0] - local.decode(code, features)[0]
+        assert change[0, :, :4, :4].abs().max() > 1e-4
+        assert torch.equal(change[0, :, 16:, :], torch.zeros_like(change[0, :, 16:, :]))
+        assert torch.equal(change[0, :, :, 16:], torch.zeros_like(change[0, :, :, 16:]))
+        far = global_.decode(torch.ones(1, 4), features)[0] - global_.decode(torch.zeros(1, 4), features)[0]
+        assert far[0, :, 16:, 16:].abs().max() > 1e-4
+        # the encoder: a change of the position map in one corner moves the code of the cells near it only
+        moved = position.clone()
+        moved[:, :, :4, :4] += 1.0
+        mu = (local.encode(texture, moved)[0] - local.encode(texture, position)[0]).reshape(4, 8, 8)
+        assert mu[:, 0, 0].abs().max() > 1e-4 and torch.equal(mu[:, 4:, :], torch.zeros_like(mu[:, 4:, :]))
+    with pytest.raises(ValueError, match="latent_texels 3"):
+        AvatarCVAE(SIZE, 8, 4, 4, latent_texels=3)
+
+
 def test_the_subject_light_relights_a_texel_for_a_normal_its_frames_did_not_have():
     # colours of albedo times a directional light plus ambient (what a diffuse surface under one distant light
     # gives), 1 % noise, each texel seen in some frames only: the fitted degree-2 irradiance re-lights the mean
@@ -438,6 +469,13 @@ def test_a_model_of_another_size_is_refused_with_the_sizes_named(lite, tmp_path,
     _train(lite, tmp_path, dataclasses.replace(SMALL, epochs=1))
     with pytest.raises(AvatarError, match=r"another size: channels 8 \(settings: 16\)"):
         load_network(tmp_path / "out" / "model.pt", dataclasses.replace(SMALL, channels=16), lite.num_vertices)
+    with pytest.raises(AvatarError, match=r"another size: latent_texels 0 \(settings: 4\)"):
+        load_network(tmp_path / "out" / "model.pt", dataclasses.replace(SMALL, latent_texels=4), lite.num_vertices)
+    # a model saved before local codes has a global one, and loads as such
+    saved = torch.load(tmp_path / "out" / "model.pt", weights_only=True)
+    del saved["sizes"]["latent_texels"]
+    torch.save(saved, tmp_path / "global.pt")
+    assert load_network(tmp_path / "global.pt", SMALL, lite.num_vertices).latent_texels == 0
     # a model trained with other rig settings loads, with a warning that names them
     with caplog.at_level("WARNING", logger="smplxlite.avatar.train"):
         flipped = dataclasses.replace(SMALL, refit_pose=not SMALL.refit_pose)

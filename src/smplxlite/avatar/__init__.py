@@ -57,7 +57,8 @@ SUPERVISIONS = {
 
 @schema_settings("avatar")
 class AvatarSettings:
-    """uv_size, channels, latent_size, condition: the network's sizes (`AvatarCVAE`); epochs, learning_rate,
+    """uv_size, channels, latent_size, condition, latent_texels: the network's sizes (`AvatarCVAE`; latent_texels 0:
+    one global code of latent_size numbers, t: latent_size numbers per t x t texels of UV space); epochs, learning_rate,
     lr_gamma (ExponentialLR per epoch), batch_size: AdamW training; views_per_frame: training cameras drawn per frame
     and epoch (0: all); supervision: 'texture', 'image' or 'both', the terms that supervise the texture;
     geometry_weight, texture_weight, laplacian_weight, kl_weight, image_weight, mask_weight: the loss weights;
@@ -75,6 +76,7 @@ class AvatarSettings:
     channels: int
     latent_size: int
     condition: int
+    latent_texels: int
     epochs: int
     learning_rate: float
     lr_gamma: float

@@ -158,7 +158,7 @@ def _mode_meshes(rig: AvatarRig, network, row: int, centres, mean_full, oracle, 
         naive = rig.posed(rig.template([row]), [row])[0]
         result = {"reconstruction": None, "driving": None, "naive": (naive.cpu().numpy(), [mean_full] * count)}
         generator = torch.Generator(device=centres.device).manual_seed(seed * 1_000_003 + 7 * int(rig.rows[row]))
-        latent = torch.randn((1, network.latent_size), generator=generator, device=centres.device)
+        latent = torch.randn((1, network.code_size), generator=generator, device=centres.device)
         for mode, z in (("reconstruction", None), ("driving", latent)):
             prediction = rig.predict(network, [row], centres[:1], z=z)
             relit = _relit_mean(rig, mean_full, prediction.relight)
@@ -238,7 +238,7 @@ def drive_avatars(
         images = []
         with torch.no_grad():
             for k in range(rig.count):
-                prediction = rig.predict(network, [k], centre, z=torch.zeros(1, network.latent_size, device=device))
+                prediction = rig.predict(network, [k], centre, z=torch.zeros(1, network.code_size, device=device))
                 texture = _full_texture(rig, _relit_mean(rig, mean_full, prediction.relight), prediction.residual)
                 mesh = TexturedMesh(prediction.posed[0], rig.faces, rig.uvs, rig.uv_faces, texture)
                 images.append(render([mesh], camera, UNLIT).image.cpu().numpy())

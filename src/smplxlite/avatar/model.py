@@ -4,7 +4,10 @@ UV space. Sizes (UV resolution S, channel width C, latent size L) come from `ava
 
 Encoder: (3 + 3, S, S) -> four stride-2 convolutions (C, 2C, 4C, 4C) -> (4C, S/16, S/16) -> linear -> mu, log sigma^2
 (L each). The position map enters as P(G_i) - P(template), in centimetres: the template is constant per subject, so
-only the frame's own shape carries information.
+only the frame's own shape carries information. With a local code (`latent_texels` t > 0) the code is instead L
+numbers per cell of a (S/t, S/t) grid: a 1x1 convolution of the encoder's stage at S/t gives mu and log sigma^2 per
+cell, and a 1x1 convolution adds the code to the decoder where it reaches S/t, so that both sides of the code are
+convolutional and a cell's code describes its own part of the surface (docs/avatar.md, A local latent code).
 Decoder: z -> linear -> (4C, S/16, S/16), four upsampling stages (4C, 2C, C, C/2 channels), each concatenated with
 the conditioning W(F) pooled to its resolution (W: a 1x1 convolution of the 33 feature channels to `condition`
 channels); two 3x3 heads: T-pose offsets (3 channels, centimetres) and a texture residual (3 channels) added to
@@ -23,29 +26,45 @@ from torch.nn import functional
 
 POSE_FACE_CHANNELS = 27 + 3  # pose map and face map (smplxlite.avatar.data.UVLayout)
 VIEW_CHANNELS = 3
+LATENT_TEXELS = (0, 2, 4, 8, 16)  # texels per side of a local code's cell: the encoder's stages; 0: a global code
 
 
 class AvatarCVAE(nn.Module):
-    """uv_size: S (a multiple of 16); channels: C; latent_size: L; condition: channels of W's output."""
+    """uv_size: S (a multiple of 16); channels: C; latent_size: L, the code's numbers (per cell with a local code);
+    condition: channels of W's output; latent_texels: t, texels per side of a local code's cell (LATENT_TEXELS; 0: one
+    global code)."""
 
-    def __init__(self, uv_size: int, channels: int, latent_size: int, condition: int):
+    def __init__(self, uv_size: int, channels: int, latent_size: int, condition: int, latent_texels: int = 0):
         super().__init__()
         if uv_size % 16:
             raise ValueError(f"avatar.uv_size {uv_size} must be a multiple of 16 (four stride-2 stages)")
+        if latent_texels not in LATENT_TEXELS:
+            raise ValueError(f"avatar.latent_texels {latent_texels}: expected one of {LATENT_TEXELS}")
         self.uv_size, self.channels, self.latent_size, self.condition = uv_size, channels, latent_size, condition
+        self.latent_texels = latent_texels
         widths = [channels, 2 * channels, 4 * channels, 4 * channels]
+        up_widths = [4 * channels, 2 * channels, channels, max(channels // 2, 8)]
         layers, previous = [], 6
         for width in widths:
             layers += [nn.Conv2d(previous, width, 4, stride=2, padding=1), nn.LeakyReLU(0.2)]
             previous = width
         self.encoder = nn.Sequential(*layers)
         bottom = uv_size // 16
-        self.to_latent = nn.Linear(widths[-1] * bottom * bottom, 2 * latent_size)
-        self.from_latent = nn.Linear(latent_size, widths[-1] * bottom * bottom)
+        if latent_texels:
+            # the encoder's output after `level` stages is at S / t, as is the decoder's after `code_stage` upsamplings
+            level = latent_texels.bit_length() - 1
+            self.code_grid, self.encoder_stages, self.code_stage = uv_size // latent_texels, level, 4 - level
+            # channels after k upsamplings: the start's until the first stage has run, then the last stage's
+            joined = ([widths[-1], widths[-1]] + up_widths)[self.code_stage]
+            self.to_latent = nn.Conv2d(widths[level - 1], 2 * latent_size, 1)
+            self.from_latent = nn.Conv2d(latent_size, joined, 1)
+        else:
+            self.code_grid, self.encoder_stages, self.code_stage = 1, 4, None
+            self.to_latent = nn.Linear(widths[-1] * bottom * bottom, 2 * latent_size)
+            self.from_latent = nn.Linear(latent_size, widths[-1] * bottom * bottom)
         # W of the paper, a 1x1 convolution of the pose, face and view maps, split by the maps it reads
         self.condition_conv = nn.Conv2d(POSE_FACE_CHANNELS, condition, 1)
         self.view_conv = nn.Conv2d(VIEW_CHANNELS, condition, 1, bias=False)
-        up_widths = [4 * channels, 2 * channels, channels, max(channels // 2, 8)]
         self.up = nn.ModuleList()
         previous = widths[-1]
         for width in up_widths:
@@ -69,6 +88,17 @@ class AvatarCVAE(nn.Module):
         self.register_buffer("condition_low", torch.full((POSE_FACE_CHANNELS, uv_size, uv_size), -torch.inf))
         self.register_buffer("condition_high", torch.full((POSE_FACE_CHANNELS, uv_size, uv_size), torch.inf))
 
+    @classmethod
+    def from_settings(cls, settings) -> "AvatarCVAE":
+        """The untrained network of the sizes in `settings` (`AvatarSettings`)."""
+        sizes = (settings.uv_size, settings.channels, settings.latent_size, settings.condition, settings.latent_texels)
+        return cls(*sizes)
+
+    @property
+    def code_size(self) -> int:
+        """The numbers in one frame's latent code: L, or L per cell of a local code."""
+        return self.latent_size * self.code_grid * self.code_grid
+
     def sizes(self) -> dict:
         """What a checkpoint must match to load into this model."""
         return {
@@ -76,6 +106,7 @@ class AvatarCVAE(nn.Module):
             "channels": self.channels,
             "latent_size": self.latent_size,
             "condition": self.condition,
+            "latent_texels": self.latent_texels,
         }
 
     def set_input_scales(self, condition: torch.Tensor, view: torch.Tensor, position: torch.Tensor) -> None:
@@ -97,23 +128,33 @@ class AvatarCVAE(nn.Module):
         self.condition_high.copy_(high)
 
     def encode(self, mean_texture: torch.Tensor, position: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """mean_texture (B, 3, S, S) in [0, 1], position (B, 3, S, S) centimetres -> mu, log_variance (B, L)."""
+        """mean_texture (B, 3, S, S) in [0, 1], position (B, 3, S, S) centimetres -> mu, log_variance (B, code_size);
+        a local code's cells flattened channel by channel, row by row."""
         position = position / self.position_scale[:, None, None]
-        hidden = self.encoder(torch.cat([mean_texture, position], dim=1)).flatten(1)
+        hidden = self.encoder[: 2 * self.encoder_stages](torch.cat([mean_texture, position], dim=1))
+        if not self.latent_texels:
+            hidden = hidden.flatten(1)
         mu, log_variance = self.to_latent(hidden).chunk(2, dim=1)
-        return mu, log_variance.clamp(-12.0, 8.0)
+        return mu.flatten(1), log_variance.clamp(-12.0, 8.0).flatten(1)
 
     def decode(self, z: torch.Tensor, features: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """z (B, L), features (B, 30, S, S) pose and face maps -> (T-pose offsets (B, 3, S, S) in centimetres, the
-        last hidden map with the conditioning map for `texture`). The view map does not enter here: the geometry of
-        a frame is the same from every camera. The features are clamped into the training frames' range
+        """z (B, code_size), features (B, 30, S, S) pose and face maps -> (T-pose offsets (B, 3, S, S) in centimetres,
+        the last hidden map with the conditioning map for `texture`). The view map does not enter here: the geometry
+        of a frame is the same from every camera. The features are clamped into the training frames' range
         (`set_condition_range`), which leaves a training frame's as they are."""
         features = torch.clamp(features, self.condition_low, self.condition_high)
         condition = self.condition_conv(features / self.condition_scale[:, None, None])
         bottom = self.uv_size // 16
-        hidden = self.from_latent(z).reshape(z.shape[0], -1, bottom, bottom)
-        for stage in self.up:
+        if self.latent_texels:
+            code = self.from_latent(z.reshape(z.shape[0], self.latent_size, self.code_grid, self.code_grid))
+            # the code's cells join where the decoder reaches their resolution; before that, only the pose drives it
+            hidden = code if self.code_stage == 0 else code.new_zeros(z.shape[0], 4 * self.channels, bottom, bottom)
+        else:
+            hidden = self.from_latent(z).reshape(z.shape[0], -1, bottom, bottom)
+        for index, stage in enumerate(self.up):
             hidden = functional.interpolate(hidden, scale_factor=2, mode="bilinear", align_corners=False)
+            if index + 1 == self.code_stage:
+                hidden = hidden + code
             pooled = functional.adaptive_avg_pool2d(condition, hidden.shape[-2:])
             hidden = functional.leaky_relu(stage(torch.cat([hidden, pooled], dim=1)), 0.2)
         hidden = torch.cat([hidden, condition], dim=1)

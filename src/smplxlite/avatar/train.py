@@ -120,7 +120,7 @@ def train_avatar(
     centres = torch.as_tensor(
         np.array([training.cameras[name].centre for name in names]), dtype=torch.float32, device=device
     )
-    network = AvatarCVAE(settings.uv_size, settings.channels, settings.latent_size, settings.condition).to(device)
+    network = AvatarCVAE.from_settings(settings).to(device)
     optimiser = torch.optim.AdamW(network.parameters(), lr=settings.learning_rate)
     scheduler = torch.optim.lr_scheduler.ExponentialLR(optimiser, gamma=settings.lr_gamma)
     per_frame = len(names) if settings.views_per_frame <= 0 else min(settings.views_per_frame, len(names))
@@ -196,7 +196,7 @@ def train_avatar(
                     np.mean([r["loss"] for r in rows[-steps_per_epoch:]]),
                     np.mean([r["kl_raw"] for r in rows[-steps_per_epoch:]]),
                     sum(r["active"] for r in latent_rows if r["epoch"] == epoch),
-                    settings.latent_size,
+                    network.code_size,
                 )
             if step % max(settings.checkpoint_every, 1) == 0 or step % steps_per_epoch == 0 or step == total_steps:
                 _save(checkpoint_path, network, optimiser, scheduler, step, rows, latent_rows, fingerprint)
@@ -237,9 +237,10 @@ def load_network(path, settings: AvatarSettings, num_vertices: int, device: str 
         saved = torch.load(path, map_location=device, weights_only=True)
     except (OSError, RuntimeError, ValueError) as error:
         raise AvatarError(f"{path}: cannot read the avatar model ({error}); rerun the avatar rule") from error
-    network = AvatarCVAE(settings.uv_size, settings.channels, settings.latent_size, settings.condition)
+    network = AvatarCVAE.from_settings(settings)
     expected = network.sizes() | {"num_vertices": num_vertices}
-    found = dict(saved.get("sizes", {})) | {"num_vertices": saved.get("num_vertices")}
+    # a model saved before local codes has a global one
+    found = {"latent_texels": 0} | dict(saved.get("sizes", {})) | {"num_vertices": saved.get("num_vertices")}
     differ = [
         f"{key} {found.get(key)} (settings: {value})" for key, value in expected.items() if found.get(key) != value
     ]

@@ -347,7 +347,8 @@ properties:
     properties:
       uv_size: {type: integer, minimum: 16, multipleOf: 16, default: 128, description: "texels per side of the avatar's UV maps (position, pose, face and view maps, the decoded offsets and texture residual); GPU setting 256"}
       channels: {type: integer, minimum: 4, default: 16, description: "width C of the network (encoder C, 2C, 4C, 4C); GPU setting 64"}
-      latent_size: {type: integer, minimum: 1, default: 32, description: "latent code size L"}
+      latent_size: {type: integer, minimum: 1, default: 32, description: "latent code size L (per cell of a local code)"}
+      latent_texels: {enum: [0, 2, 4, 8, 16], default: 0, description: "0: one global code of latent_size numbers (the paper's); t: a local code, latent_size numbers per cell of t x t texels, convolutional on both sides (docs/avatar.md, A local latent code); with kl_weight 0 and free_bits 0 it carries a frame's own coarse geometry"}
       condition: {type: integer, minimum: 1, default: 16, description: "channels of W, the 1x1 convolution of the pose, face and view maps"}
       epochs: {type: integer, minimum: 1, default: 5, description: "passes over the training samples (the appendix: 5)"}
       learning_rate: {type: number, exclusiveMinimum: 0, default: 0.0005, description: "AdamW learning rate (the appendix: 5e-4)"}
