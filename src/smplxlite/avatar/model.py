@@ -5,9 +5,10 @@ UV space. Sizes (UV resolution S, channel width C, latent size L) come from `ava
 Encoder: (3 + 3, S, S) -> four stride-2 convolutions (C, 2C, 4C, 4C) -> (4C, S/16, S/16) -> linear -> mu, log sigma^2
 (L each). The position map enters as P(G_i) - P(template), in centimetres: the template is constant per subject, so
 only the frame's own shape carries information. With a local code (`latent_texels` t > 0) the code is instead L
-numbers per cell of a (S/t, S/t) grid: a 1x1 convolution of the encoder's stage at S/t gives mu and log sigma^2 per
-cell, and a 1x1 convolution adds the code to the decoder where it reaches S/t, so that both sides of the code are
-convolutional and a cell's code describes its own part of the surface (docs/avatar.md, A local latent code).
+numbers per cell of a (S/t, S/t) grid: the encoder stops at its stage at S/t, a 1x1 convolution of which gives mu
+and log sigma^2 per cell, and a 1x1 convolution adds the code to the decoder where it reaches S/t, so that both
+sides of the code are convolutional and a cell's code describes its own part of the surface (docs/avatar.md, A local
+latent code).
 Decoder: z -> linear -> (4C, S/16, S/16), four upsampling stages (4C, 2C, C, C/2 channels), each concatenated with
 the conditioning W(F) pooled to its resolution (W: a 1x1 convolution of the 33 feature channels to `condition`
 channels); two 3x3 heads: T-pose offsets (3 channels, centimetres) and a texture residual (3 channels) added to
@@ -44,22 +45,23 @@ class AvatarCVAE(nn.Module):
         self.latent_texels = latent_texels
         widths = [channels, 2 * channels, 4 * channels, 4 * channels]
         up_widths = [4 * channels, 2 * channels, channels, max(channels // 2, 8)]
+        # a local code reads the encoder where it reaches S / t, after `level` stages: the encoder ends there
+        level = latent_texels.bit_length() - 1 if latent_texels else len(widths)
         layers, previous = [], 6
-        for width in widths:
+        for width in widths[:level]:
             layers += [nn.Conv2d(previous, width, 4, stride=2, padding=1), nn.LeakyReLU(0.2)]
             previous = width
         self.encoder = nn.Sequential(*layers)
         bottom = uv_size // 16
         if latent_texels:
-            # the encoder's output after `level` stages is at S / t, as is the decoder's after `code_stage` upsamplings
-            level = latent_texels.bit_length() - 1
-            self.code_grid, self.encoder_stages, self.code_stage = uv_size // latent_texels, level, 4 - level
+            # the decoder reaches S / t after `code_stage` upsamplings
+            self.code_grid, self.code_stage = uv_size // latent_texels, 4 - level
             # channels after k upsamplings: the start's until the first stage has run, then the last stage's
             joined = ([widths[-1], widths[-1]] + up_widths)[self.code_stage]
             self.to_latent = nn.Conv2d(widths[level - 1], 2 * latent_size, 1)
             self.from_latent = nn.Conv2d(latent_size, joined, 1)
         else:
-            self.code_grid, self.encoder_stages, self.code_stage = 1, 4, None
+            self.code_grid, self.code_stage = 1, None
             self.to_latent = nn.Linear(widths[-1] * bottom * bottom, 2 * latent_size)
             self.from_latent = nn.Linear(latent_size, widths[-1] * bottom * bottom)
         # W of the paper, a 1x1 convolution of the pose, face and view maps, split by the maps it reads
@@ -131,7 +133,7 @@ class AvatarCVAE(nn.Module):
         """mean_texture (B, 3, S, S) in [0, 1], position (B, 3, S, S) centimetres -> mu, log_variance (B, code_size);
         a local code's cells flattened channel by channel, row by row."""
         position = position / self.position_scale[:, None, None]
-        hidden = self.encoder[: 2 * self.encoder_stages](torch.cat([mean_texture, position], dim=1))
+        hidden = self.encoder(torch.cat([mean_texture, position], dim=1))
         if not self.latent_texels:
             hidden = hidden.flatten(1)
         mu, log_variance = self.to_latent(hidden).chunk(2, dim=1)
