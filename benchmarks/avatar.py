@@ -28,10 +28,10 @@ Rows:
   through the best UV map of 16, 32 and 64 texels, and with the frame's own texture on the naive geometry: what
   perfect geometry alone, its coarse part alone, or a perfect texture alone, would score.
 - `latent` (with `--latent-variants`): the settings of VARIANTS (the KL term off, more latent dimensions, KL
-  annealing, a local code of 4 numbers per 4 x 4 texels) trained on the pipeline's dataset and rig poses, and the RMS
-  per vertex (mm) of the posed avatar to the frames' targets on the test and the training frames, naive (untrained),
-  driving (z = 0) and reconstruction (z = mu), with the count of active latent dimensions: whether a freer code
-  carries a frame's own geometry.
+  annealing, a local code of 4 numbers per 4 x 4 texels, without and with code dropout) trained on the pipeline's
+  dataset and rig poses, and the RMS per vertex (mm) of the posed avatar to the frames' targets on the test and the
+  training frames, naive (untrained), driving (z = 0) and reconstruction (z = mu), with the count of active latent
+  dimensions: whether a freer code carries a frame's own geometry.
 - `truth` (with `--truth`; reads the synthetic world's gt/, as a benchmark may): the RMS per vertex (mm) of the
   world's own pose-dependent rest-pose offsets (each frame's true surface un-posed by the body's skinning: the
   generator's folds, and the loose garments' own skinning) of the test frames about the training frames' mean, and
@@ -74,6 +74,14 @@ VARIANTS = {
     "KL annealing, 20 epochs": {"epochs": 20, "kl_warmup_steps": 1440},
     "no KL term": {"kl_weight": 0.0, "free_bits": 0.0},
     "no KL term, 128 dimensions": {"kl_weight": 0.0, "free_bits": 0.0, "latent_size": 128},
+    "local code, no KL term": {"latent_texels": 4, "latent_size": 4, "kl_weight": 0.0, "free_bits": 0.0},
+    "local code, no KL term, code dropout 0.2": {
+        "latent_texels": 4,
+        "latent_size": 4,
+        "kl_weight": 0.0,
+        "free_bits": 0.0,
+        "code_dropout": 0.2,
+    },
 }
 
 

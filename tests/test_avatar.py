@@ -161,6 +161,26 @@ def test_a_local_codes_cell_encodes_and_decodes_its_own_part_of_the_uv_map_only(
         AvatarCVAE(SIZE, 8, 4, 4, latent_texels=3)
 
 
+def test_code_dropout_decodes_a_dropped_sample_as_z_zero_and_leaves_the_others_their_sampled_code(lite):
+    dataset = toy_dataset(lite)
+    rig = AvatarRig(lite, dataset)
+    torch.manual_seed(0)
+    network = AvatarCVAE(SIZE, 8, 4, 4, latent_texels=4).train()
+    for layer in (network.from_latent, network.geometry_head):  # zero at the start: give the code an effect
+        torch.nn.init.normal_(layer.weight, std=0.1)
+    index = np.array([0, 1, 2] * 4)
+    centres = torch.tensor([[0.0, 1.0, 3.0]]).expand(len(index), 3)
+    with torch.no_grad():
+        sampled = rig.predict(network, index, centres, generator=torch.Generator().manual_seed(3))
+        dropped = rig.predict(network, index, centres, generator=torch.Generator().manual_seed(3), code_dropout=0.5)
+        zero = rig.predict(network, index, centres, z=torch.zeros(len(index), network.code_size))
+    as_zero = [torch.allclose(dropped.offsets[b], zero.offsets[b], atol=1e-7) for b in range(len(index))]
+    as_sampled = [torch.allclose(dropped.offsets[b], sampled.offsets[b], atol=1e-7) for b in range(len(index))]
+    assert 0 < sum(as_zero) < len(index)  # the seed drops some of the twelve samples, not all
+    assert all(z != s for z, s in zip(as_zero, as_sampled))  # each is one or the other, and they differ
+    assert torch.equal(dropped.mu, sampled.mu)  # the posterior, which the KL term reads, is the encoder's still
+
+
 def test_the_subject_light_relights_a_texel_for_a_normal_its_frames_did_not_have():
     # colours of albedo times a directional light plus ambient (what a diffuse surface under one distant light
     # gives), 1 % noise, each texel seen in some frames only: the fitted degree-2 irradiance re-lights the mean

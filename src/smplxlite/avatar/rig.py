@@ -515,11 +515,18 @@ class AvatarRig:
         return self.layout.view_map(rest, self.transforms[index], centres)
 
     def predict(
-        self, network: AvatarCVAE, index, centres: torch.Tensor, z: torch.Tensor | None = None, generator=None
+        self,
+        network: AvatarCVAE,
+        index,
+        centres: torch.Tensor,
+        z: torch.Tensor | None = None,
+        generator=None,
+        code_dropout: float = 0.0,
     ) -> Prediction:
         """Decode frames `index` seen from `centres` (B, 3). z None: reconstruction, z ~ N(mu, sigma^2) from the
-        encoder (noise from `generator`; the mean when generator is None and the network is in eval mode); else
-        the given latent codes (B, L), e.g. N(0, 1) samples for driving."""
+        encoder (noise from `generator`; the mean when generator is None and the network is in eval mode), each
+        sample's code zeroed with probability `code_dropout` (drawn from `generator`, after the noise); else the
+        given latent codes (B, L), e.g. N(0, 1) samples for driving."""
         index = np.atleast_1d(index)
         mu = log_variance = None
         if z is None:
@@ -534,6 +541,9 @@ class AvatarRig:
                 z = mu + (0.5 * log_variance).exp() * noise
             else:
                 z = mu
+            if code_dropout > 0 and generator is not None:
+                kept = torch.rand(len(index), generator=generator, device=mu.device) >= code_dropout
+                z = z * kept[:, None]
         geometry, hidden = network.decode(z, self.condition(index))
         residual = network.texture(hidden, self.view(index, centres))
         offsets = self.layout.to_vertices(geometry) / 100.0

@@ -14,6 +14,9 @@ draws what the uninterrupted one would. The loss of a batch:
                                           has no gradient, so the rim vertices are pulled onto the mask's border
 
 Distances are in centimetres so that the appendix's weights balance terms of comparable size.
+
+A sample's code is zeroed with probability `code_dropout` before it is decoded (its KL still counts), so that the
+decoder learns z = 0 as "no code": its pose-only prediction, which driving reads of a code trained without the KL term.
 """
 
 from __future__ import annotations
@@ -272,7 +275,7 @@ def step_loss(
     """One training step's loss (weighted by `settings.weight`) and its unweighted terms: frames `index` (rig rows)
     seen from cameras `cameras` (positions in `centres` (C, 3)), the posterior's noise from `generator`, the image
     terms when `image_terms` (an `ImageTerms`) is given."""
-    prediction = rig.predict(network, index, centres[cameras], generator=generator)
+    prediction = rig.predict(network, index, centres[cameras], generator=generator, code_dropout=settings.code_dropout)
     terms = step_losses(rig, prediction, index, settings, step)
     if image_terms is not None:
         terms.update(image_terms(prediction, index, cameras))
