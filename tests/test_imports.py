@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+import textwrap
 
 import numpy as np
 import pytest
@@ -59,3 +60,33 @@ def test_vertex_normals_of_numpy_arrays_are_those_of_tensors():
     assert from_numpy.dtype == np.float64 and vertex_normals(vertices.astype(np.float32), faces).dtype == np.float32
     np.testing.assert_allclose(from_numpy, from_torch, atol=1e-12)
     assert np.allclose(np.linalg.norm(from_numpy[np.unique(faces[10:])], axis=1), 1.0)
+
+
+def test_a_texture_refinement_does_not_import_the_compiler_package():
+    """torch.optim's first optimiser imports torch._dynamo (1.7 s, smplxlite.adam); a one-frame texture job must not."""
+    probe = textwrap.dedent("""
+        import sys
+        import numpy as np
+        import open3d as o3d
+        from smplxlite.geometry import camera_rays
+        from smplxlite.mesh import per_triangle_atlas
+        from smplxlite.render import RayScene
+        from smplxlite.testing import camera_ring
+        from smplxlite.texture import View
+        from smplxlite.texture.refine import RefineOptions, refine
+
+        sphere = o3d.geometry.TriangleMesh.create_sphere(0.3, 10)
+        vertices, faces = np.asarray(sphere.vertices) + [0.0, 1.0, 0.0], np.asarray(sphere.triangles)
+        camera = camera_ring(1)[0]
+        scene = RayScene()
+        scene.add(vertices, faces)
+        hit = scene.cast(*camera_rays(camera)).hit.reshape(camera.height, camera.width)
+        image = np.where(hit[..., None], 0.6, 0.0).astype(np.float32)
+        uvs, uv_faces = per_triangle_atlas(faces, 64)
+        options = RefineOptions(2, 0.01, 1e-4, 1.0, 1.0, 0.002, 1)
+        grey = np.full((64, 64, 3), 0.5, np.float32)
+        refine(vertices, faces, uvs, uv_faces, grey, [View("c", camera, image, hit)], options)
+        print("torch._dynamo" in sys.modules)
+    """)
+    result = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True)
+    assert result.stdout.strip() == "False", result.stdout

@@ -42,6 +42,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import torch
 
+from smplxlite.adam import Adam
 from smplxlite.avatar import AvatarError
 from smplxlite.avatar.data import AvatarDataset, UVLayout, dataset_key, read_arrays
 from smplxlite.avatar.model import AvatarCVAE
@@ -635,7 +636,7 @@ def fit_pose_to_body(
     with torch.enable_grad():
         fitted_pose = start_pose[moving].clone().requires_grad_(True)
         fitted_translation = start_translation[moving].clone().requires_grad_(True)
-        optimiser = torch.optim.Adam([fitted_pose, fitted_translation], lr=POSE_LEARNING_RATE)
+        optimiser = Adam([fitted_pose, fitted_translation], lr=POSE_LEARNING_RATE)
         for _ in range(steps):
             loss = error(betas, expression, fitted_pose, fitted_translation, body).sum()
             optimiser.zero_grad()

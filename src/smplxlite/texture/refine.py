@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
+from smplxlite.adam import Adam
 from smplxlite.geometry import Projection, camera_rays
 from smplxlite.logs import Progress
 from smplxlite.mesh import adjacency, uniform_laplacian, vertex_normals
@@ -117,7 +118,7 @@ def refine(
     groups = [{"params": [colour], "lr": options.texture_lr}]
     if optimise_vertices:
         groups.append({"params": [offset], "lr": options.vertex_lr})
-    optimiser = torch.optim.Adam(groups)
+    optimiser = Adam(groups)
     laplacian = _sparse(uniform_laplacian(adjacency(faces, len(vertices))), torch_device) if optimise_vertices else None
     pixels = [ViewPixels(view, options.margin) for view in views]
     edges = shared_edges(faces) if optimise_vertices else None  # the topology is fixed: pair the edges once
@@ -138,7 +139,7 @@ def refine(
         current = base + delta
         if step % max(options.visibility_every, 1) == 0:
             batch, rims = visible_batch(current.detach().cpu().numpy(), faces, pixels, edges, torch_device)
-        optimiser.zero_grad(set_to_none=True)
+        optimiser.zero_grad()
         mesh.vertices = current
         triangles, origins, directions, targets = batch
         rendered = shade_pixels(mesh, triangles, origins, directions, UNLIT)
