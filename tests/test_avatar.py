@@ -423,6 +423,33 @@ def test_training_lowers_the_loss_logs_the_latent_and_writes_the_model(lite, tmp
     assert network.latent_size == settings.latent_size
 
 
+def test_max_grad_norm_scales_larger_gradients_down_to_it_and_the_norm_before_clipping_is_logged(
+    lite, tmp_path, monkeypatch
+):
+    save_dataset(tmp_path / "dataset.npz", toy_dataset(lite))
+    clipped_norms = []
+    clip = torch.nn.utils.clip_grads_with_norm_
+
+    def recording(parameters, max_norm, total_norm, foreach=None):
+        parameters = list(parameters)
+        clip(parameters, max_norm, total_norm, foreach)
+        gradients = [p.grad for p in parameters if p.grad is not None]
+        clipped_norms.append(float(torch.nn.utils.get_total_norm(gradients)))
+
+    monkeypatch.setattr(torch.nn.utils, "clip_grads_with_norm_", recording)
+    _train(lite, tmp_path, SMALL, out="free", checkpoints="free_checkpoints")
+    assert clipped_norms == []  # 0: off
+    free = read_summary(tmp_path / "free", "avatar_training")
+    bound = 0.5 * float(free.grad_norm.min())  # below every step's norm: every step is clipped
+    _train(lite, tmp_path, dataclasses.replace(SMALL, max_grad_norm=bound), out="clipped")
+    clipped = read_summary(tmp_path / "clipped", "avatar_training")
+    assert len(clipped_norms) == len(clipped) == len(free)
+    np.testing.assert_allclose(clipped_norms, bound, rtol=1e-4)
+    assert (clipped.grad_norm > bound).all()  # the logged norm is the one before clipping
+    # the first step sees the same gradient either way; the updates after it differ
+    assert clipped.loss.iloc[0] == free.loss.iloc[0] and not np.allclose(clipped.loss, free.loss)
+
+
 def test_training_takes_the_poses_that_the_rig_rule_fitted_and_refuses_those_of_other_settings(
     lite, tmp_path, monkeypatch
 ):

@@ -64,7 +64,8 @@ class AvatarSettings:
     geometry_weight, texture_weight, laplacian_weight, kl_weight, image_weight, mask_weight: the loss weights;
     free_bits (nats per latent dimension) and kl_warmup_steps: the remedies for posterior collapse (0: off);
     code_dropout: the fraction of training samples decoded with the code zeroed, so that z = 0 is the decoder's
-    pose-only prediction (0: off);
+    pose-only prediction (0: off); max_grad_norm: the bound on the gradient's global L2 norm per step, larger ones
+    scaled down to it (0: off);
     shading: whether the mean texture is re-lit per pose by the subject's light (`smplxlite.avatar.shading`);
     refit_pose: whether each frame's pose is fitted on the subject's one body (`smplxlite.avatar.rig`);
     clothed_pose_rounds: rounds of fitting each of the subject's frames' pose with its clothed template to the frame's
@@ -94,6 +95,7 @@ class AvatarSettings:
     free_bits: float
     kl_warmup_steps: int
     code_dropout: float
+    max_grad_norm: float
     shading: bool
     refit_pose: bool
     clothed_pose_rounds: int

@@ -180,9 +180,14 @@ def train_avatar(
                 )
             optimiser.zero_grad(set_to_none=True)
             loss.backward()
+            gradients = [p.grad for p in network.parameters() if p.grad is not None]
+            grad_norm = torch.nn.utils.get_total_norm(gradients)
+            if settings.max_grad_norm > 0:
+                torch.nn.utils.clip_grads_with_norm_(network.parameters(), settings.max_grad_norm, grad_norm)
             optimiser.step()
             row = {"step": step, "epoch": epoch, "lr": scheduler.get_last_lr()[0], "loss": float(loss.detach())}
             row |= {name: float(value.detach()) for name, value in terms.items()}
+            row["grad_norm"] = float(grad_norm)
             row["seconds"] = time.perf_counter() - started
             rows.append(row)
             if writer is not None:

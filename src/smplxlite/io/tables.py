@@ -139,6 +139,7 @@ TABLES = {
             "kl_raw",
             "image",
             "mask",
+            "grad_norm",
             "seconds",
         ),
     ),
