@@ -1,10 +1,7 @@
-"""The project's Adam: the numbers of `torch.optim.Adam`, and none of its imports (smplxlite.adam)."""
+"""The project's Adam: the numbers of `torch.optim.Adam` (smplxlite.adam; that it imports no compiler package is in
+tests/test_imports.py)."""
 
 from __future__ import annotations
-
-import subprocess
-import sys
-import textwrap
 
 import pytest
 import torch
@@ -47,20 +44,3 @@ def test_a_plain_list_of_tensors_takes_the_default_learning_rate():
     torch.testing.assert_close(first.detach(), torch.full((3,), 0.9))
     with pytest.raises(ValueError, match="no parameters"):
         Adam([])
-
-
-@pytest.mark.parametrize("optimiser", ["smplxlite.adam.Adam", "torch.optim.Adam"])
-def test_only_torch_optim_imports_the_compiler_package(optimiser):
-    """The reason for smplxlite.adam: if torch.optim stops importing torch._dynamo, the project can use it again."""
-    module, name = optimiser.rsplit(".", 1)
-    probe = textwrap.dedent(f"""
-        import sys, torch
-        from {module} import {name}
-        parameter = torch.nn.Parameter(torch.ones(2))
-        optimiser = {name}([parameter], lr=0.1)
-        parameter.sum().backward()
-        optimiser.step()
-        print("torch._dynamo" in sys.modules)
-    """)
-    result = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True)
-    assert result.stdout.strip() == str(optimiser == "torch.optim.Adam"), result.stdout

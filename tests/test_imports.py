@@ -26,11 +26,16 @@ TORCH_FREE = (
 )
 
 
+def _probe(code: str) -> str:
+    """What `code` prints, run in a fresh interpreter (whose modules are only those it imports)."""
+    result = subprocess.run([sys.executable, "-c", textwrap.dedent(code)], capture_output=True, text=True, check=True)
+    return result.stdout.strip()
+
+
 def test_the_stages_without_torch_do_not_import_it():
     imports = "; ".join(f"import {module}" for module in TORCH_FREE)
-    probe = f"{imports}; import sys; print(sorted(m for m in ('torch', 'torchvision') if m in sys.modules))"
-    result = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True)
-    assert result.stdout.strip() == "[]", result.stdout
+    printed = _probe(f"{imports}; import sys; print(sorted(m for m in ('torch', 'torchvision') if m in sys.modules))")
+    assert printed == "[]", printed
 
 
 def test_the_names_imported_on_first_use_are_the_modules_own():
@@ -62,9 +67,25 @@ def test_vertex_normals_of_numpy_arrays_are_those_of_tensors():
     assert np.allclose(np.linalg.norm(from_numpy[np.unique(faces[10:])], axis=1), 1.0)
 
 
+@pytest.mark.parametrize("optimiser", ["smplxlite.adam.Adam", "torch.optim.Adam"])
+def test_only_torch_optim_imports_the_compiler_package(optimiser):
+    """The reason for smplxlite.adam: if torch.optim stops importing torch._dynamo, the project can use it again."""
+    module, name = optimiser.rsplit(".", 1)
+    printed = _probe(f"""
+        import sys, torch
+        from {module} import {name}
+        parameter = torch.nn.Parameter(torch.ones(2))
+        optimiser = {name}([parameter], lr=0.1)
+        parameter.sum().backward()
+        optimiser.step()
+        print("torch._dynamo" in sys.modules)
+    """)
+    assert printed == str(optimiser == "torch.optim.Adam"), printed
+
+
 def test_a_texture_refinement_does_not_import_the_compiler_package():
-    """torch.optim's first optimiser imports torch._dynamo (1.7 s, smplxlite.adam); a one-frame texture job must not."""
-    probe = textwrap.dedent("""
+    """torch.optim's first optimiser imports torch._dynamo (0.7 to 1.9 s, smplxlite.adam); a texture job must not."""
+    printed = _probe("""
         import sys
         import numpy as np
         import open3d as o3d
@@ -88,5 +109,4 @@ def test_a_texture_refinement_does_not_import_the_compiler_package():
         refine(vertices, faces, uvs, uv_faces, grey, [View("c", camera, image, hit)], options)
         print("torch._dynamo" in sys.modules)
     """)
-    result = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True)
-    assert result.stdout.strip() == "False", result.stdout
+    assert printed == "False", printed

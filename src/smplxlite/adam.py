@@ -1,11 +1,11 @@
 """Adam for the short optimisations of one-frame jobs (docs/architecture.md).
 
 The first `torch.optim` optimiser a process builds imports PyTorch's compiler package (`torch._dynamo`, through the
-`_disable_dynamo` wrapper of `Optimizer.add_param_group`; torch 2.13 has no switch for it): 1.7 s on 2 cores, a fifth
-of a one-frame Lite-D texture job, paid by every fresh process. This is the update of `torch.optim.Adam`'s
-single-tensor path without weight decay, AMSGrad or maximisation, step for step the same numbers
-(`tests/test_adam.py` checks them against it), and it imports nothing. Training that needs a scheduler or a
-checkpointed optimiser state keeps `torch.optim` (`smplxlite.avatar.train`).
+`_disable_dynamo` wrapper of `Optimizer.add_param_group`; torch 2.13 has no switch for it): 0.7 to 1.9 s on 2 cores
+with the load, up to a fifth of a one-frame Lite-D texture job, paid by every fresh process. This is the update of
+`torch.optim.Adam`'s single-tensor path without weight decay, AMSGrad or maximisation, step for step the same
+numbers (`tests/test_adam.py` checks them against it, `tests/test_imports.py` the imports), and it imports nothing.
+Training that needs a scheduler or a checkpointed optimiser state keeps `torch.optim` (`smplxlite.avatar.train`).
 """
 
 from __future__ import annotations
