@@ -130,6 +130,24 @@ def test_an_untrained_cvae_is_the_naive_avatar(lite):
     assert torch.allclose(prediction.posed, rig.posed(rig.template([1]), [1]))
 
 
+def test_the_texture_head_speaks_in_units_of_the_frames_residual_inside_the_mask():
+    network = AvatarCVAE(SIZE, 8, 4, 4)
+    residual = torch.zeros(2, 3, SIZE, SIZE)
+    residual[:, 0] = 0.05
+    residual[:, 1] = 9.0  # outside the mask: does not count
+    residual[:, 1, : SIZE // 2] = 0.02
+    mask = torch.zeros(2, SIZE, SIZE, dtype=torch.bool)
+    mask[:, : SIZE // 2] = True
+    network.set_texture_scale(residual, mask)
+    # per channel, the root mean square inside the mask; a channel without residual keeps the unit 1
+    assert torch.allclose(network.texture_scale, torch.tensor([0.05, 0.02, 1.0]))
+    torch.nn.init.normal_(network.texture_head.weight)
+    hidden, view = torch.randn(1, network.texture_head.in_channels, SIZE, SIZE), torch.randn(1, 3, SIZE, SIZE)
+    scaled = network.texture(hidden, view)
+    network.texture_scale.fill_(1.0)
+    assert torch.allclose(scaled, network.texture(hidden, view) * torch.tensor([0.05, 0.02, 1.0])[:, None, None])
+
+
 def test_a_local_codes_cell_encodes_and_decodes_its_own_part_of_the_uv_map_only():
     # 4 numbers per 4 x 4 texels: an 8 x 8 grid at 32 texels. Both sides are convolutional, so a cell reaches only
     # the texels within the decoder's receptive field after the code joins at 8 x 8 (under 3 cells, 12 texels);
@@ -415,12 +433,30 @@ def test_training_lowers_the_loss_logs_the_latent_and_writes_the_model(lite, tmp
     table = read_summary(tmp_path / "out", "avatar_training")
     assert len(table) == 30 * 3 * 2 and final["step"] == len(table) - 1  # epochs x frames x cameras
     first, last = table[table.epoch == 0], table[table.epoch == 29]
-    # the offsets and the brightness follow the pose: the decoder learns them from the pose maps
-    assert last.texture.mean() < 0.3 * first.texture.mean() and last.geometry.mean() < 0.85 * first.geometry.mean()
+    # the offsets and the brightness follow the pose: the decoder learns them from the pose maps. The texture head
+    # steps in units of the frames' own residual (AvatarCVAE.set_texture_scale), about 0.08 of the colour range here,
+    # so 180 steps take it about 60 % of the way (80 % when it stepped in colour values, which on real data is unstable)
+    assert last.texture.mean() < 0.5 * first.texture.mean() and last.geometry.mean() < 0.85 * first.geometry.mean()
     latent = read_summary(tmp_path / "out", "avatar_latent")
     assert len(latent) == 30 * settings.latent_size and {"kl", "mu_variance", "active"} <= set(latent.columns)
     network = load_network(tmp_path / "out" / "model.pt", settings, lite.num_vertices)
     assert network.latent_size == settings.latent_size
+    # the texture head's unit: the training frames' textures less the re-lit mean, inside M_T
+    dataset = toy_dataset(lite)
+    rig = AvatarRig.from_settings(lite, dataset, settings, poses=RigPoses.of_avatar(tmp_path / "out"))
+    train = dataset.rows("train")
+    with torch.no_grad():
+        residual = rig.texture[train] - rig.mean_texture * rig.relight(train)
+    mask = rig.texture_mask[train][:, None]
+    expected = ((residual**2 * mask).sum(dim=(0, 2, 3)) / mask.sum(dim=(0, 2, 3))).sqrt()
+    assert torch.allclose(network.texture_scale, expected, rtol=1e-4)
+    # a model saved before the head had a unit speaks in colour values, as it was trained
+    saved = torch.load(tmp_path / "out" / "model.pt", weights_only=True)
+    del saved["network"]["texture_scale"]
+    torch.save(saved, tmp_path / "colour_unit.pt")
+    assert torch.equal(
+        load_network(tmp_path / "colour_unit.pt", settings, lite.num_vertices).texture_scale, torch.ones(3)
+    )
 
 
 def test_max_grad_norm_scales_larger_gradients_down_to_it_and_the_norm_before_clipping_is_logged(
@@ -444,7 +480,8 @@ def test_max_grad_norm_scales_larger_gradients_down_to_it_and_the_norm_before_cl
     _train(lite, tmp_path, dataclasses.replace(SMALL, max_grad_norm=bound), out="clipped")
     clipped = read_summary(tmp_path / "clipped", "avatar_training")
     assert len(clipped_norms) == len(clipped) == len(free)
-    np.testing.assert_allclose(clipped_norms, bound, rtol=1e-4)
+    # torch divides by the norm plus 1e-6, which counts at this toy's norms of about 1e-3
+    np.testing.assert_allclose(clipped_norms, bound * clipped.grad_norm / (clipped.grad_norm + 1e-6), rtol=1e-4)
     assert (clipped.grad_norm > bound).all()  # the logged norm is the one before clipping
     # the first step sees the same gradient either way; the updates after it differ
     assert clipped.loss.iloc[0] == free.loss.iloc[0] and not np.allclose(clipped.loss, free.loss)

@@ -11,12 +11,13 @@ sides of the code are convolutional and a cell's code describes its own part of 
 latent code).
 Decoder: z -> linear -> (4C, S/16, S/16), four upsampling stages (4C, 2C, C, C/2 channels), each concatenated with
 the conditioning W(F) pooled to its resolution (W: a 1x1 convolution of the 33 feature channels to `condition`
-channels); two 3x3 heads: T-pose offsets (3 channels, centimetres) and a texture residual (3 channels) added to
-the subject's mean texture. The view map's part of W joins at the texture head only, so that a frame's geometry is
-the same from every camera and the trunk is decoded once per frame, not once per view. Both heads and the latent's
-projection start at zero, so an untrained avatar is the naive avatar exactly. The pose and face maps are clamped,
-texel by texel, into the range the training frames span: a pose or a face that no training frame showed is driven
-as the nearest one it did, not extrapolated (docs/avatar.md, Network).
+channels); two 3x3 heads: T-pose offsets (3 channels, centimetres) and a texture residual (3 channels, in units of
+the training frames' own residual, `set_texture_scale`) added to the subject's mean texture. The view map's part
+of W joins at the texture head only, so that a frame's geometry is the same from every camera and the trunk is
+decoded once per frame, not once per view. Both heads and the latent's projection start at zero, so an untrained
+avatar is the naive avatar exactly. The pose and face maps are clamped, texel by texel, into the range the
+training frames span: a pose or a face that no training frame showed is driven as the nearest one it did, not
+extrapolated (docs/avatar.md, Network).
 """
 
 from __future__ import annotations
@@ -85,6 +86,10 @@ class AvatarCVAE(nn.Module):
         self.register_buffer("condition_scale", torch.ones(POSE_FACE_CHANNELS))
         self.register_buffer("view_scale", torch.ones(VIEW_CHANNELS))
         self.register_buffer("position_scale", torch.ones(3))
+        # the unit of the texture head's output, per colour channel (`set_texture_scale`): Adam moves every weight by
+        # about the learning rate whatever the output's scale, so the head speaks in units of a typical residual
+        # (about 0.02 of the colour range), as the geometry head speaks in centimetres
+        self.register_buffer("texture_scale", torch.ones(3))
         # the range of the pose and face maps over the training frames, per texel and channel (`set_condition_range`):
         # the decoder sees a driving signal clamped into it, so that it never extrapolates beyond what it was trained on
         self.register_buffer("condition_low", torch.full((POSE_FACE_CHANNELS, uv_size, uv_size), -torch.inf))
@@ -122,6 +127,15 @@ class AvatarCVAE(nn.Module):
         ):
             rms = maps.detach().pow(2).mean(dim=(0, 2, 3)).sqrt()
             buffer.copy_(torch.where(rms > 1e-6, rms, torch.ones_like(rms)))
+
+    def set_texture_scale(self, residual: torch.Tensor, mask: torch.Tensor) -> None:
+        """Set the unit of the texture residual from training samples: residual (B, 3, S, S), their textures less the
+        (re-lit) mean texture, mask (B, S, S) the texels that count; per channel, the root mean square over those
+        texels (1 where it is 0). Saved with the weights."""
+        weight = mask[:, None].to(residual.dtype)
+        count = weight.sum(dim=(0, 2, 3)).clamp(min=1.0)
+        rms = ((residual.detach() * weight).pow(2).sum(dim=(0, 2, 3)) / count).sqrt()
+        self.texture_scale.copy_(torch.where(rms > 1e-6, rms, torch.ones_like(rms)))
 
     def set_condition_range(self, low: torch.Tensor, high: torch.Tensor) -> None:
         """Set the range of the decoder's driving signal: low, high (30, S, S), the least and greatest value of each
@@ -168,7 +182,8 @@ class AvatarCVAE(nn.Module):
         so the view's part is added here, where only the texture reads it."""
         trunk, condition = hidden[:, : -self.condition], hidden[:, -self.condition :]
         view = view / self.view_scale[:, None, None]
-        return self.texture_head(torch.cat([trunk, condition + self.view_conv(view)], dim=1))
+        residual = self.texture_head(torch.cat([trunk, condition + self.view_conv(view)], dim=1))
+        return residual * self.texture_scale[:, None, None]
 
 
 def kl_per_dimension(mu: torch.Tensor, log_variance: torch.Tensor) -> torch.Tensor:

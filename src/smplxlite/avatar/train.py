@@ -262,6 +262,8 @@ def load_network(path, settings: AvatarSettings, num_vertices: int, device: str 
     if "condition_low" not in state:  # trained before the driving signal's range was kept: it drives unclamped
         log.warning("%s: trained without the range of its pose and face maps; they are not clamped", path)
         state = state | {"condition_low": network.condition_low, "condition_high": network.condition_high}
+    if "texture_scale" not in state:  # trained before the residual had a unit: its head speaks in colour values
+        state = state | {"texture_scale": network.texture_scale}
     network.load_state_dict(state)
     return network.to(device).eval()
 
@@ -355,11 +357,14 @@ class ImageTerms:
 
 
 def _set_input_scales(network: AvatarCVAE, rig: AvatarRig, train_rows: np.ndarray, centres: torch.Tensor) -> None:
-    """The network's input scales from up to 64 training frames, each seen from one of the training cameras."""
+    """The network's input scales and the unit of its texture residual from up to 64 training frames, each seen from
+    one of the training cameras."""
     rows = train_rows[np.linspace(0, len(train_rows) - 1, min(64, len(train_rows))).round().astype(int)]
     cameras = centres[torch.arange(len(rows)) % len(centres)]
     with torch.no_grad():
         network.set_input_scales(rig.condition(rows), rig.view(rows, cameras), rig.position_residual(rows))
+        residual = rig.texture[rows] - rig.mean_texture * rig.relight(rows)
+        network.set_texture_scale(residual, rig.texture_mask[rows])
 
 
 def _set_condition_range(network: AvatarCVAE, rig: AvatarRig, train_rows: np.ndarray, chunk: int = 16) -> None:
