@@ -125,8 +125,7 @@ class AvatarCVAE(nn.Module):
             (self.view_scale, view),
             (self.position_scale, position),
         ):
-            rms = maps.detach().pow(2).mean(dim=(0, 2, 3)).sqrt()
-            buffer.copy_(torch.where(rms > 1e-6, rms, torch.ones_like(rms)))
+            buffer.copy_(_unit(maps.detach().pow(2).mean(dim=(0, 2, 3)).sqrt()))
 
     def set_texture_scale(self, residual: torch.Tensor, mask: torch.Tensor) -> None:
         """Set the unit of the texture residual from training samples: residual (B, 3, S, S), their textures less the
@@ -134,8 +133,7 @@ class AvatarCVAE(nn.Module):
         texels (1 where it is 0). Saved with the weights."""
         weight = mask[:, None].to(residual.dtype)
         count = weight.sum(dim=(0, 2, 3)).clamp(min=1.0)
-        rms = ((residual.detach() * weight).pow(2).sum(dim=(0, 2, 3)) / count).sqrt()
-        self.texture_scale.copy_(torch.where(rms > 1e-6, rms, torch.ones_like(rms)))
+        self.texture_scale.copy_(_unit(((residual.detach() * weight).pow(2).sum(dim=(0, 2, 3)) / count).sqrt()))
 
     def set_condition_range(self, low: torch.Tensor, high: torch.Tensor) -> None:
         """Set the range of the decoder's driving signal: low, high (30, S, S), the least and greatest value of each
@@ -184,6 +182,11 @@ class AvatarCVAE(nn.Module):
         view = view / self.view_scale[:, None, None]
         residual = self.texture_head(torch.cat([trunk, condition + self.view_conv(view)], dim=1))
         return residual * self.texture_scale[:, None, None]
+
+
+def _unit(rms: torch.Tensor) -> torch.Tensor:
+    """A channel's unit from its root mean square: the value itself, 1 where it is 0 (a channel that is empty)."""
+    return torch.where(rms > 1e-6, rms, torch.ones_like(rms))
 
 
 def kl_per_dimension(mu: torch.Tensor, log_variance: torch.Tensor) -> torch.Tensor:
