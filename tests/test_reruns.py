@@ -147,10 +147,29 @@ def test_a_deleted_output_reruns_its_job_and_what_depends_on_it(run_copy):
 @pytest.mark.slow
 def test_a_rewritten_input_image_reruns_its_chunks_chain(run_copy):
     image = run_copy / "resources" / "captures" / "tiny" / "s01" / "greeting" / "rgb" / "rgb00" / "000001.png"
-    stat = image.stat()
-    os.utime(image, ns=(stat.st_atime_ns, stat.st_mtime_ns + 10**9))
+    os.utime(image)  # rewritten now, after the job that generated the capture
     jobs = planned_jobs(run_copy, TINY)
     chain = {"capture_check", "segmentation", "stereo", "scan", "scan_texture", "keypoints2d", "triangulation"}
     chain |= {"body_fit", "lited", "lited_texture", "evaluation", "mean_texture"}
     assert rules_of(jobs) == once(chain | AVATAR_AND_TABLES | RUN)
     assert actions_of(jobs) == {"greeting"}
+
+
+@pytest.mark.slow
+def test_a_capture_generated_in_the_run_of_its_checks_leaves_nothing_to_rerun(run_copy):
+    """A run that generates a capture plans its checks before the capture exists, and Snakemake records their
+    parameters as planned: the next run must find them unchanged, not rerun every chunk of the capture. Here the
+    greeting capture is deleted and the checks' own setting changed, so that the run checks both actions again and
+    generates greeting's capture first."""
+    capture = run_copy / "resources" / "captures" / "tiny" / "s01" / "greeting"
+    shutil.rmtree(capture)
+    assert planned_jobs(run_copy, TINY) == []  # a deleted intermediate alone reruns nothing
+    config = yaml.safe_load((run_copy / "config" / "tiny" / "config.yaml").read_text())
+    config["capture_check"] = {**config.get("capture_check", {}), "decode": True}
+    changed = run_copy / "config" / "changed.yaml"
+    changed.write_text(yaml.safe_dump(config))
+    until = (f"--configfile={changed}", "--until", "capture_check")
+    assert rules_of(planned_jobs(run_copy, *until)) == Counter(synthetic_capture=1, capture_check=2)
+    snakemake(run_copy, *until)
+    assert (capture / "rig.yaml").is_file()
+    assert planned_jobs(run_copy, *until) == []

@@ -344,3 +344,28 @@ def test_a_chunks_fingerprint_changes_with_its_own_view_files_and_the_shared_one
     assert after_plate[0] != before[0] and after_plate[1] != after[1]
     assert touched("gt/masks/rgb00/000000.png") == after_plate  # the truth is never read by a stage
     assert capture_files(tmp_path / "not_generated_yet") == {} and chunk_fingerprint({}, [0]) == ""
+
+
+def test_a_generated_captures_fingerprint_counts_only_the_files_rewritten_after_its_job(tmp_path):
+    """Snakemake records the fingerprint that it planned with, before a capture generated in the same run exists:
+    the generated capture must digest as the missing one does, and a view rewritten after its job must not."""
+    from smplxlite.workflow import GENERATED_MARK, capture_files, capture_generated_at, chunk_fingerprint
+
+    capture = tmp_path / "s01" / "greeting"
+    assert capture_generated_at(capture) is None
+    planned = chunk_fingerprint(capture_files(capture), [0], capture_generated_at(capture))
+    for name in ("rig.yaml", "rgb/rgb00/000000.png", "rgb/rgb00/000001.png"):
+        (capture / name).parent.mkdir(parents=True, exist_ok=True)
+        (capture / name).write_text(name)
+    assert capture_generated_at(capture) is None  # given to the workflow: every file counts
+    assert chunk_fingerprint(capture_files(capture), [0], capture_generated_at(capture)) != ""
+    (capture / GENERATED_MARK).touch()
+    generated_at = capture_generated_at(capture)
+    for name in ("rig.yaml", "rgb/rgb00/000000.png", "rgb/rgb00/000001.png"):  # written by the job, before its mark
+        os.utime(capture / name, ns=(generated_at - 10**9, generated_at - 10**9))
+    assert planned == chunk_fingerprint(capture_files(capture), [0], generated_at) == ""
+    os.utime(capture / "rgb/rgb00/000001.png", ns=(generated_at + 10**9, generated_at + 10**9))
+    assert chunk_fingerprint(capture_files(capture), [0], generated_at) == ""  # another chunk's view
+    assert chunk_fingerprint(capture_files(capture), [1], generated_at) != ""
+    os.utime(capture / "rig.yaml", ns=(generated_at + 10**9, generated_at + 10**9))
+    assert chunk_fingerprint(capture_files(capture), [0], generated_at) != ""

@@ -9,7 +9,9 @@ from snakemake.utils import validate
 
 from smplxlite.settings import CONFIG_SCHEMA
 from smplxlite.workflow import (
+    GENERATED_MARK,
     capture_files,
+    capture_generated_at,
     check_writable,
     chunk_fingerprint,
     export_library_path,
@@ -149,7 +151,7 @@ def _capture_files(capture):
     the run (a new .snakemake_timestamp) or given files (a new folder time) is listed again; one not generated yet
     is not remembered."""
     folder = Path(capture)
-    stamp = folder / ".snakemake_timestamp"
+    stamp = folder / GENERATED_MARK
     key = (
         capture,
         *(path.stat().st_mtime_ns for path in (folder, stamp) if path.exists()),
@@ -163,11 +165,12 @@ def _capture_files(capture):
 
 
 def chunk_files_fingerprint(wildcards):
-    """A digest of the size and modification time of the {chunk}'s view files and the capture's shared files
-    (Snakemake evaluates it when the job runs or a later run plans, so a generated capture exists by then).
+    """A digest of the size and modification time of the {chunk}'s view files and the capture's shared files; of a
+    capture that the workflow generates, of those written after it was (smplxlite.workflow.chunk_fingerprint).
     """
+    capture = capture_dir(wildcards)
     return chunk_fingerprint(
-        _capture_files(capture_dir(wildcards)), chunk_frames(wildcards)
+        _capture_files(capture), chunk_frames(wildcards), capture_generated_at(capture)
     )
 
 

@@ -89,16 +89,38 @@ def capture_files(root: str | os.PathLike) -> dict[str | None, list[tuple[str, i
     return files
 
 
-def chunk_fingerprint(files: dict[str | None, list[tuple[str, int, int]]], frames: list[int]) -> str:
+# what Snakemake writes into a directory output when the job that made it has finished
+GENERATED_MARK = ".snakemake_timestamp"
+
+
+def capture_generated_at(root: str | os.PathLike) -> int | None:
+    """When (ns) a job of the workflow finished writing the capture `root` (a synthetic capture, a directory output
+    with Snakemake's mark in it); None for a capture given to the workflow or not generated yet."""
+    mark = Path(root) / GENERATED_MARK
+    return mark.stat().st_mtime_ns if mark.is_file() else None
+
+
+def chunk_fingerprint(
+    files: dict[str | None, list[tuple[str, int, int]]], frames: list[int], written_after: int | None = None
+) -> str:
     """A digest of the shared files and of every file of `frames` in `capture_files`' listing: it changes when one
-    of them is written, replaced, added or removed. '' where the listing is empty."""
-    if not files:
-        return ""
+    of them is written, replaced, added or removed. With `written_after` (ns, `capture_generated_at` of a capture
+    that the workflow generates) only the files written after that time count, and removing a file does not change
+    it. '' where no file counts: a capture not generated yet, a generated one as its job left it.
+
+    Snakemake records a job's parameters as it evaluated them when it planned the run, before a capture that the
+    same run generates exists; so a generated capture's own files must digest as the missing capture does (''), or
+    the next run would rerun every chunk. Generating it again reruns the chunks through the capture's time instead.
+    """
     digest = hashlib.sha1()
+    counted = False
     for key in (None, *(f"{frame:06d}" for frame in frames)):
         for name, size, mtime in sorted(files.get(key, ())):
+            if written_after is not None and mtime <= written_after:
+                continue
             digest.update(f"{name}\t{size}\t{mtime}\n".encode())
-    return digest.hexdigest()
+            counted = True
+    return digest.hexdigest() if counted else ""
 
 
 _NOT_READ = {"gt"}
