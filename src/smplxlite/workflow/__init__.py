@@ -108,9 +108,10 @@ def chunk_fingerprint(
     that the workflow generates) only the files written after that time count, and removing a file does not change
     it. '' where no file counts: a capture not generated yet, a generated one as its job left it.
 
-    Snakemake records a job's parameters as it evaluated them when it planned the run, before a capture that the
-    same run generates exists; so a generated capture's own files must digest as the missing capture does (''), or
-    the next run would rerun every chunk. Generating it again reruns the chunks through the capture's time instead.
+    Snakemake records a job's parameters as it evaluated them while planning, where it compared them with the
+    recorded ones (a deleted capture, changed inputs): before a capture that the same run then generates exists. So
+    a generated capture's own files must digest as the missing capture does (''), or the next run would rerun every
+    chunk. Generating it again reruns the chunks through the capture's time instead (docs/scaling.md).
     """
     digest = hashlib.sha1()
     counted = False
