@@ -24,6 +24,6 @@ triangulation:
 # 4 RGB cameras: one held out of the textures (scored only)
 texture:
   holdout_views: [rgb02]
-# the appendix's 5 epochs (3 frames x 3 cameras each): the demo's 20 are for its 4 frames of one action
+# the appendix's 5 epochs (3 frames x 3 cameras each), the default, written out
 avatar:
   epochs: 5
