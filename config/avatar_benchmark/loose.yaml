@@ -7,7 +7,7 @@
 # has. Its captures go to resources/captures/loose; the calibration session is the demo's rig's, generated again
 # there. `snakemake --configfile config/avatar_benchmark/loose.yaml` runs every stage for it (about 35 minutes on 2
 # cores). With `--config captures=config/avatar_benchmark/loose_four_poses.tsv` it takes frames 0 to 3 of each action
-# instead, four poses a quarter of the action apart (about 40 minutes).
+# instead, four poses a quarter of the action apart (85 minutes on 2 cores, measured on 2026-12-25).
 captures: config/avatar_benchmark/loose_captures.tsv
 frames_per_job: 2
 synthetic:
