@@ -9,7 +9,6 @@ from snakemake.utils import validate
 
 from smplxlite.settings import CONFIG_SCHEMA
 from smplxlite.workflow import (
-    GENERATED_MARK,
     capture_files,
     capture_generated_at,
     check_writable,
@@ -147,31 +146,30 @@ CAPTURE_FILES = {}
 
 
 def _capture_files(capture):
-    """capture_files of a capture, listed once per run and state of its folder: a capture generated again during
-    the run (a new .snakemake_timestamp) or given files (a new folder time) is listed again; one not generated yet
-    is not remembered."""
+    """(capture_files of a capture, capture_generated_at of it), listed once per run and state of its folder: a
+    capture generated again during the run (a new .snakemake_timestamp) or given files (a new folder time) is listed
+    again; one not generated yet is not remembered."""
     folder = Path(capture)
-    stamp = folder / GENERATED_MARK
+    generated_at = capture_generated_at(folder)
     key = (
         capture,
-        *(path.stat().st_mtime_ns for path in (folder, stamp) if path.exists()),
+        folder.stat().st_mtime_ns if folder.exists() else None,
+        generated_at,
     )
     if key not in CAPTURE_FILES:
         files = capture_files(capture)
         if not files:
-            return files
+            return files, generated_at
         CAPTURE_FILES[key] = files
-    return CAPTURE_FILES[key]
+    return CAPTURE_FILES[key], generated_at
 
 
 def chunk_files_fingerprint(wildcards):
     """A digest of the size and modification time of the {chunk}'s view files and the capture's shared files; of a
     capture that the workflow generates, of those written after it was (smplxlite.workflow.chunk_fingerprint).
     """
-    capture = capture_dir(wildcards)
-    return chunk_fingerprint(
-        _capture_files(capture), chunk_frames(wildcards), capture_generated_at(capture)
-    )
+    files, generated_at = _capture_files(capture_dir(wildcards))
+    return chunk_fingerprint(files, chunk_frames(wildcards), generated_at)
 
 
 def body_model_file(name=None):
